@@ -1,0 +1,47 @@
+"""capsulekit: mechanics of elastic microcapsules flowing through microfluidic channels.
+
+Users write ``import capsulekit as ck``. Conventions (axes, scales, units) are those of
+``shared/design/physics.md``: channel axis z, width along y, lengths over ℓ, velocities over the mean
+velocity V, tensions over G_s.
+"""
+
+from importlib.metadata import PackageNotFoundError, version
+
+from capsulekit.errors import CapsulekitError, ConvergenceError, MeshError, ParameterError
+from capsulekit.geometry.channels import (
+    Channel,
+    CircularChannel,
+    RectangularChannel,
+    SimpleShear,
+    SquareChannel,
+)
+from capsulekit.geometry.mesh import SurfaceMesh
+from capsulekit.geometry.shapes import icosphere, icosphere_level
+from capsulekit.laws import MembraneLaw, NeoHookean, Skalak
+from capsulekit.laws.registry import available_laws, get_law
+
+try:
+    __version__ = version("capsulekit")
+except PackageNotFoundError:  # running from a source tree that is not installed
+    __version__ = "0+unknown"
+
+__all__ = [
+    "CapsulekitError",
+    "Channel",
+    "CircularChannel",
+    "ConvergenceError",
+    "MembraneLaw",
+    "MeshError",
+    "NeoHookean",
+    "ParameterError",
+    "RectangularChannel",
+    "SimpleShear",
+    "Skalak",
+    "SquareChannel",
+    "SurfaceMesh",
+    "__version__",
+    "available_laws",
+    "get_law",
+    "icosphere",
+    "icosphere_level",
+]

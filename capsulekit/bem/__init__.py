@@ -1,0 +1,1 @@
+"""Boundary-integral Stokes operators (capsule surface and channel wall)."""

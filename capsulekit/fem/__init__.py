@@ -1,0 +1,1 @@
+"""Membrane finite elements: P1 triangles, stretches, tensions, energy and nodal forces."""

@@ -1,0 +1,1 @@
+"""Geometry: surface meshes, capsule shapes, channels and their undisturbed flows."""
