@@ -1,0 +1,3 @@
+from capsulekit.cli import app
+
+app(prog_name="capsulekit")

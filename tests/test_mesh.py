@@ -1,0 +1,85 @@
+"""SurfaceMesh and icosphere: sizes, orientation, geometric quantities, convergence, export."""
+
+import meshio
+import numpy as np
+import pytest
+
+import capsulekit as ck
+from capsulekit.geometry.shapes import icosphere_nodes
+
+EXACT = 1e-12
+
+
+@pytest.mark.parametrize("level, nodes", [(2, 162), (3, 642), (4, 2562), (5, 10242)])
+def test_icosphere_node_counts_match_the_paper_levels(level, nodes):
+    mesh = ck.icosphere(level)
+    assert mesh.n_points == nodes == icosphere_nodes(level)
+    assert mesh.n_triangles == 2 * nodes - 4  # Euler: closed genus-0 triangulation
+    assert ck.icosphere_level(nodes) == level
+
+
+def test_icosphere_is_closed_outward_and_on_the_sphere():
+    mesh = ck.icosphere(3, radius=2.5)
+    assert mesh.is_closed()
+    assert np.allclose(np.linalg.norm(mesh.points, axis=1), 2.5, rtol=EXACT)
+    # outward: the normal of each triangle points away from the centre
+    assert np.all(np.einsum("ij,ij->i", mesh.triangle_normals, mesh.triangle_centroids) > 0)
+    assert mesh.volume > 0
+    assert np.allclose(mesh.centroid, 0.0, atol=EXACT)
+    assert mesh.vertex_areas.sum() == pytest.approx(mesh.area, rel=EXACT)
+    assert np.allclose(np.linalg.norm(mesh.vertex_normals, axis=1), 1.0)
+
+
+def test_volume_and_area_converge_at_second_order():
+    levels = np.arange(1, 6)
+    h = np.array([ck.icosphere(k).edge_lengths.mean() for k in levels])
+    err_v = [abs(ck.icosphere(k).volume / (4 * np.pi / 3) - 1) for k in levels]
+    err_a = [abs(ck.icosphere(k).area / (4 * np.pi) - 1) for k in levels]
+    rate_v = np.polyfit(np.log(h), np.log(err_v), 1)[0]
+    rate_a = np.polyfit(np.log(h), np.log(err_a), 1)[0]
+    # inscribed flat triangles: chord error O(h²) for both (measured 2.0 and 2.0)
+    assert rate_v == pytest.approx(2.0, abs=0.1)
+    assert rate_a == pytest.approx(2.0, abs=0.1)
+
+
+def test_centroid_and_volume_follow_a_translation_and_scaling():
+    mesh = ck.icosphere(2)
+    moved = mesh.translated([0.1, -0.2, 3.0]).scaled(2.0)
+    assert np.allclose(moved.centroid, [0.2, -0.4, 6.0], atol=1e-12)
+    assert moved.volume == pytest.approx(8 * mesh.volume, rel=EXACT)
+    assert moved.flipped().volume == pytest.approx(-moved.volume, rel=EXACT)
+    assert not moved.flipped().triangles is moved.triangles
+
+
+def test_meshes_are_immutable_and_validated():
+    mesh = ck.icosphere(1)
+    with pytest.raises(ValueError):
+        mesh.points[0, 0] = 1.0
+    with pytest.raises(ck.MeshError, match=r"\(n, 3\)"):
+        ck.SurfaceMesh(np.zeros((4, 2)), [[0, 1, 2]])
+    with pytest.raises(ck.MeshError, match="out of range"):
+        ck.SurfaceMesh(np.zeros((3, 3)), [[0, 1, 3]])
+    with pytest.raises(ck.MeshError, match="NaN"):
+        ck.SurfaceMesh(np.full((3, 3), np.nan), [[0, 1, 2]])
+    with pytest.raises(ck.ParameterError, match="642"):
+        ck.icosphere_level(1000)
+    with pytest.raises(ck.ParameterError):
+        ck.icosphere(-1)
+
+
+def test_open_mesh_is_not_closed():
+    mesh = ck.icosphere(2)
+    opened = ck.SurfaceMesh(mesh.points, mesh.triangles[1:])
+    assert not opened.is_closed()
+
+
+def test_write_round_trips_through_meshio(tmp_path):
+    mesh = ck.icosphere(2).with_labels(np.arange(320) % 3)
+    tension = np.linspace(0, 1, mesh.n_triangles)
+    path = mesh.write(tmp_path / "capsule.vtu", cell_data={"tension": tension})
+    back = meshio.read(path)
+    assert np.allclose(back.points, mesh.points)
+    assert np.array_equal(back.cells_dict["triangle"], mesh.triangles)
+    assert np.allclose(back.cell_data["tension"][0], tension)
+    assert np.array_equal(back.cell_data["label"][0], mesh.labels)
+    assert not list(tmp_path.glob(".*tmp*")), "the temporary file must be renamed away"
