@@ -1,0 +1,121 @@
+"""Profile observables of a capsule, as measured on a microscope image (paper Fig. 1b, physics.md §5).
+
+The recorded profile is the section of the capsule by the mid-depth plane x = 0 (the zy plane):
+
+- L: total length along z;
+- L_a: axial length, front to rear along the axis y = 0; L_p = L − L_a the parachute depth (0 for
+  a convex rear);
+- S: area enclosed by the profile; a_app = (3 ℓ S / 2π)^(1/3) (paper eq. 2);
+- P: profile perimeter; mean elongation Λ = P / (2π a) (paper eq. 14).
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from capsulekit.errors import MeshError
+from capsulekit.geometry.mesh import Array, SurfaceMesh
+from capsulekit.geometry.sections import plane_section
+
+
+@dataclass(frozen=True)
+class ProfileObservables:
+    """Observables of the mid-plane profile, lengths in the units of the mesh.
+
+    Attributes
+    ----------
+    L, La, Lp
+        Total length, axial length and parachute depth.
+    area
+        Area S enclosed by the profile.
+    a_app
+        Apparent radius (3 ℓ S / 2π)^(1/3) (paper eq. 2).
+    perimeter
+        Profile perimeter P.
+    Lambda
+        Mean elongation P / (2π a) (paper eq. 14).
+    """
+
+    L: float
+    La: float
+    Lp: float
+    area: float
+    a_app: float
+    perimeter: float
+    Lambda: float
+
+    def as_dict(self) -> dict[str, float]:
+        return asdict(self)
+
+
+def _axis_crossings(zy: Array) -> Array:
+    """z where the closed polygon ``zy`` (k, 2) crosses the axis y = 0."""
+    z, y = zy[:, 0], zy[:, 1]
+    z2, y2 = np.roll(z, -1), np.roll(y, -1)
+    cross = (y * y2 < 0) | ((y == 0) & (y2 != 0))
+    s = y[cross] / (y[cross] - y2[cross])
+    return z[cross] + s * (z2[cross] - z[cross])
+
+
+def mid_plane_profile(mesh: SurfaceMesh) -> Array:
+    """The section of the capsule by the plane x = 0 as a closed polygon in (z, y), shape ``(k, 2)``.
+
+    Raises
+    ------
+    MeshError
+        When the plane misses the capsule.
+    """
+    loops = plane_section(mesh, axis=0, offset=0.0)
+    if not loops:
+        raise MeshError("the plane x = 0 does not cut the capsule")
+    return loops[0][:, [2, 1]]
+
+
+def profile_observables(mesh: SurfaceMesh, *, length_scale: float = 1.0,
+                        radius: float = 1.0) -> ProfileObservables:
+    """Observables of the capsule's mid-plane (x = 0) profile (physics.md §5).
+
+    Parameters
+    ----------
+    mesh
+        Closed capsule surface, axis z, centred anywhere.
+    length_scale
+        ℓ, entering a_app = (3 ℓ S / 2π)^(1/3) [length].
+    radius
+        a, the radius of the stress-free sphere, entering Λ = P / (2π a) [length].
+
+    Examples
+    --------
+    >>> import capsulekit as ck
+    >>> obs = profile_observables(ck.icosphere(4), radius=1.0)
+    >>> round(obs.L, 3), obs.Lp, round(obs.Lambda, 3)
+    (2.0, 0.0, 0.999)
+    """
+    zy = mid_plane_profile(mesh)
+    z, y = zy[:, 0], zy[:, 1]
+    L = float(z.max() - z.min())
+    on_axis = _axis_crossings(zy)
+    if len(on_axis) < 2:
+        raise MeshError("the profile does not cross the axis y = 0 twice")
+    La = float(on_axis.max() - on_axis.min())
+    area = float(0.5 * abs(np.dot(z, np.roll(y, -1)) - np.dot(y, np.roll(z, -1))))
+    perimeter = float(np.linalg.norm(zy - np.roll(zy, -1, axis=0), axis=1).sum())
+    return ProfileObservables(
+        L=L, La=La, Lp=L - La, area=area,
+        a_app=float((3.0 * length_scale * area / (2.0 * np.pi)) ** (1.0 / 3.0)),
+        perimeter=perimeter, Lambda=perimeter / (2.0 * np.pi * radius),
+    )
+
+
+def widest_cross_section(mesh: SurfaceMesh) -> Array:
+    """The xy section at the z of the capsule's widest point (corner filling, paper Fig. 3a).
+
+    Returns the longest loop of the section by the plane z = z_w, where z_w is the z of the node
+    farthest from the axis, as an ``(k, 2)`` polygon in (x, y).
+    """
+    r = np.hypot(mesh.points[:, 0], mesh.points[:, 1])
+    z_w = float(mesh.points[np.argmax(r), 2])
+    loops = plane_section(mesh, axis=2, offset=z_w)
+    return loops[0][:, :2]
