@@ -17,7 +17,7 @@ from dataclasses import fields
 from typing import ClassVar
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 Array = NDArray[np.float64]
 
@@ -53,7 +53,7 @@ class MembraneLaw(ABC):
         d1, d2 = self.denergy(I1, I2 - h)
         return (a1 - b1) / (2 * h), 0.5 * ((a2 - b2) + (c1 - d1)) / (2 * h), (c2 - d2) / (2 * h)
 
-    def tensions(self, l1: Array, l2: Array) -> tuple[Array, Array]:
+    def tensions(self, l1: ArrayLike, l2: ArrayLike) -> tuple[Array, Array]:
         """Principal Cauchy tensions (force per unit *deformed* length) [N/m].
 
         τ1 = (2 λ1/λ2)(w_1 + λ2² w_2),  τ2 = (2 λ2/λ1)(w_1 + λ1² w_2)  (physics.md §2; for NH this
@@ -74,9 +74,9 @@ class MembraneLaw(ABC):
 
         Isotropic stretch λ: τ ≈ K_s (J − 1), J = λ², so K_s = dτ/dJ at J = 1 = (1/2) dτ/dλ.
         """
+        lam = 1.0 + np.array([1e-5, -1e-5])
+        (tp, tm), _ = self.tensions(lam, lam)
         h = 1e-5
-        tp, _ = self.tensions(1.0 + h, 1.0 + h)
-        tm, _ = self.tensions(1.0 - h, 1.0 - h)
         return float((tp - tm) / (2 * h) / 2.0)
 
     def parameters(self) -> dict[str, float]:
