@@ -159,7 +159,7 @@ class SurfaceMesh:
         """True when every edge is shared by exactly two triangles with opposite directions."""
         t = self.triangles
         directed = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
-        und, counts = np.unique(np.sort(directed, axis=1), axis=0, return_counts=True)
+        _, counts = np.unique(np.sort(directed, axis=1), axis=0, return_counts=True)
         if not np.all(counts == 2):
             return False
         # consistent orientation: each directed edge appears once
