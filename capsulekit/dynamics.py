@@ -1,0 +1,236 @@
+"""Time integration of the membrane nodes, dx/dt = u(x) (paper eq. 9, physics.md §4).
+
+The fluid–structure coupling is hidden behind one callable, ``velocity(points) -> (n, 3)``, the
+velocity of every membrane node in the frame the solver integrates in (the capsule-centroid frame
+for channels). A :class:`Solver` advances the node positions with it and decides when the steady
+state is reached or that there is none:
+
+- steady state (paper §III D): the capsule area varies by less than ``5e-4 · 4πa²`` over a
+  nondimensional time window of 1 (``area_window``), after at least ``min_time``;
+- no steady state (continuous elongation of NH capsules above Ca_max, paper Fig. 4): the length
+  exceeds ``max_length`` (in units of the length scale), or ``max_time`` passes while it still grows.
+
+Two solvers share the bookkeeping: :class:`AdaptiveRK23` (Bogacki–Shampine 3(2) pair with
+error-per-step control on node positions, the default) and :class:`FixedStepEuler` (forward Euler
+at a fixed step, the paper's scheme of Δt V/ℓ = 5×10⁻⁵, kept for the benchmark). Other schemes
+(implicit, Newton–Krylov steady state) implement the same :class:`Solver` protocol.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Protocol
+
+import numpy as np
+
+from capsulekit.errors import ConvergenceError, ParameterError
+from capsulekit.geometry.mesh import Array, SurfaceMesh
+
+log = logging.getLogger(__name__)
+
+Velocity = Callable[[Array], Array]
+
+
+@dataclass(frozen=True)
+class StopCriteria:
+    """When a run stops (times in units of ℓ/V, lengths in units of ℓ, areas of ℓ²).
+
+    Parameters
+    ----------
+    area_tolerance
+        Steady when the area varies by less than ``area_tolerance · reference_area`` over
+        ``area_window`` (paper: 5×10⁻⁴ of 4πa² over Vt/ℓ = 1).
+    area_window
+        Length of that window.
+    min_time
+        No steady state is declared before this time.
+    max_time
+        The run stops here; ``steady`` is False then.
+    max_length
+        Continuous elongation is declared when the capsule length exceeds this.
+    """
+
+    area_tolerance: float = 5e-4
+    area_window: float = 1.0
+    min_time: float = 1.0
+    max_time: float = 40.0
+    max_length: float = 8.0
+
+    def __post_init__(self) -> None:
+        for name in ("area_tolerance", "area_window", "max_time", "max_length"):
+            if not getattr(self, name) > 0:
+                raise ParameterError(f"{name} must be positive, got {getattr(self, name)!r}")
+        if not 0 <= self.min_time < self.max_time:
+            raise ParameterError("need 0 <= min_time < max_time")
+
+
+@dataclass
+class History:
+    """Time series recorded at every accepted step (plain lists, appended by the solver)."""
+
+    time: list[float] = field(default_factory=list)
+    area: list[float] = field(default_factory=list)
+    volume: list[float] = field(default_factory=list)
+    length: list[float] = field(default_factory=list)
+    max_speed: list[float] = field(default_factory=list)
+    step: list[float] = field(default_factory=list)
+
+    def append(self, t: float, mesh: SurfaceMesh, u: Array, dt: float) -> None:
+        self.time.append(t)
+        self.area.append(mesh.area)
+        self.volume.append(mesh.volume)
+        self.length.append(float(np.ptp(mesh.points[:, 2])))
+        self.max_speed.append(float(np.linalg.norm(u, axis=1).max()))
+        self.step.append(dt)
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """Outcome of a run: final node positions and why it stopped."""
+
+    points: Array
+    steady: bool
+    reason: str
+    time: float
+    steps: int
+    velocity_evaluations: int
+    history: History
+    wall_time_s: float
+
+
+def stop_reason(history: History, criteria: StopCriteria, reference_area: float) -> tuple[bool, str] | None:
+    """(steady, reason) when the run should stop, None to go on."""
+    t = history.time[-1]
+    if history.length[-1] > criteria.max_length:
+        return False, f"no steady state: continuous elongation (L = {history.length[-1]:.3g} > {criteria.max_length})"
+    if t >= max(criteria.min_time, criteria.area_window):
+        times = np.asarray(history.time)
+        window = np.asarray(history.area)[times >= t - criteria.area_window]
+        variation = float(window.max() - window.min())
+        if variation < criteria.area_tolerance * reference_area:
+            return True, (f"steady: area varied by {variation / reference_area:.2e} of the initial area "
+                          f"over the last {criteria.area_window:g} time units")
+    if t >= criteria.max_time:
+        growth = history.length[-1] - np.interp(t - criteria.area_window, history.time, history.length)
+        kind = "length still growing" if growth > 0 else "area still varying"
+        return False, f"no steady state by t = {t:.3g} ({kind}: dL = {growth:.2e} over the last window)"
+    return None
+
+
+class Solver(Protocol):
+    """Advances node positions with a velocity callable until a stop criterion is met."""
+
+    def run(self, velocity: Velocity, mesh: SurfaceMesh, criteria: StopCriteria, *,
+            progress: Callable[[float, SurfaceMesh], None] | None = None) -> RunResult: ...
+
+
+def _finish(points, verdict, t, steps, evals, history, start) -> RunResult:
+    steady, reason = verdict
+    return RunResult(points=points, steady=steady, reason=reason, time=t, steps=steps,
+                     velocity_evaluations=evals, history=history, wall_time_s=time.perf_counter() - start)
+
+
+# Bogacki–Shampine 3(2) tableau (Bogacki & Shampine 1989), first same as last.
+_BS_A = ((0.5,), (0.0, 0.75), (2 / 9, 1 / 3, 4 / 9))
+_BS_E = (-5 / 72, 1 / 12, 1 / 9, -1 / 8)  # b − b̂: third- minus second-order weights
+
+
+@dataclass(frozen=True)
+class AdaptiveRK23:
+    """Explicit Bogacki–Shampine 3(2) with step-size control.
+
+    The local error estimate (third- minus second-order solution) is kept below ``tolerance`` times
+    the mean element size, in the max norm over nodes; the step grows by at most ``max_growth``.
+    Explicit schemes are limited by the membrane stiffness to Δt ≲ c Ca h (physics.md §4): the error
+    control finds that limit by itself.
+
+    Parameters
+    ----------
+    tolerance
+        Local error per step relative to the mean edge length.
+    first_step, max_step
+        Initial and largest step [ℓ/V].
+    """
+
+    tolerance: float = 1e-3
+    first_step: float = 1e-3
+    max_step: float = 0.2
+    max_growth: float = 2.0
+
+    def run(self, velocity, mesh, criteria, *, progress=None):
+        start = time.perf_counter()
+        x, t, dt = mesh.points.copy(), 0.0, self.first_step
+        h_ref = float(mesh.edge_lengths.mean())
+        reference_area = mesh.area
+        history = History()
+        k1 = velocity(x)
+        evals, steps, rejected = 1, 0, 0
+        history.append(t, mesh, k1, 0.0)
+        while True:
+            k2 = velocity(x + dt * _BS_A[0][0] * k1)
+            k3 = velocity(x + dt * _BS_A[1][1] * k2)
+            x_new = x + dt * (_BS_A[2][0] * k1 + _BS_A[2][1] * k2 + _BS_A[2][2] * k3)
+            k4 = velocity(x_new)
+            evals += 3
+            err = dt * (_BS_E[0] * k1 + _BS_E[1] * k2 + _BS_E[2] * k3 + _BS_E[3] * k4)
+            ratio = float(np.abs(err).max() / (self.tolerance * h_ref))
+            if not np.isfinite(ratio):
+                raise ConvergenceError(f"non-finite velocity at t = {t:.4g}: the membrane blew up")
+            if ratio <= 1.0:
+                x, k1, t = x_new, k4, t + dt
+                steps += 1
+                current = mesh.with_points(x)
+                history.append(t, current, k1, dt)
+                if progress is not None:
+                    progress(t, current)
+                verdict = stop_reason(history, criteria, reference_area)
+                if verdict is not None:
+                    return _finish(x, verdict, t, steps, evals, history, start)
+            else:
+                rejected += 1
+            factor = 0.9 * ratio ** (-1.0 / 3.0) if ratio > 0 else self.max_growth
+            dt = float(np.clip(dt * factor, 0.2 * dt, self.max_growth * dt))
+            dt = min(dt, self.max_step, criteria.max_time - t + 1e-12)
+            if dt < 1e-10:
+                raise ConvergenceError(f"step size underflow at t = {t:.4g} after {rejected} rejections")
+
+
+@dataclass(frozen=True)
+class FixedStepEuler:
+    """Forward Euler at a fixed step: the paper's scheme (Δt V/ℓ = 5×10⁻⁵, Hu et al. 2013 §III C).
+
+    Parameters
+    ----------
+    step
+        Δt [ℓ/V].
+    max_steps
+        Stop after this many steps (for timing a fixed number of steps); None runs to the criteria.
+    """
+
+    step: float = 5e-5
+    max_steps: int | None = None
+
+    def run(self, velocity, mesh, criteria, *, progress=None):
+        start = time.perf_counter()
+        x, t, steps = mesh.points.copy(), 0.0, 0
+        reference_area = mesh.area
+        history = History()
+        while True:
+            u = velocity(x)
+            if not np.all(np.isfinite(u)):
+                raise ConvergenceError(f"non-finite velocity at t = {t:.4g}")
+            if steps == 0:
+                history.append(t, mesh, u, 0.0)
+            x, t, steps = x + self.step * u, t + self.step, steps + 1
+            current = mesh.with_points(x)
+            history.append(t, current, u, self.step)
+            if progress is not None:
+                progress(t, current)
+            if self.max_steps is not None and steps >= self.max_steps:
+                return _finish(x, (False, f"stopped after {steps} fixed steps"), t, steps, steps, history, start)
+            verdict = stop_reason(history, criteria, reference_area)
+            if verdict is not None:
+                return _finish(x, verdict, t, steps, steps, history, start)

@@ -1,0 +1,73 @@
+"""Time integrators and stop criteria on velocity fields with known solutions."""
+
+import numpy as np
+import pytest
+
+import capsulekit as ck
+from capsulekit.dynamics import AdaptiveRK23, FixedStepEuler, StopCriteria
+
+
+def relaxation(target, rate):
+    """u = −k (x − x*): x(t) = x* + (x0 − x*) e^{−kt}."""
+    return lambda x: -rate * (x - target)
+
+
+def test_rk23_follows_the_exact_relaxation_and_reaches_steady_state():
+    sphere = ck.icosphere(2)
+    target = sphere.points * [1.0, 1.0, 1.3]
+    criteria = StopCriteria(min_time=1.0, max_time=30.0)
+    result = AdaptiveRK23(tolerance=1e-5).run(relaxation(target, 2.0), sphere, criteria)
+    assert result.steady and "steady" in result.reason
+    exact = target + (sphere.points - target) * np.exp(-2.0 * result.time)
+    assert np.abs(result.points - exact).max() < 1e-4
+    # the criterion: area varies by less than 5e-4 of the initial area over the last unit of time
+    t = np.asarray(result.history.time)
+    a = np.asarray(result.history.area)[t >= result.time - 1.0]
+    assert np.ptp(a) < 5e-4 * sphere.area
+    assert result.velocity_evaluations >= 3 * result.steps + 1  # FSAL: 3 new stages per attempt
+
+
+def test_rk23_error_shrinks_with_the_tolerance():
+    """Error-per-step control: the global error at fixed t falls with the tolerance."""
+    sphere = ck.icosphere(1)
+    target = sphere.points * 1.5
+    errors = []
+    for tol in (1e-3, 1e-4, 1e-5):
+        res = AdaptiveRK23(tolerance=tol, first_step=1e-2).run(
+            relaxation(target, 3.0), sphere, StopCriteria(min_time=0.5, max_time=1.0, area_tolerance=1e-12))
+        exact = target + (sphere.points - target) * np.exp(-3.0 * res.time)
+        errors.append(np.abs(res.points - exact).max())
+    assert errors[0] > errors[1] > errors[2]
+    assert errors[2] < 1e-5
+
+
+def test_continuous_elongation_is_not_called_steady():
+    sphere = ck.icosphere(1)
+    stretch = lambda x: np.stack([0 * x[:, 0], 0 * x[:, 1], 0.5 * x[:, 2]], axis=1)  # noqa: E731
+    result = AdaptiveRK23().run(stretch, sphere, StopCriteria(max_length=5.0))
+    assert not result.steady and "continuous elongation" in result.reason
+    # slow growth that never reaches the length limit: reported at max_time
+    slow = lambda x: 0.02 * stretch(x)  # noqa: E731
+    result = AdaptiveRK23().run(slow, sphere, StopCriteria(max_time=3.0, area_tolerance=1e-6))
+    assert not result.steady and "length still growing" in result.reason
+
+
+def test_fixed_step_euler_is_first_order_and_stops_after_max_steps():
+    sphere = ck.icosphere(1)
+    target = sphere.points * 1.2
+    errs = []
+    for dt in (1e-2, 5e-3):
+        res = FixedStepEuler(step=dt, max_steps=int(round(0.5 / dt))).run(
+            relaxation(target, 1.0), sphere, StopCriteria())
+        assert res.steps == int(round(0.5 / dt)) and not res.steady
+        exact = target + (sphere.points - target) * np.exp(-res.time)
+        errs.append(np.abs(res.points - exact).max())
+    assert errs[0] / errs[1] == pytest.approx(2.0, rel=0.05)
+
+
+def test_blow_up_raises_and_bad_criteria_are_refused():
+    sphere = ck.icosphere(1)
+    with pytest.raises(ck.ConvergenceError):
+        AdaptiveRK23().run(lambda x: np.full_like(x, np.nan), sphere, StopCriteria())
+    with pytest.raises(ck.ParameterError):
+        StopCriteria(max_time=-1)
