@@ -119,3 +119,34 @@ def widest_cross_section(mesh: SurfaceMesh) -> Array:
     z_w = float(mesh.points[np.argmax(r), 2])
     loops = plane_section(mesh, axis=2, offset=z_w)
     return loops[0][:, :2]
+
+
+def second_moment(mesh: SurfaceMesh) -> Array:
+    """∫_V (x − c)(x − c)ᵀ dV over the enclosed volume, shape ``(3, 3)``.
+
+    Exact for the polyhedron: sum over the tetrahedra (c, x0, x1, x2) of
+    (V_t/20) [Σ_k v_k v_kᵀ + (Σ_k v_k)(Σ_k v_k)ᵀ], v_k = x_k − c.
+    """
+    v = mesh.points[mesh.triangles] - mesh.centroid  # (m, 3, 3)
+    vol = np.einsum("ij,ij->i", v[:, 0], np.cross(v[:, 1], v[:, 2])) / 6.0
+    s = v.sum(axis=1)
+    M = np.einsum("mki,mkj->mij", v, v) + np.einsum("mi,mj->mij", s, s)
+    return np.einsum("m,mij->ij", vol / 20.0, M)
+
+
+def taylor_deformation(mesh: SurfaceMesh) -> dict[str, float]:
+    """Taylor deformation D12 and inclination of a capsule in simple shear u = γ̇ y e_x.
+
+    The shape is replaced by the ellipsoid with the same volume second moment (∫ x_i² dV = V a_i²/5
+    along its principal axes); L1, L2 are the major and minor semi-axes in the shear plane xy,
+    D12 = (L1 − L2)/(L1 + L2), and the angle is that of the major axis from the flow direction x
+    (degrees, in (−90, 90]). Small-deformation theory: D12 = (25/12) Ca, 45° (NH, λ = 1).
+    """
+    M = second_moment(mesh)[:2, :2]  # the shear plane; z is a principal axis by symmetry
+    eigval, eigvec = np.linalg.eigh(M)
+    semi = np.sqrt(5.0 * eigval / mesh.volume)
+    major = eigvec[:, 1]
+    angle = float(np.degrees(np.arctan2(major[1], major[0])))
+    angle = angle - 180.0 if angle > 90.0 else angle + 180.0 if angle <= -90.0 else angle
+    return {"D12": float((semi[1] - semi[0]) / (semi[1] + semi[0])), "angle_deg": angle,
+            "L1": float(semi[1]), "L2": float(semi[0])}

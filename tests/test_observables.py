@@ -72,3 +72,17 @@ def test_widest_cross_section_of_an_ellipsoid():
 def test_profile_missing_the_plane_is_an_error():
     with pytest.raises(ck.MeshError, match="does not cut"):
         profile_observables(ck.icosphere(2).translated([5.0, 0, 0]))
+
+
+def test_taylor_deformation_of_a_rotated_ellipsoid():
+    from capsulekit.observables import second_moment, taylor_deformation
+
+    mesh = ellipsoid(5, (1.3, 0.8, 0.9))
+    # second moment of an ellipsoid: V a_i² / 5 (the inscribed mesh is 0.05 % smaller)
+    M = second_moment(mesh)
+    assert np.allclose(np.diag(M), mesh.volume * np.array([1.3, 0.8, 0.9]) ** 2 / 5, rtol=2e-3)
+    c, s = np.cos(np.radians(35.0)), np.sin(np.radians(35.0))
+    rotated = mesh.with_points(mesh.points @ np.array([[c, s, 0], [-s, c, 0], [0, 0, 1]]))
+    d = taylor_deformation(rotated.translated([0.3, -0.2, 0.1]))
+    assert d["angle_deg"] == pytest.approx(35.0, abs=1e-6)
+    assert d["D12"] == pytest.approx(0.5 / 2.1, rel=2e-3)
