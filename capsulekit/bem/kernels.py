@@ -1,0 +1,117 @@
+"""Free-space Stokes kernels, NumPy reference backend.
+
+Pure functions of arrays (no meshes, no quadrature): points ``(n, 3)``, vector fields ``(n, 3)``,
+tensors ``(..., 3, 3)``. The Stokeslet (Oseen tensor) of Pozrikidis (1992), *Boundary Integral and
+Singularity Methods for Linearized Viscous Flow*, eq. (2.2.8), without the ``1/8πμ`` prefactor
+(physics.md §3):
+
+    G_ij(r) = δ_ij / |r| + r_i r_j / |r|³,   r = x − y,
+
+so that the velocity of a point force ``F`` at ``y`` is ``u(x) = G(x − y)·F / (8πμ)``.
+
+**Coincident points.** ``G`` is singular at ``r = 0``. These functions return ``G = 0`` there
+(``stokeslet``) and leave such terms out of sums (``stokeslet_sum``): exactly ``r == 0``,
+no tolerance. This is the value a quadrature sum needs when a target happens to sit on a quadrature
+node of a regular rule, and it is what the point-force convention of regularised methods uses; the
+singular integrals themselves are handled by the quadrature (``capsulekit.bem.quadrature``).
+
+The Numba backend ``capsulekit.bem._numba`` has the same signatures and is tested against these.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+Array = NDArray[np.float64]
+
+__all__ = ["stokeslet", "stokeslet_r", "stokeslet_sum"]
+
+
+def stokeslet_r(r: ArrayLike) -> Array:
+    """Stokeslet as a function of the separation ``r = x − y``.
+
+    Parameters
+    ----------
+    r
+        Separations, shape ``(..., 3)`` [length].
+
+    Returns
+    -------
+    Array
+        ``G(r)``, shape ``(..., 3, 3)`` [1/length]; zero where ``r == 0``.
+
+    Examples
+    --------
+    >>> float(stokeslet_r([2.0, 0.0, 0.0])[0, 0])  # 1/r + r_x²/r³ = 1/2 + 1/2
+    1.0
+    """
+    r = np.asarray(r, dtype=float)
+    r2 = np.einsum("...i,...i->...", r, r)
+    zero = r2 == 0.0
+    inv = np.where(zero, 0.0, 1.0 / np.sqrt(np.where(zero, 1.0, r2)))
+    inv3 = inv**3
+    G = r[..., :, None] * r[..., None, :] * inv3[..., None, None]
+    G += inv[..., None, None] * np.eye(3)
+    return G
+
+
+def stokeslet(x: ArrayLike, y: ArrayLike) -> Array:
+    """Stokeslet between every target and every source point.
+
+    Parameters
+    ----------
+    x
+        Targets, shape ``(n, 3)``.
+    y
+        Sources, shape ``(m, 3)``.
+
+    Returns
+    -------
+    Array
+        ``G(x_i − y_j)``, shape ``(n, m, 3, 3)``; zero for coincident points.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> stokeslet(np.zeros((1, 3)), [[0.0, 0.0, 1.0], [0.0, 0.0, 0.0]]).shape
+    (1, 2, 3, 3)
+    """
+    x = np.atleast_2d(np.asarray(x, dtype=float))
+    y = np.atleast_2d(np.asarray(y, dtype=float))
+    return stokeslet_r(x[:, None, :] - y[None, :, :])
+
+
+def stokeslet_sum(targets: ArrayLike, sources: ArrayLike, forces: ArrayLike) -> Array:
+    """Sum of point-force velocities ``u_i = Σ_j G(x_i − y_j)·f_j`` (no ``1/8πμ``).
+
+    Terms with ``x_i == y_j`` exactly are left out. The sum is evaluated in blocks of targets so
+    that the memory stays bounded (about 16 MB of temporaries).
+
+    Parameters
+    ----------
+    targets
+        ``x``, shape ``(n, 3)``.
+    sources
+        ``y``, shape ``(m, 3)``.
+    forces
+        Weighted forces ``f_j`` (quadrature weight times density), shape ``(m, 3)``.
+
+    Returns
+    -------
+    Array
+        Shape ``(n, 3)``.
+    """
+    x = np.atleast_2d(np.asarray(targets, dtype=float))
+    y = np.atleast_2d(np.asarray(sources, dtype=float))
+    f = np.atleast_2d(np.asarray(forces, dtype=float))
+    out = np.empty((len(x), 3))
+    block = max(1, 2**21 // max(1, len(y)))
+    for lo in range(0, len(x), block):
+        r = x[lo : lo + block, None, :] - y[None, :, :]
+        r2 = np.einsum("nmi,nmi->nm", r, r)
+        zero = r2 == 0.0
+        inv = np.where(zero, 0.0, 1.0 / np.sqrt(np.where(zero, 1.0, r2)))
+        rf = np.einsum("nmi,mi->nm", r, f)
+        out[lo : lo + block] = inv @ f + np.einsum("nm,nmi->ni", rf * inv**3, r)
+    return out

@@ -1,0 +1,99 @@
+"""The channel-wall solve: no-slip of a force-free point-force pair, deflation independence,
+disk cache (hit, stale key, corruption), and convergence with the truncation length L_t."""
+
+import logging
+
+import numpy as np
+import pytest
+
+import capsulekit as ck
+from capsulekit.bem.kernels import stokeslet_sum
+from capsulekit.bem.operators import single_layer_apply
+from capsulekit.bem.wall import wall_solver
+
+EIGHT_PI = 8.0 * np.pi
+PAIR = np.array([[0.0, 0.2, -0.25], [0.1, -0.1, 0.25]])  # force-free pair inside the section
+FORCE = np.array([[0.3, -0.2, 1.0], [-0.3, 0.2, -1.0]])
+
+
+def pair_velocity(x):
+    return stokeslet_sum(x, PAIR, FORCE) / EIGHT_PI
+
+
+def disturbance(solver, x):
+    """Velocity of the pair plus the wall's correction, at points x."""
+    phi = solver.density(pair_velocity(solver.mesh.points))
+    return pair_velocity(x) - single_layer_apply(solver.mesh, phi, x)
+
+
+@pytest.fixture(scope="module")
+def square_wall(tmp_path_factory):
+    mesh = ck.SquareChannel().boundary_mesh(element_size=0.3, half_length=3.0)
+    return wall_solver(mesh, cache_dir=tmp_path_factory.mktemp("cache"))
+
+
+def test_no_slip_on_the_wall_between_the_nodes(square_wall):
+    """At the nodes the total velocity vanishes by construction; at the triangle centroids of the
+    wall near the pair it vanishes to the discretisation accuracy."""
+    mesh = square_wall.mesh
+    centres = mesh.triangle_centroids[(mesh.labels == 0) & (np.abs(mesh.triangle_centroids[:, 2]) < 1.0)]
+    residual = np.abs(disturbance(square_wall, centres)).max()
+    scale = np.abs(pair_velocity(centres)).max()
+    # measured 6.1e-2, 5.1e-2, 4.0e-2 of the scale for element sizes 0.4, 0.3, 0.2 (P1 density)
+    assert residual < 0.08 * scale
+    # at the nodes only the deflation term ν n (wᵀφ) remains: the discrete incompatibility of the
+    # right-hand side, a discretisation error (measured 8.2e-4 of the pair's velocity scale)
+    assert np.abs(disturbance(square_wall, mesh.points)).max() < 2e-3 * scale
+
+
+def test_deflation_weight_does_not_change_the_velocity(square_wall, tmp_path):
+    other = wall_solver(square_wall.mesh, deflation=25.0, cache_dir=tmp_path)
+    probes = np.array([[0.0, 0.0, 0.0], [0.5, -0.3, 0.6], [-0.6, 0.6, -1.2]])
+    a, b = disturbance(square_wall, probes), disturbance(other, probes)
+    assert np.allclose(a, b, rtol=1e-6, atol=1e-9 * np.abs(a).max())
+
+
+def test_no_capsule_no_disturbance(square_wall):
+    assert np.all(square_wall.density(np.zeros((square_wall.mesh.n_points, 3))) == 0.0)
+
+
+def test_cache_hit_stale_and_corrupt_files_are_handled(tmp_path, caplog):
+    mesh = ck.CircularChannel().boundary_mesh(element_size=0.5, half_length=2.0)
+    first = wall_solver(mesh, cache_dir=tmp_path)
+    (path,) = tmp_path.glob("wall-*.npz")
+    second = wall_solver(mesh, cache_dir=tmp_path)
+    assert np.array_equal(first.lu, second.lu)
+    # corrupt the bytes of the factorisation: detected by the checksum, rebuilt, never used
+    data = dict(np.load(path))
+    data["lu"] = data["lu"] * (1 + 1e-3)
+    np.savez(path, **data)
+    with caplog.at_level(logging.WARNING, logger="capsulekit.bem.wall"):
+        third = wall_solver(mesh, cache_dir=tmp_path)
+    assert "corrupt" in caplog.text and np.array_equal(third.lu, first.lu)
+    # a truncated file
+    path.write_bytes(path.read_bytes()[:1000])
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="capsulekit.bem.wall"):
+        fourth = wall_solver(mesh, cache_dir=tmp_path)
+    assert "unreadable" in caplog.text and np.array_equal(fourth.lu, first.lu)
+    # a file with another key under this name (stale): rebuilt
+    data = dict(np.load(path))
+    data["key"] = np.array("0" * 64)
+    np.savez(path, **data)
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="capsulekit.bem.wall"):
+        wall_solver(mesh, cache_dir=tmp_path)
+    assert "another mesh" in caplog.text
+
+
+def test_result_is_independent_of_the_truncation_length():
+    """The disturbance decays exponentially along the duct: the velocity at probes near the pair
+    stops changing once L_t is a few ℓ (full study: capsulekit validate wall-length)."""
+    probes = np.array([[0.0, 0.0, 0.0], [0.4, 0.3, 0.5]])
+    values = []
+    for half_length in (1.5, 3.0, 4.5):
+        mesh = ck.SquareChannel().boundary_mesh(element_size=0.35, half_length=half_length)
+        values.append(disturbance(wall_solver(mesh, use_cache=False), probes))
+    change_short = np.abs(values[1] - values[0]).max()
+    change_long = np.abs(values[2] - values[1]).max()
+    assert change_long < 0.2 * change_short
