@@ -7,6 +7,7 @@ velocity V, tensions over G_s.
 
 from importlib.metadata import PackageNotFoundError, version
 
+from capsulekit.dynamics import AdaptiveRK23, FixedStepEuler, Solver, StopCriteria
 from capsulekit.errors import CapsulekitError, ConvergenceError, MeshError, ParameterError
 from capsulekit.geometry.channels import (
     Channel,
@@ -14,11 +15,13 @@ from capsulekit.geometry.channels import (
     RectangularChannel,
     SimpleShear,
     SquareChannel,
+    UndisturbedFlow,
 )
 from capsulekit.geometry.mesh import SurfaceMesh
 from capsulekit.geometry.shapes import icosphere, icosphere_level
 from capsulekit.laws import MembraneLaw, NeoHookean, Skalak
 from capsulekit.laws.registry import available_laws, get_law
+from capsulekit.simulation import Simulation, SimulationResult
 
 try:
     __version__ = version("capsulekit")
@@ -39,6 +42,13 @@ __all__ = [
     "Skalak",
     "SquareChannel",
     "SurfaceMesh",
+    "UndisturbedFlow",
+    "AdaptiveRK23",
+    "FixedStepEuler",
+    "Simulation",
+    "SimulationResult",
+    "Solver",
+    "StopCriteria",
     "__version__",
     "available_laws",
     "get_law",

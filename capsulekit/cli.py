@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import typer
 from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 import capsulekit as ck
@@ -43,4 +47,83 @@ def laws() -> None:
         aliases = ", ".join(f"{k}→{v}" for k, v in type(law).aliases.items())
         table.add_row(name, f"{type(law).__module__}.{type(law).__qualname__}", params, aliases,
                       f"{law.area_modulus / law.shear_modulus:.4g}")
+    console.print(table)
+
+
+def _parse_law_params(items: list[str]) -> dict[str, float]:
+    params = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        try:
+            params[key.strip()] = float(value)
+        except ValueError:
+            sep = ""
+        if not sep or not key.strip():
+            raise typer.BadParameter(f"expected NAME=VALUE, got {item!r}", param_hint="--law-param")
+    return params
+
+
+GEOMETRIES = {
+    "square": lambda width, depth: ck.SquareChannel(),
+    "rectangular": lambda width, depth: ck.RectangularChannel(width, depth),
+    "circular": lambda width, depth: ck.CircularChannel(),
+    "shear": lambda width, depth: ck.SimpleShear(),
+}
+
+
+@app.command()
+def simulate(
+    geometry: str = typer.Option("square", help=f"One of {sorted(GEOMETRIES)}."),
+    law: str = typer.Option("nh", help="Membrane law name (see `capsulekit laws`)."),
+    law_param: list[str] = typer.Option([], help="Law parameter NAME=VALUE, repeatable (e.g. C=1)."),
+    size_ratio: float = typer.Option(1.0, help="a/ℓ (must be 1 for shear: lengths over a)."),
+    ca: float = typer.Option(0.05, help="Capillary number Ca = μV/G_s (μγ̇a/G_s for shear)."),
+    nodes: int = typer.Option(2562, help="Capsule mesh nodes: 162, 642, 2562 or 10242."),
+    width: float = typer.Option(2.0, help="Rectangular channel width W (along y)."),
+    depth: float = typer.Option(2.0, help="Rectangular channel depth h (along x)."),
+    max_time: float = typer.Option(40.0, help="Stop at this time (ℓ/V) if not steady."),
+    out: Path = typer.Option(Path("capsulekit-run"), help="Output folder (summary.json, final shape)."),
+) -> None:
+    """Run one capsule to its steady state and write DIR/summary.json."""
+    from capsulekit.dynamics import StopCriteria
+    from capsulekit.simulation import Simulation
+
+    if geometry not in GEOMETRIES:
+        raise typer.BadParameter(f"unknown geometry {geometry!r}; choose from {sorted(GEOMETRIES)}",
+                                 param_hint="--geometry")
+    try:
+        sim = Simulation(law=ck.get_law(law, **_parse_law_params(law_param)),
+                         flow=GEOMETRIES[geometry](width, depth), size_ratio=size_ratio,
+                         capillary_number=ca, nodes=nodes, criteria=StopCriteria(max_time=max_time))
+    except ValueError as err:
+        console.print(f"[red]error:[/red] {err}")
+        raise typer.Exit(2) from None
+    out.mkdir(parents=True, exist_ok=True)
+    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("t = {task.completed:.3f}"),
+                  TimeElapsedColumn(), console=console) as bar:
+        task = bar.add_task(f"{geometry} {law} a/ℓ={size_ratio:g} Ca={ca:g}", total=max_time)
+        result = sim.run(progress=lambda t, mesh: bar.update(task, completed=t))
+    summary = result.summary()
+    write_json_atomic(out / "summary.json", summary)
+    result.mesh.write(out / "final_shape.vtu")
+    _print_summary(summary)
+    console.print(f"wrote {out / 'summary.json'} and {out / 'final_shape.vtu'}")
+
+
+def write_json_atomic(path: Path, data: dict) -> None:
+    """Write JSON to a temporary file in the same folder, then rename it into place."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(json.dumps(data, indent=2, sort_keys=True))
+    tmp.replace(path)
+
+
+def _print_summary(summary: dict) -> None:
+    table = Table(title="steady state" if summary["steady"] else "NOT steady")
+    table.add_column("quantity")
+    table.add_column("value", justify="right")
+    for key in ("reason", "L", "Lp", "La", "a_app", "perimeter", "Lambda", "vo_over_V", "delta_p",
+                "D12", "angle_deg", "volume_drift", "area", "steps", "wall_time_s"):
+        if key in summary:
+            value = summary[key]
+            table.add_row(key, f"{value:.6g}" if isinstance(value, float) else str(value))
     console.print(table)

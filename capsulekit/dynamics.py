@@ -63,8 +63,8 @@ class StopCriteria:
         for name in ("area_tolerance", "area_window", "max_time", "max_length"):
             if not getattr(self, name) > 0:
                 raise ParameterError(f"{name} must be positive, got {getattr(self, name)!r}")
-        if not 0 <= self.min_time < self.max_time:
-            raise ParameterError("need 0 <= min_time < max_time")
+        if not self.min_time >= 0:
+            raise ParameterError(f"min_time must be non-negative, got {self.min_time!r}")
 
 
 @dataclass

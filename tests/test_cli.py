@@ -1,5 +1,6 @@
 """The ``capsulekit`` command line: help, version, law listing."""
 
+import json
 import subprocess
 import sys
 
@@ -29,3 +30,25 @@ def test_module_entry_point_runs():
     out = subprocess.run([sys.executable, "-m", "capsulekit", "--version"], capture_output=True, text=True,
                          check=True)
     assert out.stdout.strip() == f"capsulekit {ck.__version__}"
+
+
+def test_simulate_writes_a_summary(tmp_path):
+    out = tmp_path / "run"
+    result = runner.invoke(app, ["simulate", "--geometry", "shear", "--law", "sk", "--law-param", "C=2",
+                                 "--ca", "0.05", "--nodes", "162", "--max-time", "0.05", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["law_parameters"] == {"shear_modulus": 1.0, "area_ratio": 2.0}
+    assert {"steady", "reason", "D12", "angle_deg", "volume_drift", "steps"} <= set(summary)
+    assert (out / "final_shape.vtu").exists()
+
+
+def test_simulate_rejects_bad_input_clearly(tmp_path):
+    result = runner.invoke(app, ["simulate", "--geometry", "hexagonal", "--out", str(tmp_path)])
+    assert result.exit_code != 0 and "unknown geometry" in result.output
+    result = runner.invoke(app, ["simulate", "--law", "mooney", "--out", str(tmp_path)])
+    assert result.exit_code == 2 and "available" in result.output
+    result = runner.invoke(app, ["simulate", "--law-param", "C", "--out", str(tmp_path)])
+    assert result.exit_code != 0 and "NAME=VALUE" in result.output
+    result = runner.invoke(app, ["simulate", "--ca", "-1", "--out", str(tmp_path)])
+    assert result.exit_code == 2 and "capillary number must be positive" in result.output

@@ -1,0 +1,130 @@
+"""Velocity of the membrane nodes for a given capsule shape: fem load → boundary integrals.
+
+Nondimensional units (physics.md §1): lengths over ℓ (over a for unbounded shear), velocities over
+V (over γ̇a), tensions over G_s. Then the viscosity is μ̂ = Ca, and with λ = 1 (paper eq. 9–10,
+physics.md §3)
+
+    u(x) = u∞(x) + (1/Ca) ( −S_C[q](x) + S_B[φ](x) ),    S_X[f](x) = (1/8π) ∫_X G(x, y)·f(y) dS_y,
+
+where q is the membrane load (:func:`capsulekit.fem.membrane_load`) and φ solves the wall equation
+(:mod:`capsulekit.bem.wall`). In a channel the solver integrates in the frame of the capsule
+centroid: the centroid velocity v_o e_z is subtracted (paper §III C), with
+
+    v_o = (1/V) ∮_C z (u·n) dS,
+
+the exact rate of change of the volume centroid of an incompressible capsule, integrated exactly
+for the P1 velocity on flat triangles.
+
+Volume: the continuous velocity is divergence-free, but its discretisation is not exactly, so the
+P1 capsule slowly gains or loses volume (0.3 % over γ̇t = 2 at 162 nodes, decreasing as h²). With
+``volume_correction`` (default) a uniform normal velocity c n̂_i is added at every node with c
+chosen so that the exact discrete volume flux Σ_T A_T n_T·ū_T vanishes; c is reported
+(:meth:`CapsuleFlow.volume_flux_correction`) so that the correction stays visible and can be
+checked to shrink under refinement.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from capsulekit.bem.operators import single_layer_apply
+from capsulekit.bem.wall import WallSolver
+from capsulekit.fem import MembraneReference, membrane_load
+from capsulekit.geometry.channels import UndisturbedFlow
+from capsulekit.geometry.mesh import Array, SurfaceMesh
+from capsulekit.laws.base import MembraneLaw
+
+
+def volume_flux(mesh: SurfaceMesh, u: Array) -> float:
+    """dV/dt = ∮ u·n dS, exact for P1 velocities on flat triangles: Σ_T A_T n_T·(u_0 + u_1 + u_2)/3."""
+    return float(np.einsum("mc,mc->", mesh._area_vectors, u[mesh.triangles].sum(axis=1)) / 6.0)
+
+
+def centroid_velocity(mesh: SurfaceMesh, u: Array) -> Array:
+    """d/dt of the volume centroid, (1/V) ∮ x (u·n) dS, exact for P1 fields on flat triangles.
+
+    On a triangle with hats φ_k, ∫ φ_j φ_k dS = A (1 + δ_jk)/12, so
+    ∫_T x (u·n) dS = (A/12) [Σ_k x_k (u_k·n) + (Σ_k x_k)(Σ_k u_k·n)].
+    """
+    x = mesh.points[mesh.triangles]  # (m, 3, 3)
+    un = np.einsum("mkc,mc->mk", u[mesh.triangles], mesh.triangle_normals)  # (m, 3)
+    A = mesh.triangle_areas
+    integral = (np.einsum("mkc,mk->mc", x, un) + x.sum(axis=1) * un.sum(axis=1)[:, None]) * (A / 12.0)[:, None]
+    return integral.sum(axis=0) / mesh.volume
+
+
+@dataclass(frozen=True, eq=False)
+class CapsuleFlow:
+    """The velocity callable of a capsule in a flow: ``flow(points) -> (n, 3)``.
+
+    Parameters
+    ----------
+    law
+        Membrane law (its G_s sets the tension unit; use G_s = 1 for nondimensional runs).
+    reference
+        Stress-free configuration of the membrane.
+    triangles
+        Capsule connectivity, shape ``(m, 3)``.
+    undisturbed
+        u∞ (a channel with ℓ = 1 and V = 1, or simple shear with γ̇ = 1).
+    capillary_number
+        Ca = μV/G_s (channels) or μγ̇a/G_s (shear).
+    wall
+        Factored wall operator of the channel boundary, None for unbounded flow.
+    comoving
+        Subtract the centroid velocity along z (the capsule frame of paper §III C).
+    volume_correction
+        Add the uniform normal velocity that cancels the discrete volume flux (module docstring).
+    """
+
+    law: MembraneLaw
+    reference: MembraneReference
+    triangles: np.ndarray
+    undisturbed: UndisturbedFlow
+    capillary_number: float
+    wall: WallSolver | None = None
+    comoving: bool = True
+    volume_correction: bool = True
+
+    @property
+    def viscosity(self) -> float:
+        """μ̂ = Ca G_s in units where V = ℓ = 1."""
+        return self.capillary_number * self.law.shear_modulus
+
+    def mesh(self, points: Array) -> SurfaceMesh:
+        return SurfaceMesh(points, self.triangles)
+
+    def load(self, points: Array) -> Array:
+        """Membrane load q (n, 3) in units of G_s/ℓ."""
+        return membrane_load(self.law, self.reference, points)
+
+    def wall_density(self, capsule: SurfaceMesh, q: Array) -> Array:
+        """φ on the wall nodes with S_B[φ] = S_C[q] there (u_d = 0 on B)."""
+        if self.wall is None:
+            raise ValueError("unbounded flow: there is no wall density")
+        return self.wall.density(single_layer_apply(capsule, q, self.wall.mesh.points))
+
+    def lab_velocity(self, points: Array) -> Array:
+        """u = u∞ + u_d at the membrane nodes, in the laboratory (channel) frame, (n, 3)."""
+        capsule = self.mesh(points)
+        q = self.load(points)
+        u = -single_layer_apply(capsule, q)
+        if self.wall is not None:
+            u += single_layer_apply(self.wall.mesh, self.wall_density(capsule, q), points)
+        return self.undisturbed.undisturbed_velocity(points) + u / self.viscosity
+
+    def volume_flux_correction(self, mesh: SurfaceMesh, u: Array) -> float:
+        """c such that u + c n̂ has zero discrete volume flux (n̂: nodal normals)."""
+        return -volume_flux(mesh, u) / volume_flux(mesh, mesh.vertex_normals)
+
+    def __call__(self, points: Array) -> Array:
+        """Node velocities in the integration frame: lab velocity, volume-corrected, comoving."""
+        mesh = self.mesh(points)
+        u = self.lab_velocity(points)
+        if self.volume_correction:
+            u += self.volume_flux_correction(mesh, u) * mesh.vertex_normals
+        if self.comoving:
+            u[:, 2] -= centroid_velocity(mesh, u)[2]
+        return u

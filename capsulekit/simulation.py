@@ -1,0 +1,177 @@
+"""A capsule simulation: membrane law + flow geometry + solver, run to the steady state.
+
+Everything inside runs in the nondimensional units of physics.md §1: the channel is rescaled to
+ℓ = 1 and V = 1, tensions are over G_s, so the viscosity is Ca (for simple shear: lengths over a,
+velocities over γ̇a, Ca = μγ̇a/G_s). The summary reports lengths over ℓ (over a for shear).
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from capsulekit.bem.wall import wall_solver
+from capsulekit.dynamics import AdaptiveRK23, RunResult, Solver, StopCriteria
+from capsulekit.errors import ParameterError
+from capsulekit.fem import reference_configuration
+from capsulekit.flow import CapsuleFlow, centroid_velocity
+from capsulekit.geometry.channels import CircularChannel, RectangularChannel, SimpleShear, SquareChannel
+from capsulekit.geometry.mesh import SurfaceMesh
+from capsulekit.geometry.shapes import icosphere, icosphere_level
+from capsulekit.laws.base import MembraneLaw
+from capsulekit.observables import profile_observables, taylor_deformation
+
+log = logging.getLogger(__name__)
+
+Flow = SquareChannel | RectangularChannel | CircularChannel | SimpleShear
+
+_UNIT_FLOW: dict[type, Callable] = {
+    SquareChannel: lambda c: SquareChannel(),
+    RectangularChannel: lambda c: RectangularChannel(c.width / c.length_scale, c.depth / c.length_scale),
+    CircularChannel: lambda c: CircularChannel(),
+    SimpleShear: lambda c: SimpleShear(),
+}
+
+DEFAULT_NODES = 2562
+
+
+@dataclass(frozen=True)
+class Simulation:
+    """One capsule in one flow, run by one solver.
+
+    Parameters
+    ----------
+    law
+        Membrane law (``capsulekit.get_law(name, **params)``).
+    flow
+        A channel (any size: it is rescaled to ℓ = 1, V = 1) or :class:`SimpleShear`.
+    size_ratio
+        a/ℓ, radius of the stress-free spherical capsule over the channel length scale (ignored,
+        must be 1, for simple shear where lengths are over a).
+    capillary_number
+        Ca = μV/G_s (μγ̇a/G_s for shear).
+    nodes
+        Capsule mesh nodes: 162, 642, 2562 (default) or 10242 (icosahedral subdivision).
+    solver
+        Time integrator (:class:`capsulekit.dynamics.AdaptiveRK23` by default).
+    criteria
+        Steady-state and stop criteria.
+    wall_element_size, wall_half_length
+        Channel boundary mesh options over ℓ (None: the channel's defaults).
+    cache_dir
+        Where the wall factorisation is cached (None: ``$CAPSULEKIT_CACHE`` or ~/.cache/capsulekit).
+    """
+
+    law: MembraneLaw
+    flow: Flow
+    size_ratio: float
+    capillary_number: float
+    nodes: int = DEFAULT_NODES
+    solver: Solver = field(default_factory=AdaptiveRK23)
+    criteria: StopCriteria = field(default_factory=StopCriteria)
+    wall_element_size: float | None = None
+    wall_half_length: float | None = None
+    cache_dir: Path | None = None
+
+    def __post_init__(self) -> None:
+        if type(self.flow) not in _UNIT_FLOW:
+            raise ParameterError(f"unsupported flow {type(self.flow).__name__}; known: "
+                                 f"{sorted(t.__name__ for t in _UNIT_FLOW)}")
+        if not (math.isfinite(self.capillary_number) and self.capillary_number > 0):
+            raise ParameterError(f"capillary number must be positive, got {self.capillary_number!r}")
+        if not (math.isfinite(self.size_ratio) and self.size_ratio > 0):
+            raise ParameterError(f"size ratio a/ℓ must be positive, got {self.size_ratio!r}")
+        if isinstance(self.flow, SimpleShear) and self.size_ratio != 1.0:
+            raise ParameterError("in simple shear lengths are over a: size_ratio must be 1")
+        if not isinstance(self.flow, SimpleShear) and self.size_ratio >= 1.6:
+            raise ParameterError(f"a/ℓ = {self.size_ratio} leaves no lubrication film; use a/ℓ < 1.6")
+        icosphere_level(self.nodes)
+
+    @property
+    def bounded(self) -> bool:
+        return not isinstance(self.flow, SimpleShear)
+
+    def initial_mesh(self) -> SurfaceMesh:
+        """The stress-free sphere of radius a/ℓ, centred at the origin."""
+        return icosphere(icosphere_level(self.nodes), radius=self.size_ratio)
+
+    def capsule_flow(self) -> CapsuleFlow:
+        """The velocity callable (assembles or loads the wall factorisation for channels)."""
+        unit = _UNIT_FLOW[type(self.flow)](self.flow)
+        wall = None
+        if self.bounded:
+            boundary = unit.boundary_mesh(element_size=self.wall_element_size, half_length=self.wall_half_length)
+            wall = wall_solver(boundary, cache_dir=self.cache_dir)
+        mesh = self.initial_mesh()
+        return CapsuleFlow(law=self.law, reference=reference_configuration(mesh), triangles=mesh.triangles,
+                           undisturbed=unit, capillary_number=self.capillary_number, wall=wall,
+                           comoving=self.bounded)
+
+    def run(self, progress: Callable[[float, SurfaceMesh], None] | None = None) -> SimulationResult:
+        """Run to the steady state (or until the criteria say there is none)."""
+        flow = self.capsule_flow()
+        mesh = self.initial_mesh()
+        result = self.solver.run(flow, mesh, self.criteria, progress=progress)
+        return SimulationResult(self, flow, mesh, result)
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """A finished run: the final shape, its history and the summary observables."""
+
+    simulation: Simulation
+    flow: CapsuleFlow
+    initial: SurfaceMesh
+    run: RunResult
+
+    @property
+    def mesh(self) -> SurfaceMesh:
+        return self.initial.with_points(self.run.points)
+
+    def summary(self) -> dict:
+        """The observables of physics.md §5 and the run's bookkeeping, JSON-ready.
+
+        Lengths over ℓ (over a for shear), v_o over V, ΔP over μV/ℓ (additional pressure drop due
+        to the capsule, by the reciprocal theorem: ΔP Q = ∫_C u∞·q dS).
+        """
+        sim, mesh = self.simulation, self.mesh
+        a = sim.size_ratio
+        obs = profile_observables(mesh, length_scale=1.0, radius=a)
+        u = self.flow.lab_velocity(mesh.points)
+        v_o = centroid_velocity(mesh, u)
+        out: dict = {
+            "steady": bool(self.run.steady), "reason": self.run.reason,
+            "law": type(sim.law).__name__, "law_parameters": sim.law.parameters(),
+            "geometry": type(sim.flow).__name__, "size_ratio": a, "capillary_number": sim.capillary_number,
+            "nodes": mesh.n_points, **obs.as_dict(),
+            "vo_over_V": float(v_o[2]),
+            "max_node_speed_capsule_frame": float(np.linalg.norm(self.flow(mesh.points), axis=1).max()),
+            "volume_drift": mesh.volume / self.initial.volume - 1.0,
+            "area": mesh.area / self.initial.area,
+            "time": self.run.time, "steps": self.run.steps,
+            "velocity_evaluations": self.run.velocity_evaluations,
+            "wall_time_s": self.run.wall_time_s,
+        }
+        if sim.bounded:
+            out["delta_p"] = self.pressure_drop()
+        else:
+            out.update(taylor_deformation(mesh))
+        return out
+
+    def pressure_drop(self) -> float:
+        """Additional pressure drop ΔP ℓ/(μV) due to the capsule (paper eq. 7).
+
+        Reciprocal theorem between the undisturbed flow and the disturbance (which vanishes on B)
+        gives Q ΔP = ∫_C u∞·q dS with Q = V × section area; q is in G_s/ℓ, hence the 1/Ca.
+        """
+        mesh = self.mesh
+        unit = self.flow.undisturbed
+        q = self.flow.load(mesh.points)
+        flux = unit.cross_section_area * unit.mean_velocity
+        integral = float(np.einsum("ij,ij,i->", unit.undisturbed_velocity(mesh.points), q, mesh.vertex_areas))
+        return integral / flux / self.flow.capillary_number
