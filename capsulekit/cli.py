@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
 
 import typer
@@ -11,6 +12,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 import capsulekit as ck
+from capsulekit.simulation import Flow
 
 app = typer.Typer(
     name="capsulekit",
@@ -63,7 +65,7 @@ def _parse_law_params(items: list[str]) -> dict[str, float]:
     return params
 
 
-GEOMETRIES = {
+GEOMETRIES: dict[str, Callable[[float, float], Flow]] = {
     "square": lambda width, depth: ck.SquareChannel(),
     "rectangular": lambda width, depth: ck.RectangularChannel(width, depth),
     "circular": lambda width, depth: ck.CircularChannel(),

@@ -20,7 +20,13 @@ from capsulekit.dynamics import AdaptiveRK23, RunResult, Solver, StopCriteria
 from capsulekit.errors import ParameterError
 from capsulekit.fem import reference_configuration
 from capsulekit.flow import CapsuleFlow, centroid_velocity
-from capsulekit.geometry.channels import CircularChannel, RectangularChannel, SimpleShear, SquareChannel
+from capsulekit.geometry.channels import (
+    Channel,
+    CircularChannel,
+    RectangularChannel,
+    SimpleShear,
+    SquareChannel,
+)
 from capsulekit.geometry.mesh import SurfaceMesh
 from capsulekit.geometry.shapes import icosphere, icosphere_level
 from capsulekit.laws.base import MembraneLaw
@@ -171,6 +177,8 @@ class SimulationResult:
         """
         mesh = self.mesh
         unit = self.flow.undisturbed
+        if not isinstance(unit, Channel):
+            raise TypeError("the pressure drop is defined for channels only")
         q = self.flow.load(mesh.points)
         flux = unit.cross_section_area * unit.mean_velocity
         integral = float(np.einsum("ij,ij,i->", unit.undisturbed_velocity(mesh.points), q, mesh.vertex_areas))

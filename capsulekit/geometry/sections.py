@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 
 from capsulekit.errors import MeshError
-from capsulekit.geometry.mesh import Array, SurfaceMesh
+from capsulekit.geometry.mesh import Array, IntArray, SurfaceMesh
 
 
-def _edge_crossings(mesh: SurfaceMesh, axis: int, offset: float) -> tuple[Array, Array, Array]:
+def _edge_crossings(mesh: SurfaceMesh, axis: int, offset: float) -> tuple[Array, IntArray, IntArray]:
     """Crossing points of the mesh edges with the plane x[axis] = offset.
 
     Returns the crossing point of every edge that changes sign (shape ``(e, 3)``), the edge index of
