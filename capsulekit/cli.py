@@ -129,3 +129,33 @@ def _print_summary(summary: dict) -> None:
             value = summary[key]
             table.add_row(key, f"{value:.6g}" if isinstance(value, float) else str(value))
     console.print(table)
+
+
+@app.command()
+def validate(
+    cases: list[str] = typer.Argument(None, help="Validation cases to run (default: list them)."),
+    json_out: Path = typer.Option(None, "--json", help="Also write the rows to this JSON file."),
+) -> None:
+    """Run named validation cases at production resolution; print measured, reference, error."""
+    from capsulekit.validation import CASES
+
+    if not cases:
+        for name, func in CASES.items():
+            console.print(f"[bold]{name}[/bold]: {(func.__doc__ or '').splitlines()[0]}")
+        return
+    unknown = sorted(set(cases) - set(CASES))
+    if unknown:
+        raise typer.BadParameter(f"unknown case(s) {unknown}; available: {sorted(CASES)}", param_hint="CASES")
+    rows = []
+    table = Table(title="validation")
+    for column in ("case", "quantity", "measured", "reference", "rel. error", "note"):
+        table.add_column(column)
+    fmt = lambda v: "" if v is None else f"{v:.6g}" if isinstance(v, float) else str(v)  # noqa: E731
+    for name in cases:
+        for r in CASES[name]():
+            rows.append(r)
+            console.print(f"{r['case']}: {r['quantity']} = {fmt(r['measured'])} (ref {fmt(r['reference'])})")
+            table.add_row(*(fmt(r[k]) for k in ("case", "quantity", "measured", "reference", "rel_error", "note")))
+            if json_out is not None:
+                write_json_atomic(json_out, {"rows": rows})
+    console.print(table)
