@@ -106,25 +106,31 @@ class CapsuleFlow:
             raise ValueError("unbounded flow: there is no wall density")
         return self.wall.density(single_layer_apply(capsule, q, self.wall.mesh.points))
 
-    def lab_velocity(self, points: Array) -> Array:
-        """u = u∞ + u_d at the membrane nodes, in the laboratory (channel) frame, (n, 3)."""
+    def disturbance(self, points: Array, q: Array) -> Array:
+        """u_d = (1/μ)(−S_C[q] + S_B[φ]) at the membrane nodes for a load q (n, 3), lab frame."""
         capsule = self.mesh(points)
-        q = self.load(points)
         u = -single_layer_apply(capsule, q)
         if self.wall is not None:
             u += single_layer_apply(self.wall.mesh, self.wall_density(capsule, q), points)
-        return self.undisturbed.undisturbed_velocity(points) + u / self.viscosity
+        return u / self.viscosity
+
+    def lab_velocity(self, points: Array) -> Array:
+        """u = u∞ + u_d at the membrane nodes, in the laboratory (channel) frame, (n, 3)."""
+        return self.undisturbed.undisturbed_velocity(points) + self.disturbance(points, self.load(points))
 
     def volume_flux_correction(self, mesh: SurfaceMesh, u: Array) -> float:
         """c such that u + c n̂ has zero discrete volume flux (n̂: nodal normals)."""
         return -volume_flux(mesh, u) / volume_flux(mesh, mesh.vertex_normals)
 
-    def __call__(self, points: Array) -> Array:
-        """Node velocities in the integration frame: lab velocity, volume-corrected, comoving."""
-        mesh = self.mesh(points)
-        u = self.lab_velocity(points)
+    def to_frame(self, mesh: SurfaceMesh, u: Array) -> Array:
+        """Volume-corrected velocity in the integration frame (linear in u at fixed shape)."""
+        u = u.copy()
         if self.volume_correction:
             u += self.volume_flux_correction(mesh, u) * mesh.vertex_normals
         if self.comoving:
             u[:, 2] -= centroid_velocity(mesh, u)[2]
         return u
+
+    def __call__(self, points: Array) -> Array:
+        """Node velocities in the integration frame: lab velocity, volume-corrected, comoving."""
+        return self.to_frame(self.mesh(points), self.lab_velocity(points))
