@@ -51,6 +51,10 @@ class StopCriteria:
         The run stops here; ``steady`` is False then.
     max_length
         Continuous elongation is declared when the capsule length exceeds this.
+    speed_tolerance
+        Also require the largest node speed (integration frame) below this [V]; None to skip (simple
+        shear, where the membrane tank-treads at steady state). The area criterion alone is weak at
+        small Ca, where the area hardly changes while the shape still settles.
     """
 
     area_tolerance: float = 5e-4
@@ -58,6 +62,7 @@ class StopCriteria:
     min_time: float = 1.0
     max_time: float = 40.0
     max_length: float = 8.0
+    speed_tolerance: float | None = 0.02
 
     def __post_init__(self) -> None:
         for name in ("area_tolerance", "area_window", "max_time", "max_length"):
@@ -110,9 +115,11 @@ def stop_reason(history: History, criteria: StopCriteria, reference_area: float)
         times = np.asarray(history.time)
         window = np.asarray(history.area)[times >= t - criteria.area_window]
         variation = float(window.max() - window.min())
-        if variation < criteria.area_tolerance * reference_area:
+        speed = history.max_speed[-1]
+        slow = criteria.speed_tolerance is None or speed < criteria.speed_tolerance
+        if variation < criteria.area_tolerance * reference_area and slow:
             return True, (f"steady: area varied by {variation / reference_area:.2e} of the initial area "
-                          f"over the last {criteria.area_window:g} time units")
+                          f"over the last {criteria.area_window:g} time units; largest node speed {speed:.2e}")
     if t >= criteria.max_time:
         growth = history.length[-1] - np.interp(t - criteria.area_window, history.time, history.length)
         kind = "length still growing" if growth > 0 else "area still varying"

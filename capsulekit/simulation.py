@@ -10,13 +10,14 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from capsulekit.bem.wall import wall_solver
 from capsulekit.dynamics import AdaptiveRK23, RunResult, Solver, StopCriteria
+from capsulekit.rkc import RKC2
 from capsulekit.errors import ParameterError
 from capsulekit.fem import reference_configuration
 from capsulekit.flow import CapsuleFlow, centroid_velocity
@@ -64,9 +65,11 @@ class Simulation:
     nodes
         Capsule mesh nodes: 162, 642, 2562 (default) or 10242 (icosahedral subdivision).
     solver
-        Time integrator (:class:`capsulekit.dynamics.AdaptiveRK23` by default).
+        Time integrator; None picks :class:`capsulekit.rkc.RKC2` in channels (stiff, real spectrum)
+        and :class:`capsulekit.dynamics.AdaptiveRK23` in shear (rotation).
     criteria
-        Steady-state and stop criteria.
+        Steady-state and stop criteria; None gives the defaults, without the node-speed condition
+        in shear (the membrane tank-treads there).
     wall_element_size, wall_half_length
         Channel boundary mesh options over ℓ (None: the channel's defaults).
     cache_dir
@@ -78,8 +81,8 @@ class Simulation:
     size_ratio: float
     capillary_number: float
     nodes: int = DEFAULT_NODES
-    solver: Solver = field(default_factory=AdaptiveRK23)
-    criteria: StopCriteria = field(default_factory=StopCriteria)
+    solver: Solver | None = None
+    criteria: StopCriteria | None = None
     wall_element_size: float | None = None
     wall_half_length: float | None = None
     cache_dir: Path | None = None
@@ -97,6 +100,10 @@ class Simulation:
         if not isinstance(self.flow, SimpleShear) and self.size_ratio >= 1.6:
             raise ParameterError(f"a/ℓ = {self.size_ratio} leaves no lubrication film; use a/ℓ < 1.6")
         icosphere_level(self.nodes)
+        if self.solver is None:
+            object.__setattr__(self, "solver", RKC2() if self.bounded else AdaptiveRK23())
+        if self.criteria is None:
+            object.__setattr__(self, "criteria", StopCriteria() if self.bounded else StopCriteria(speed_tolerance=None))
 
     @property
     def bounded(self) -> bool:

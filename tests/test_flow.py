@@ -63,7 +63,7 @@ def test_short_shear_run_deforms_towards_the_taylor_limit():
     """162 nodes, Ca = 0.05: D12 close to (25/12) Ca, inclination below 45° (full study at
     2562 nodes: capsulekit validate shear)."""
     sim = Simulation(law=ck.get_law("nh"), flow=ck.SimpleShear(), size_ratio=1.0, capillary_number=0.05,
-                     nodes=162, criteria=StopCriteria(max_time=6.0, min_time=2.0))
+                     nodes=162, criteria=StopCriteria(max_time=6.0, min_time=2.0, speed_tolerance=None))
     summary = sim.run().summary()
     assert summary["steady"], summary["reason"]
     assert summary["D12"] == pytest.approx(25 / 12 * 0.05, rel=0.1)
