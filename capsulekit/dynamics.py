@@ -134,7 +134,18 @@ class Solver(Protocol):
             progress: Callable[[float, SurfaceMesh], None] | None = None) -> RunResult: ...
 
 
-def _finish(points, verdict, t, steps, evals, history, start) -> RunResult:
+def accept_step(history: History, mesh: SurfaceMesh, x: Array, u: Array, t: float, dt: float,
+                criteria: StopCriteria, progress: Callable[[float, SurfaceMesh], None] | None):
+    """Record an accepted step, report progress, and return the stop verdict (None: go on)."""
+    current = mesh.with_points(x)
+    history.append(t, current, u, dt)
+    if progress is not None:
+        progress(t, current)
+    return stop_reason(history, criteria, mesh.area)
+
+
+def finish_run(points, verdict, t, steps, evals, history, start) -> RunResult:
+    """The RunResult of a run that stops with ``verdict = (steady, reason)``."""
     steady, reason = verdict
     return RunResult(points=points, steady=steady, reason=reason, time=t, steps=steps,
                      velocity_evaluations=evals, history=history, wall_time_s=time.perf_counter() - start)
@@ -171,7 +182,6 @@ class AdaptiveRK23:
         start = time.perf_counter()
         x, t, dt = mesh.points.copy(), 0.0, self.first_step
         h_ref = float(mesh.edge_lengths.mean())
-        reference_area = mesh.area
         history = History()
         k1 = velocity(x)
         evals, steps, rejected = 1, 0, 0
@@ -189,13 +199,9 @@ class AdaptiveRK23:
             if ratio <= 1.0:
                 x, k1, t = x_new, k4, t + dt
                 steps += 1
-                current = mesh.with_points(x)
-                history.append(t, current, k1, dt)
-                if progress is not None:
-                    progress(t, current)
-                verdict = stop_reason(history, criteria, reference_area)
+                verdict = accept_step(history, mesh, x, k1, t, dt, criteria, progress)
                 if verdict is not None:
-                    return _finish(x, verdict, t, steps, evals, history, start)
+                    return finish_run(x, verdict, t, steps, evals, history, start)
             else:
                 rejected += 1
             factor = 0.9 * ratio ** (-1.0 / 3.0) if ratio > 0 else self.max_growth
@@ -223,7 +229,6 @@ class FixedStepEuler:
     def run(self, velocity, mesh, criteria, *, progress=None):
         start = time.perf_counter()
         x, t, steps = mesh.points.copy(), 0.0, 0
-        reference_area = mesh.area
         history = History()
         while True:
             u = velocity(x)
@@ -232,12 +237,8 @@ class FixedStepEuler:
             if steps == 0:
                 history.append(t, mesh, u, 0.0)
             x, t, steps = x + self.step * u, t + self.step, steps + 1
-            current = mesh.with_points(x)
-            history.append(t, current, u, self.step)
-            if progress is not None:
-                progress(t, current)
+            verdict = accept_step(history, mesh, x, u, t, self.step, criteria, progress)
             if self.max_steps is not None and steps >= self.max_steps:
-                return _finish(x, (False, f"stopped after {steps} fixed steps"), t, steps, steps, history, start)
-            verdict = stop_reason(history, criteria, reference_area)
+                verdict = (False, f"stopped after {steps} fixed steps")
             if verdict is not None:
-                return _finish(x, verdict, t, steps, steps, history, start)
+                return finish_run(x, verdict, t, steps, steps, history, start)

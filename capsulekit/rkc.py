@@ -22,7 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from capsulekit.dynamics import History, RunResult, StopCriteria, stop_reason
+from capsulekit.dynamics import History, RunResult, StopCriteria, accept_step, finish_run
 from capsulekit.errors import ConvergenceError
 
 DAMPING = 2.0 / 13.0  # ε of Verwer et al.: keeps the stability polynomial strictly inside (−1, 1)
@@ -143,16 +143,9 @@ class RKC2:
             if err <= 1.0:
                 x, f0, t = y, f1, t + dt
                 steps += 1
-                current = mesh.with_points(x)
-                history.append(t, current, f0, dt)
-                if progress is not None:
-                    progress(t, current)
-                verdict = stop_reason(history, criteria, mesh.area)
+                verdict = accept_step(history, mesh, x, f0, t, dt, criteria, progress)
                 if verdict is not None:
-                    steady, reason = verdict
-                    return RunResult(points=x, steady=steady, reason=reason, time=t, steps=steps,
-                                     velocity_evaluations=evals, history=history,
-                                     wall_time_s=time.perf_counter() - start)
+                    return finish_run(x, verdict, t, steps, evals, history, start)
                 if steps % self.refresh_rho == 0:
                     rho, vec, used = spectral_radius(velocity, x, f0, vec, iterations=3)
                     evals += used

@@ -29,19 +29,13 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from capsulekit.errors import MeshError
-from capsulekit.geometry.mesh import SurfaceMesh
+from capsulekit.geometry.mesh import SurfaceMesh, readonly
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 #: Triangles whose reference area is below this fraction of the mean area are rejected.
 DEGENERATE_AREA_FRACTION = 1e-12
-
-
-def _frozen(a: np.ndarray) -> np.ndarray:
-    a = np.ascontiguousarray(a)
-    a.setflags(write=False)
-    return a
 
 
 @dataclass(frozen=True, eq=False)
@@ -84,7 +78,7 @@ class MembraneReference:
         b[:, 1] = Dinv[:, 0]
         b[:, 2] = Dinv[:, 1]
         b[:, 0] = -(Dinv[:, 0] + Dinv[:, 1])
-        return _frozen(b)
+        return readonly(b)
 
     def check_points(self, points: ArrayLike) -> Array:
         """``points`` as a float ``(n, 3)`` array; :class:`~capsulekit.errors.MeshError` if its shape
@@ -143,9 +137,9 @@ def reference_configuration(mesh: SurfaceMesh) -> MembraneReference:
     Dinv[:, 0, 1] = -a / (L * b)
     Dinv[:, 1, 1] = 1.0 / b
     return MembraneReference(
-        triangles=_frozen(mesh.triangles),
-        areas=_frozen(0.5 * twice_area),
-        inverse_edge_matrices=_frozen(Dinv),
+        triangles=readonly(mesh.triangles),
+        areas=readonly(0.5 * twice_area),
+        inverse_edge_matrices=readonly(Dinv),
         n_points=mesh.n_points,
     )
 

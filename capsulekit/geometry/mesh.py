@@ -24,7 +24,8 @@ Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 
-def _frozen(a: np.ndarray) -> np.ndarray:
+def readonly(a: np.ndarray) -> np.ndarray:
+    """A contiguous, read-only view of ``a`` (for arrays held by frozen dataclasses)."""
     a = np.ascontiguousarray(a)
     a.setflags(write=False)
     return a
@@ -66,13 +67,13 @@ class SurfaceMesh:
             raise MeshError("triangle indices out of range of the points")
         if not np.all(np.isfinite(points)):
             raise MeshError("points contain NaN or infinite coordinates")
-        object.__setattr__(self, "points", _frozen(points))
-        object.__setattr__(self, "triangles", _frozen(triangles))
+        object.__setattr__(self, "points", readonly(points))
+        object.__setattr__(self, "triangles", readonly(triangles))
         if self.labels is not None:
             labels = np.asarray(self.labels, dtype=np.int64)
             if labels.shape != (len(triangles),):
                 raise MeshError(f"labels must have shape ({len(triangles)},), got {labels.shape}")
-            object.__setattr__(self, "labels", _frozen(labels))
+            object.__setattr__(self, "labels", readonly(labels))
 
     # ------------------------------------------------------------------ sizes
     @property
@@ -93,17 +94,17 @@ class SurfaceMesh:
     @cached_property
     def triangle_areas(self) -> Array:
         """Triangle areas, shape ``(m,)``."""
-        return _frozen(0.5 * np.linalg.norm(self._area_vectors, axis=1))
+        return readonly(0.5 * np.linalg.norm(self._area_vectors, axis=1))
 
     @cached_property
     def triangle_normals(self) -> Array:
         """Unit triangle normals, shape ``(m, 3)``."""
-        return _frozen(self._area_vectors / (2.0 * self.triangle_areas[:, None]))
+        return readonly(self._area_vectors / (2.0 * self.triangle_areas[:, None]))
 
     @cached_property
     def triangle_centroids(self) -> Array:
         """Triangle centroids, shape ``(m, 3)``."""
-        return _frozen(self.points[self.triangles].mean(axis=1))
+        return readonly(self.points[self.triangles].mean(axis=1))
 
     # ---------------------------------------------------------------- per node
     @cached_property
@@ -111,7 +112,7 @@ class SurfaceMesh:
         """Lumped nodal areas A_i (a third of each adjacent triangle), shape ``(n,)``."""
         a = np.zeros(self.n_points)
         np.add.at(a, self.triangles.ravel(), np.repeat(self.triangle_areas / 3.0, 3))
-        return _frozen(a)
+        return readonly(a)
 
     @cached_property
     def vertex_normals(self) -> Array:
@@ -119,7 +120,7 @@ class SurfaceMesh:
         nv = np.zeros((self.n_points, 3))
         for k in range(3):
             np.add.at(nv, self.triangles[:, k], self._area_vectors)
-        return _frozen(nv / np.linalg.norm(nv, axis=1, keepdims=True))
+        return readonly(nv / np.linalg.norm(nv, axis=1, keepdims=True))
 
     # ----------------------------------------------------------------- global
     @property
@@ -148,7 +149,7 @@ class SurfaceMesh:
         """Unique undirected edges, shape ``(e, 2)`` with ``edges[:, 0] < edges[:, 1]``."""
         t = self.triangles
         e = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
-        return _frozen(np.unique(np.sort(e, axis=1), axis=0))
+        return readonly(np.unique(np.sort(e, axis=1), axis=0))
 
     @property
     def edge_lengths(self) -> Array:
