@@ -32,7 +32,7 @@ import numpy as np
 from capsulekit.bem.operators import single_layer_apply
 from capsulekit.bem.wall import WallSolver
 from capsulekit.fem import MembraneReference, membrane_load
-from capsulekit.geometry.channels import UndisturbedFlow
+from capsulekit.geometry.channels import Channel, UndisturbedFlow
 from capsulekit.geometry.mesh import Array, SurfaceMesh
 from capsulekit.laws.base import MembraneLaw
 
@@ -134,3 +134,22 @@ class CapsuleFlow:
     def __call__(self, points: Array) -> Array:
         """Node velocities in the integration frame: lab velocity, volume-corrected, comoving."""
         return self.to_frame(self.mesh(points), self.lab_velocity(points))
+
+
+def pressure_drop(flow: CapsuleFlow, points: Array) -> float:
+    """Additional pressure drop ΔP = p(S1) − p(S2) due to the capsule, over μV/ℓ (paper eq. 7).
+
+    The reciprocal theorem between the undisturbed flow (u∞, σ∞) and the disturbance, which
+    vanishes on B, gives Q ΔP = ∫_C u∞·q dS (Q = V × section area; q, the load on the membrane,
+    is the traction jump of the disturbance). This uses only the capsule, not the wall density:
+    reading ΔP off φ on the end sections instead is polluted by the small discrete flux leak of
+    the P1 wall solve, which adds an error growing linearly with L_t (tests/test_wall.py measures
+    it and checks that its extrapolation to L_t = 0 agrees with this formula).
+    """
+    unit = flow.undisturbed
+    if not isinstance(unit, Channel):
+        raise TypeError("the pressure drop is defined for channels only")
+    mesh = flow.mesh(points)
+    q = flow.load(points)
+    integral = float(np.einsum("ij,ij,i->", unit.undisturbed_velocity(points), q, mesh.vertex_areas))
+    return integral / (unit.cross_section_area * unit.mean_velocity) / flow.capillary_number

@@ -20,7 +20,7 @@ from capsulekit.dynamics import AdaptiveRK23, RunResult, Solver, StopCriteria
 from capsulekit.rkc import RKC2
 from capsulekit.errors import ParameterError
 from capsulekit.fem import reference_configuration
-from capsulekit.flow import CapsuleFlow, centroid_velocity
+from capsulekit.flow import CapsuleFlow, centroid_velocity, pressure_drop
 from capsulekit.geometry.channels import (
     Channel,
     CircularChannel,
@@ -177,16 +177,6 @@ class SimulationResult:
         return out
 
     def pressure_drop(self) -> float:
-        """Additional pressure drop ΔP ℓ/(μV) due to the capsule (paper eq. 7).
-
-        Reciprocal theorem between the undisturbed flow and the disturbance (which vanishes on B)
-        gives Q ΔP = ∫_C u∞·q dS with Q = V × section area; q is in G_s/ℓ, hence the 1/Ca.
-        """
-        mesh = self.mesh
-        unit = self.flow.undisturbed
-        if not isinstance(unit, Channel):
-            raise TypeError("the pressure drop is defined for channels only")
-        q = self.flow.load(mesh.points)
-        flux = unit.cross_section_area * unit.mean_velocity
-        integral = float(np.einsum("ij,ij,i->", unit.undisturbed_velocity(mesh.points), q, mesh.vertex_areas))
-        return integral / flux / self.flow.capillary_number
+        """Additional pressure drop ΔP ℓ/(μV) due to the capsule (paper eq. 7), see
+        :func:`capsulekit.flow.pressure_drop`."""
+        return pressure_drop(self.flow, self.mesh.points)

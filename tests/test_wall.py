@@ -97,3 +97,37 @@ def test_result_is_independent_of_the_truncation_length():
     change_short = np.abs(values[1] - values[0]).max()
     change_long = np.abs(values[2] - values[1]).max()
     assert change_long < 0.2 * change_short
+
+
+def test_pressure_drop_by_reciprocity_matches_the_wall_density_extrapolated(tmp_path):
+    """ΔP from the reciprocal theorem (capsule load only) against the end-section pressures of the
+    wall density, p = −φ·n_out (φ is the traction of the force −q the membrane exerts): those carry
+    an error linear in L_t from the discrete flux leak of the wall solve, so they are extrapolated
+    to L_t = 0 (measured with a point-force pair: intercept −0.1288 vs reciprocal −0.1293; for this
+    capsule load, reciprocal −5.20 and intercepts −4.44, −4.96 for wall elements 0.35ℓ, 0.25ℓ over
+    L_t = 3..8ℓ: the leak shrinks as the wall is refined)."""
+    from capsulekit.flow import pressure_drop
+    from capsulekit.simulation import Simulation
+
+    lengths, drops = (3.0, 4.0, 6.0, 8.0), []
+    for half_length in lengths:
+        sim = Simulation(law=ck.get_law("nh"), flow=ck.SquareChannel(), size_ratio=0.8, capillary_number=0.1,
+                         nodes=162, wall_element_size=0.25, wall_half_length=half_length, cache_dir=tmp_path)
+        flow = sim.capsule_flow()
+        x = sim.initial_mesh().points * [0.95, 0.95, 1.1]
+        x[:, 2] -= 0.15 * (1 - (x[:, 0] ** 2 + x[:, 1] ** 2) / 0.64)  # a parachute-like rear
+        phi = flow.wall_density(flow.mesh(x), flow.load(x))
+        B = flow.wall.mesh
+        p = []
+        for label in (1, 2):
+            tri = B.labels == label
+            area = np.zeros(B.n_points)
+            np.add.at(area, B.triangles[tri].ravel(), np.repeat(B.triangle_areas[tri] / 3, 3))
+            p.append(-(phi @ B.triangle_normals[tri][0] * area).sum() / area.sum() / flow.capillary_number)
+        drops.append(p[0] - p[1])
+        reciprocal = pressure_drop(flow, x)
+    slope, intercept = np.polyfit(lengths, drops, 1)
+    # 8 %: the leak is only roughly linear in L_t at this wall resolution (4.6 % measured here,
+    # 0.3 % for the point-force pair); the sign and size of ΔP are what this test pins down
+    assert intercept == pytest.approx(reciprocal, rel=0.08)
+    assert abs(slope * lengths[-1]) > 0.1 * abs(reciprocal)  # the leak is real: extrapolation needed
