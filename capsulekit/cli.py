@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from dataclasses import replace
 from collections.abc import Callable
+from typing import cast
 from pathlib import Path
 
 import typer
@@ -88,6 +89,7 @@ def simulate(
     out: Path = typer.Option(Path("capsulekit-run"), help="Output folder (summary.json, final shape)."),
 ) -> None:
     """Run one capsule to its steady state and write DIR/summary.json."""
+    from capsulekit.dynamics import StopCriteria
     from capsulekit.simulation import Simulation
 
     if geometry not in GEOMETRIES:
@@ -97,7 +99,7 @@ def simulate(
         sim = Simulation(law=ck.get_law(law, **_parse_law_params(law_param)),
                          flow=GEOMETRIES[geometry](width, depth), size_ratio=size_ratio,
                          capillary_number=ca, nodes=nodes)
-        sim = replace(sim, criteria=replace(sim.criteria, max_time=max_time))
+        sim = replace(sim, criteria=replace(cast(StopCriteria, sim.criteria), max_time=max_time))
     except ValueError as err:
         console.print(f"[red]error:[/red] {err}")
         raise typer.Exit(2) from None

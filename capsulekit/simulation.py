@@ -10,6 +10,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable
+from typing import cast
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -129,7 +130,8 @@ class Simulation:
         """Run to the steady state (or until the criteria say there is none)."""
         flow = self.capsule_flow()
         mesh = self.initial_mesh()
-        result = self.solver.run(flow, mesh, self.criteria, progress=progress)
+        solver, criteria = cast(Solver, self.solver), cast(StopCriteria, self.criteria)  # set in __post_init__
+        result = solver.run(flow, mesh, criteria, progress=progress)
         return SimulationResult(self, flow, mesh, result)
 
 

@@ -13,13 +13,17 @@ import numpy as np
 import pytest
 from scipy.integrate import quad_vec
 
+import capsulekit as ck
 from capsulekit.bem import _numba, kernels
+from capsulekit.bem.operators import SingleLayerQuadrature, single_layer_matrix
 from capsulekit.bem.quadrature import (
     available_degrees,
     distance_to_triangle,
     duffy_rule,
     gauss_legendre,
     polar_sinh_rule,
+    subdivided_rule,
+    surface_rule,
     triangle_rule,
 )
 from capsulekit.errors import ParameterError
@@ -61,15 +65,27 @@ def test_coincident_points_give_zero_and_are_skipped_in_sums():
 
 
 @pytest.mark.parametrize("n, m", [(1, 1), (7, 13), (300, 50)])
-def test_numba_kernels_match_numpy(n, m):
+@pytest.mark.parametrize("exclusion", [0.0, 0.3])
+def test_numba_kernels_match_numpy(n, m, exclusion):
     x = RNG.normal(size=(n, 3))
     y = np.vstack([x[: min(n, m, 2)], RNG.normal(size=(m - min(n, m, 2), 3))])
     f = RNG.normal(size=(m, 3))
-    assert np.allclose(_numba.stokeslet(x, y), kernels.stokeslet(x, y), rtol=BACKEND_RTOL, atol=0)
-    ref = kernels.stokeslet_sum(x, y, f)
+    G = kernels.stokeslet(x, y, exclusion)
+    assert np.allclose(_numba.stokeslet(x, y, exclusion), G, rtol=BACKEND_RTOL, atol=0)
+    ref = kernels.stokeslet_sum(x, y, f, exclusion)
+    assert np.allclose(ref, np.einsum("nmab,mb->na", G, f), rtol=EXACT, atol=EXACT * np.abs(ref).max())
     assert np.allclose(
-        _numba.stokeslet_sum(x, y, f), ref, rtol=BACKEND_RTOL, atol=BACKEND_RTOL * np.abs(ref).max()
+        _numba.stokeslet_sum(x, y, f, exclusion),
+        ref,
+        rtol=BACKEND_RTOL,
+        atol=BACKEND_RTOL * np.abs(ref).max(),
     )
+
+
+def test_exclusion_radius_leaves_out_close_pairs_only():
+    x, y = np.zeros((1, 3)), np.array([[0.1, 0.0, 0.0], [0.0, 2.0, 0.0]])
+    G = kernels.stokeslet(x, y, exclusion_radius=0.5)
+    assert np.all(G[0, 0] == 0.0) and np.allclose(G[0, 1], kernels.stokeslet_r(-y[1]), rtol=EXACT)
 
 
 # ------------------------------------------------------------------------- regular rules
@@ -89,6 +105,33 @@ def test_gauss_rules_integrate_polynomials_of_their_degree_exactly(degree):
     errs = [abs(rule.weights @ (xi**a * eta ** (degree + 1 - a)) - factorial(a) * factorial(degree + 1 - a)
                 / factorial(degree + 3)) for a in range(degree + 2)]  # fmt: skip
     assert max(errs) > 1e-10
+
+
+@pytest.mark.parametrize("degree", [1, 2])
+def test_shared_vertex_surface_rules_integrate_polynomials_of_their_degree(degree):
+    rule = surface_rule(degree)
+    xi, eta = rule.points.T
+    assert rule.weights.sum() == pytest.approx(0.5, rel=EXACT)
+    assert np.sum(np.isclose(rule.hats(), 1.0).any(axis=1)) == 3  # a node on each vertex
+    errs = {}
+    for a in range(degree + 2):
+        for b in range(degree + 2 - a):
+            exact = factorial(a) * factorial(b) / factorial(a + b + 2)
+            errs[a + b] = max(errs.get(a + b, 0.0), abs(rule.weights @ (xi**a * eta**b) - exact) / exact)
+    assert max(e for d, e in errs.items() if d <= degree) < EXACT
+    assert errs[degree + 1] > 1e-3
+    assert surface_rule(5) is triangle_rule(5)
+
+
+def test_subdivided_rule_is_the_gauss_rule_on_similar_sub_triangles():
+    for levels in (1, 2):
+        rule = subdivided_rule(8, levels)
+        assert rule.n_points == 16 * 4**levels and rule.weights.sum() == pytest.approx(0.5, rel=EXACT)
+        xi, eta = rule.points.T
+        assert np.all(xi > 0) and np.all(eta > 0) and np.all(xi + eta < 1)
+        for a, b in [(8, 0), (3, 5), (0, 0)]:
+            exact = factorial(a) * factorial(b) / factorial(a + b + 2)
+            assert rule.weights @ (xi**a * eta**b) == pytest.approx(exact, rel=1e-12)
 
 
 def test_rule_lookup_picks_the_cheapest_sufficient_rule():
@@ -172,7 +215,7 @@ def test_semi_analytic_reference_matches_a_regular_rule_far_away():
 
 
 # ------------------------------------------------------------------- singular: Duffy rule
-DUFFY_TOL = {(1, 4): 2e-4, (2, 8): 2e-8, (2, 12): 2e-12}  # measured 1.1e-4, 9.0e-9, 7.1e-13
+DUFFY_TOL = {(1, 4): 2e-4, (1, 8): 2e-8, (2, 8): 2e-8, (2, 12): 2e-12}  # measured 1.1e-4, 9e-9, 9e-9, 7e-13
 
 
 @pytest.mark.parametrize("sizes", sorted(DUFFY_TOL))
@@ -251,20 +294,57 @@ def test_one_more_point_per_decade_keeps_the_polar_rule_accurate_in_very_thin_fi
         assert np.abs(m - ref).max() / np.abs(ref).max() < 3e-6  # measured ≤ 1.4e-6
 
 
-def test_numba_polar_moments_match_the_numpy_rule():
+# the rule the operator picks for each pair, end to end: a mesh of one triangle, targets above the
+# feet at heights D/h from 0.75 (the mid Gauss rule) through the subdivided rules (0.4, 0.2) and the
+# polar rule (0.05 down to 1e-13) to the triangle itself (polar rule, or Duffy on a vertex)
+OPERATOR_HEIGHTS = [0.75, -0.4, 0.2, -0.05, 1e-3, -1e-7, 1e-13, 0.0]
+OPERATOR_TOL = 2e-5  # relative to the largest moment of the pair; measured 9.9e-6 (at D/h = 0.75)
+
+
+@pytest.fixture(scope="module")
+def operator_references():
+    h = max(np.linalg.norm(TRIANGLE - np.roll(TRIANGLE, 1, axis=0), axis=1))
+    x = np.array([FOOTS[f] + d * h * _NORMAL for f in FOOTS for d in OPERATOR_HEIGHTS])
+    return x, np.array([semi_analytic_moments(p, TRIANGLE) for p in x])
+
+
+@pytest.mark.parametrize("backend", ["numba", "numpy"])
+def test_operator_rules_are_accurate_at_every_distance(backend, operator_references):
+    x, ref = operator_references
+    mesh = ck.SurfaceMesh(TRIANGLE, [[0, 1, 2]])
+    A = single_layer_matrix(mesh, x, backend=backend) * 8 * np.pi  # (3n, 9): the moments
+    got = A.reshape(len(x), 3, 3, 3).transpose(0, 2, 1, 3)  # (target, node, a, b)
+    err = np.abs(got - ref).max(axis=(1, 2, 3)) / np.abs(ref).max(axis=(1, 2, 3))
+    assert err.max() < OPERATOR_TOL, (x[np.argmax(err)], err.max())
+    # and the polar rule sizes behind it: one more radial point per decade below D/h = 0.3
+    n_radial, n_angular = SingleLayerQuadrature().polar_points([0.5, 0.2, 0.05, 1e-3, 1e-13, 0.0])
+    assert list(n_radial) == [5, 6, 6, 8, 17, 7] and list(n_angular) == [4, 4, 6, 8, 17, 7]
+
+
+@pytest.mark.parametrize("sizes", [(8, 8), (6, 4)])
+def test_numba_polar_moments_match_the_numpy_rule(sizes):
     P = 64
     v = TRIANGLE[None] + 0.2 * RNG.normal(size=(P, 3, 3))
     x = v.mean(axis=1) + RNG.normal(size=(P, 3)) * np.logspace(-6, 0, P)[:, None]
     x[:4] = v[:4, 0]  # targets on a vertex
-    ref = np.array(
-        [
-            rule_moments(x[p], v[p], *(a[0] for a in polar_sinh_rule(x[p : p + 1], v[p : p + 1])))
-            for p in range(P)
-        ]
-    )
-    got = _numba.polar_moments(x, v, n_radial=8, n_angular=8)
+    nr, na = sizes
+    rules = [polar_sinh_rule(x[p : p + 1], v[p : p + 1], n_radial=nr, n_angular=na) for p in range(P)]
+    ref = np.array([rule_moments(x[p], v[p], pts[0], w[0]) for p, (pts, w) in enumerate(rules)])
+    got = _numba.polar_moments(x, v, n_radial=nr, n_angular=na)
     scale = np.abs(ref).max(axis=(1, 2, 3))[:, None, None, None]
     assert np.all(np.abs(got - ref) <= 1e-12 * scale)
+    # the fixed-rule moments, one rule for all pairs and one rule per pair (targets at D ~ h: the
+    # rounding of a regular rule's terms near a target would swamp the comparison)
+    x = v.mean(axis=1) + 0.5 * RNG.normal(size=(P, 3))
+    r = subdivided_rule(8, 1)
+    ref = np.array([rule_moments(x[p], v[p], r.points, r.weights) for p in range(P)])
+    scale = np.abs(ref).max()
+    assert np.allclose(
+        _numba.pair_moments(x, v, r.points[None], r.weights[None]), ref, rtol=0, atol=1e-12 * scale
+    )
+    pts, w = np.stack([a[0][0] for a in rules]), np.stack([a[1][0] for a in rules])
+    ref = np.array([rule_moments(x[p], v[p], pts[p], w[p]) for p in range(P)])
+    assert np.allclose(_numba.pair_moments(x, v, pts, w), ref, rtol=0, atol=1e-12 * np.abs(ref).max())
 
 
 def test_distance_to_triangle():

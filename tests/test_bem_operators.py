@@ -5,7 +5,12 @@ import numpy as np
 import pytest
 
 import capsulekit as ck
-from capsulekit.bem.operators import SingleLayerQuadrature, single_layer_apply, single_layer_matrix
+from capsulekit.bem.operators import (
+    SingleLayerQuadrature,
+    single_layer_apply,
+    single_layer_matrix,
+    single_layer_operator,
+)
 from capsulekit.errors import ParameterError
 
 BACKEND_RTOL = 1e-10  # numba vs numpy operators, relative to the largest entry
@@ -92,17 +97,95 @@ def test_velocity_near_the_sphere_needs_the_near_field_rules(side, sphere_target
     assert errors[0.5, False] == pytest.approx(errors[0.5, True], rel=1e-3)
 
 
+def smooth_density(x):
+    return np.c_[1 + x[:, 0] * x[:, 1], np.cos(x[:, 2]), x[:, 0] ** 2 - 0.5 * x[:, 2]]
+
+
+# a much finer quadrature everywhere (a reference, 100x slower), and the degree-5 surface rule
+# with the default special pairs (about 1e-7 of the velocity, twice as slow as the default)
+FINE = SingleLayerQuadrature(
+    far_degree=8, mid_radius=6.0, near_distance=1.5, subdivisions=3, near_points=12,
+    near_angular_points=12, singular_points=(3, 16),
+)  # fmt: skip
+ACCURATE = SingleLayerQuadrature(far_degree=5)
+# the default's quadrature error, relative to the largest velocity, is that of the degree-3 surface
+# rule on the pairs beyond mid_radius: measured 1.3e-5 (level 2) and 4.3e-6 (level 3) for a smooth
+# density, 1.1e-4 and 8.9e-5 for a random one (nodal values without any smoothness, the worst
+# case); the O(h²) discretisation error is 1.6e-2 and 4.1e-3
+SMOOTH_TOL = {2: 3e-5, 3: 1e-5}
+ROUGH_TOL = 2e-4
+
+
 def test_near_field_quadrature_error_is_far_below_the_discretisation_error():
-    # same mesh, same density: default rules against much finer ones, self-interaction
+    # same mesh, same density: the default and the accurate rules against much finer ones
     mesh = ck.icosphere(2)
-    x = mesh.points
-    f = np.c_[1 + x[:, 0] * x[:, 1], np.cos(x[:, 2]), x[:, 0] ** 2]
-    fine = SingleLayerQuadrature(
-        far_degree=8, mid_radius=6.0, near_radius=4.0, near_points=14, singular_points=(3, 16)
-    )
-    ref = single_layer_apply(mesh, f, quadrature=fine)
+    f = smooth_density(mesh.points)
+    ref = single_layer_apply(mesh, f, quadrature=FINE)
+    scale = np.abs(ref).max()
+    assert np.abs(single_layer_apply(mesh, f, quadrature=ACCURATE) - ref).max() / scale < 1e-6  # 1.4e-7
+    assert np.abs(single_layer_apply(mesh, f) - ref).max() / scale < SMOOTH_TOL[2]
+
+
+@pytest.mark.parametrize("density", ["smooth", "random"])
+def test_fast_self_interaction_against_the_accurate_one_on_a_finer_sphere(density):
+    mesh = ck.icosphere(3)
+    f = smooth_density(mesh.points) if density == "smooth" else np.random.default_rng(5).normal(size=(642, 3))
+    ref = single_layer_apply(mesh, f, quadrature=ACCURATE)
     err = np.abs(single_layer_apply(mesh, f) - ref).max() / np.abs(ref).max()
-    assert err < 1e-6  # measured 7e-9 (9e-8 for a random density)
+    assert err < (SMOOTH_TOL[3] if density == "smooth" else ROUGH_TOL)
+
+
+@pytest.fixture(scope="module")
+def thin_film():
+    """A level-3 capsule (volume of a sphere of radius 1.05) squeezed into the unit square channel
+    with a lubrication film of 0.02 at the walls (a tenth of the wall element size), and the wall."""
+    capsule = ck.icosphere(3)
+    p = capsule.points.copy()
+    p[:, :2] *= 0.98
+    p[:, 2] *= 1.05**3 / 0.98**2
+    wall = ck.SquareChannel().boundary_mesh(half_length=3.0)
+    return capsule.with_points(p), wall
+
+
+@pytest.mark.parametrize("direction", ["capsule->wall", "wall->capsule"])
+def test_fast_capsule_wall_interaction_in_a_thin_film(direction, thin_film):
+    capsule, wall = thin_film
+    source, targets = (capsule, wall.points) if direction == "capsule->wall" else (wall, capsule.points)
+    f = smooth_density(source.points) * np.exp(-(source.points[:, 2:3] ** 2))
+    ref = single_layer_apply(source, f, targets, quadrature=FINE)
+    scale = np.abs(ref).max()
+    # measured 7.1e-8 and 9.9e-8 (accurate), 8.0e-6 and 7.5e-6 (default)
+    assert np.abs(single_layer_apply(source, f, targets, quadrature=ACCURATE) - ref).max() / scale < 1e-6
+    assert np.abs(single_layer_apply(source, f, targets) - ref).max() / scale < 2e-5
+
+
+def test_prepared_operator_gives_the_functional_results():
+    capsule, wall = ck.icosphere(2), ck.SquareChannel().boundary_mesh(element_size=0.4, half_length=2.0)
+    rng = np.random.default_rng(3)
+    S = single_layer_operator(wall, capsule.points * 0.95, viscosity=VISCOSITY)
+    assert S.shape == (3 * capsule.n_points, 3 * wall.n_points)
+    for _ in range(2):  # the same prepared pairs for several densities
+        f = rng.normal(size=(wall.n_points, 3))
+        assert np.array_equal(S(f), single_layer_apply(wall, f, capsule.points * 0.95, viscosity=VISCOSITY))
+    A = single_layer_matrix(wall, capsule.points * 0.95, viscosity=VISCOSITY)
+    assert np.allclose(S.matrix(), A, rtol=0, atol=1e-14 * np.abs(A).max())
+    with pytest.raises(ParameterError, match="density"):
+        S(np.zeros((3, 3)))
+
+
+def test_targets_on_surface_rule_nodes_are_handled_exactly():
+    # a target on (or within rounding of) a node of the surface rule — a triangle centroid — sees
+    # that node left out of the point sum and out of the subtracted share alike: a finite, continuous
+    # velocity, whatever the rounding of the target
+    mesh = ck.icosphere(2)
+    f = smooth_density(mesh.points)
+    c = mesh.points[mesh.triangles].sum(axis=1) / 3.0  # rounds differently from the rule's centroid
+    n = mesh.triangle_normals
+    u = {d: single_layer_apply(mesh, f, c + d * n) for d in (0.0, 1e-15, -1e-13, 1e-9)}
+    assert all(np.all(np.isfinite(v)) for v in u.values())
+    scale = np.abs(u[0.0]).max()
+    for d in (1e-15, -1e-13, 1e-9):
+        assert np.abs(u[d] - u[0.0]).max() < 1e-7 * scale
 
 
 # ------------------------------------------------------------------- the normal null vector
@@ -174,6 +257,30 @@ def test_numba_matrix_matches_numpy(targets):
     assert np.allclose(u["numpy"], ref, rtol=0, atol=APPLY_RTOL * np.abs(ref).max())
 
 
+def test_numba_pair_search_and_classification_match_numpy():
+    from capsulekit.bem import _numba
+    from capsulekit.bem.operators import _geometry, _numpy_ball_pairs, _numpy_classify
+
+    wall = ck.SquareChannel().boundary_mesh(element_size=0.3, half_length=2.0)  # graded sizes
+    x = 0.97 * ck.icosphere(2).points
+    h, _ = _geometry(wall)
+    pairs = {}
+    for name, search in (("numba", _numba.ball_pairs), ("numpy", _numpy_ball_pairs)):
+        rows, balls = search(x, wall.triangle_centroids, 2.0 * h)
+        order = np.lexsort((balls, rows))
+        pairs[name] = rows[order], balls[order]
+    assert all(np.array_equal(a, b) for a, b in zip(pairs["numba"], pairs["numpy"], strict=True))
+    rows, elements = pairs["numpy"]
+    node = np.full(len(x), -1)
+    node[:3] = wall.triangles[elements[np.searchsorted(rows, [0, 1, 2])], 0]  # three targets on nodes
+    x = x.copy()
+    x[:3] = wall.points[node[:3]]
+    args = (x, wall.points, wall.triangles, rows, elements, node, h, wall.triangle_centroids, 1.5, 0.75, 2)
+    (k1, r1), (k2, r2) = _numba.classify(*args), _numpy_classify(*args)
+    assert np.array_equal(k1, k2) and np.allclose(r1, r2, rtol=1e-12, atol=0)
+    assert set(np.unique(k1)) >= {-1, 0, 3, 4, 5, 6}  # every kind: dropped, Duffy, polar, 3 Gauss levels
+
+
 def test_bad_arguments_raise_parameter_errors():
     mesh = ck.icosphere(0)
     with pytest.raises(ParameterError, match="backend"):
@@ -182,5 +289,7 @@ def test_bad_arguments_raise_parameter_errors():
         single_layer_apply(mesh, np.zeros((3, 3)))
     with pytest.raises(ParameterError, match="viscosity"):
         single_layer_matrix(mesh, viscosity=0.0)
-    with pytest.raises(ParameterError, match="near_radius"):
-        SingleLayerQuadrature(near_radius=4.0, mid_radius=3.0)
+    with pytest.raises(ParameterError, match="subdivisions"):
+        SingleLayerQuadrature(subdivisions=-1)
+    with pytest.raises(ParameterError, match="near_points"):
+        SingleLayerQuadrature(near_points=0)

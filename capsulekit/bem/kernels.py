@@ -10,10 +10,12 @@ Singularity Methods for Linearized Viscous Flow*, eq. (2.2.8), without the ``1/8
 so that the velocity of a point force ``F`` at ``y`` is ``u(x) = G(x − y)·F / (8πμ)``.
 
 **Coincident points.** ``G`` is singular at ``r = 0``. These functions return ``G = 0`` there
-(``stokeslet``) and leave such terms out of sums (``stokeslet_sum``): exactly ``r == 0``,
-no tolerance. This is the value a quadrature sum needs when a target happens to sit on a quadrature
-node of a regular rule, and it is what the point-force convention of regularised methods uses; the
-singular integrals themselves are handled by the quadrature (``capsulekit.bem.quadrature``).
+(``stokeslet``) and leave such terms out of sums (``stokeslet_sum``): by default exactly
+``r == 0``, no tolerance; with ``exclusion_radius = δ > 0`` every pair with ``|r| ≤ δ``. This is
+the value a quadrature sum needs when a target happens to sit on (or, for δ > 0, within rounding
+of) a quadrature node of a regular rule; the singular integrals themselves are handled by the
+quadrature (``capsulekit.bem.quadrature``), and the operators subtract the excluded terms with the
+same δ, so that nothing depends on its value.
 
 The Numba backend ``capsulekit.bem._numba`` has the same signatures and is tested against these.
 """
@@ -28,18 +30,20 @@ Array = NDArray[np.float64]
 __all__ = ["stokeslet", "stokeslet_r", "stokeslet_sum"]
 
 
-def stokeslet_r(r: ArrayLike) -> Array:
+def stokeslet_r(r: ArrayLike, exclusion_radius: float = 0.0) -> Array:
     """Stokeslet as a function of the separation ``r = x − y``.
 
     Parameters
     ----------
     r
         Separations, shape ``(..., 3)`` [length].
+    exclusion_radius
+        ``δ``: ``G = 0`` where ``|r| ≤ δ`` (only ``r == 0`` for the default 0).
 
     Returns
     -------
     Array
-        ``G(r)``, shape ``(..., 3, 3)`` [1/length]; zero where ``r == 0``.
+        ``G(r)``, shape ``(..., 3, 3)`` [1/length]; zero where ``|r| ≤ δ``.
 
     Examples
     --------
@@ -48,7 +52,7 @@ def stokeslet_r(r: ArrayLike) -> Array:
     """
     r = np.asarray(r, dtype=float)
     r2 = np.einsum("...i,...i->...", r, r)
-    zero = r2 == 0.0
+    zero = r2 <= exclusion_radius**2
     inv = np.where(zero, 0.0, 1.0 / np.sqrt(np.where(zero, 1.0, r2)))
     inv3 = inv**3
     G = r[..., :, None] * r[..., None, :] * inv3[..., None, None]
@@ -56,7 +60,7 @@ def stokeslet_r(r: ArrayLike) -> Array:
     return G
 
 
-def stokeslet(x: ArrayLike, y: ArrayLike) -> Array:
+def stokeslet(x: ArrayLike, y: ArrayLike, exclusion_radius: float = 0.0) -> Array:
     """Stokeslet between every target and every source point.
 
     Parameters
@@ -65,6 +69,8 @@ def stokeslet(x: ArrayLike, y: ArrayLike) -> Array:
         Targets, shape ``(n, 3)``.
     y
         Sources, shape ``(m, 3)``.
+    exclusion_radius
+        ``δ``: ``G = 0`` for ``|x_i − y_j| ≤ δ`` (coincident points only for the default 0).
 
     Returns
     -------
@@ -79,14 +85,17 @@ def stokeslet(x: ArrayLike, y: ArrayLike) -> Array:
     """
     x = np.atleast_2d(np.asarray(x, dtype=float))
     y = np.atleast_2d(np.asarray(y, dtype=float))
-    return stokeslet_r(x[:, None, :] - y[None, :, :])
+    return stokeslet_r(x[:, None, :] - y[None, :, :], exclusion_radius)
 
 
-def stokeslet_sum(targets: ArrayLike, sources: ArrayLike, forces: ArrayLike) -> Array:
+def stokeslet_sum(
+    targets: ArrayLike, sources: ArrayLike, forces: ArrayLike, exclusion_radius: float = 0.0
+) -> Array:
     """Sum of point-force velocities ``u_i = Σ_j G(x_i − y_j)·f_j`` (no ``1/8πμ``).
 
-    Terms with ``x_i == y_j`` exactly are left out. The sum is evaluated in blocks of targets so
-    that the memory stays bounded (about 16 MB of temporaries).
+    Terms with ``|x_i − y_j| ≤ exclusion_radius`` are left out (``x_i == y_j`` exactly for the
+    default 0). The sum is evaluated in blocks of targets so that the memory stays bounded (about
+    16 MB of temporaries).
 
     Parameters
     ----------
@@ -96,6 +105,8 @@ def stokeslet_sum(targets: ArrayLike, sources: ArrayLike, forces: ArrayLike) -> 
         ``y``, shape ``(m, 3)``.
     forces
         Weighted forces ``f_j`` (quadrature weight times density), shape ``(m, 3)``.
+    exclusion_radius
+        ``δ`` [length].
 
     Returns
     -------
@@ -110,7 +121,7 @@ def stokeslet_sum(targets: ArrayLike, sources: ArrayLike, forces: ArrayLike) -> 
     for lo in range(0, len(x), block):
         r = x[lo : lo + block, None, :] - y[None, :, :]
         r2 = np.einsum("nmi,nmi->nm", r, r)
-        zero = r2 == 0.0
+        zero = r2 <= exclusion_radius**2
         inv = np.where(zero, 0.0, 1.0 / np.sqrt(np.where(zero, 1.0, r2)))
         rf = np.einsum("nmi,mi->nm", r, f)
         out[lo : lo + block] = inv @ f + np.einsum("nm,nmi->ni", rf * inv**3, r)

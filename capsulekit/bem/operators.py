@@ -11,31 +11,58 @@ functions. The operator carries **no sign**: physics.md §3 writes the disturban
 ``u_d = −S q + S_B φ`` (``q``: membrane load on the capsule ``C``, ``φ``: wall density on ``B``),
 and the callers apply those signs.
 
-Quadrature, chosen per (target, triangle) pair from ``η = |x − c_e| / h_e`` (centroid distance
-over the triangle diameter), see :class:`SingleLayerQuadrature`:
+**Surface rule plus corrections.** Every (target, triangle) pair is first integrated by one
+*surface rule* (:func:`~.quadrature.surface_rule`; by default the degree-3 vertex–midpoint–centroid
+rule, ``3A/60`` at each vertex, ``8A/60`` at each edge midpoint, ``27A/60`` at the centroid). Its
+vertex and edge nodes are shared by the triangles around them, so the whole surface is
+``N + E + m ≈ 3m`` point forces (``E`` edges) and the far field is one point sum,
+``Σ_s G(x − y_s)·F_s``. Each *special* pair — the target is a vertex of the triangle, or
+``η = |x − c_e| / h_e < mid_radius`` (centroid distance over the triangle diameter ``h_e``) — then
+adds its accurate moments and subtracts what the surface rule gave it, so that its own rule
+replaces the surface rule exactly. That rule, by the distance ``D`` from the target to the
+triangle (see :class:`SingleLayerQuadrature`):
 
 - the target is a vertex of the triangle (self-interaction, ``targets=None``): Duffy rule, exact in
   the radial direction and geometric in the angular one (:func:`~.quadrature.duffy_rule`);
-- ``η < near_radius``: polar rule with sinh transformations about the nearest point of the
-  triangle (:func:`~.quadrature.polar_sinh_rule`): the capsule–wall lubrication films;
-- ``near_radius ≤ η < mid_radius``: the degree-8 Gauss rule; otherwise the degree-5 rule.
+- ``D/h_e ≥ near_distance``: the degree-8 Gauss rule;
+- ``2^l D/h_e ≥ near_distance`` for ``l = 1`` or 2: the same rule on each of the ``4^l`` similar
+  sub-triangles of ``l`` midpoint subdivisions (:func:`~.quadrature.subdivided_rule`);
+- closer (the capsule–wall lubrication films): polar rule with sinh transformations about the
+  nearest point of the triangle (:func:`~.quadrature.polar_sinh_rule`), one more radial point
+  per decade of ``D/h`` below 0.3.
 
-The special pairs are found with k-d trees (a target within 1e−10 h_min of a source node counts as
-that node, so ``targets=mesh.points`` and ``targets=None`` give the same operator), integrated by
-their rule, and left out of the regular loops (vectorised over elements, loop over quadrature
-points and local nodes): a target never meets a regular node of its own triangle. Accuracy per
-pair, relative to its largest moment: about ``1e−6`` at the tier boundaries, below ``3e−6`` for
-targets at any distance ``D/h ≥ 1e−10`` from a triangle (the polar rule gains one point per
-direction per decade of ``D/h`` below 1e−3), ``1e−8`` for the Duffy rule. On a sphere the
-operator's quadrature error is ``1e−8`` to ``1e−7`` while the P1 discretisation error is ``O(h²)``
-(``1e−3`` of the velocity at 2562 nodes): the latter dominates.
+A target within ``1e−10`` of the smallest edge of a source node counts as that node (so
+``targets=mesh.points`` and ``targets=None`` give the same operator). Surface-rule points within
+``1e−8`` of the smallest edge of a target are left out of the point sum and of the subtracted share
+alike (such pairs are always special), so that nothing is divided by a rounding error: a target
+on a triangle centroid is as accurate as any other.
+
+Accuracy, measured in the tests against independent references. Per special pair, relative to
+its largest moment: ``≤ 1e−5`` at every distance from 0.75 h down to the triangle (semi-analytic
+reference; Duffy ``1e−8``). The surface rule's error on a pair beyond ``mid_radius`` is
+``O((h/r)³)`` of it for a P1 density. Summed, relative to the largest velocity: ``1e−5`` (162
+nodes) to ``3e−6`` (2562) on a sphere for a smooth density, ``1e−5`` in the capsule–wall applies
+with a ``0.02 ℓ`` film, and ``1e−4`` for a random density (nodal values with no smoothness at all,
+the worst case; the velocity of a squeezed capsule in a channel, membrane load and wall solve
+included, moved by ``4e−5`` to ``7e−5`` of its largest value). The P1 discretisation error is
+``O(h²)`` (``1e−3`` of the velocity at 2562 nodes) and dominates.
+``SingleLayerQuadrature(far_degree=5)`` (the 7-point Radon rule on every triangle, as in the
+first version) brings the total to ``1e−7`` (``2e−6`` for a random density) for 1.5–1.9 times
+the cost; ``far_degree=2`` (the vertex–centroid rule, ``N + m`` points) is 1.3–1.7 times cheaper
+but ``5e−4`` for a random density.
+
+Cost of an apply: one point sum over ``n (N + E + m)`` pairs (compiled, vectorised: 2562 targets
+and 15362 sources in about 20 ms on two cores) plus ``O(n)`` special pairs (``docs/benchmarks.md``).
+For several densities on the same geometry, :func:`single_layer_operator` prepares the special
+pairs once.
 """
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Callable
-from dataclasses import dataclass
-from functools import partial
+from dataclasses import dataclass, field
+from functools import cache
 from types import SimpleNamespace
 
 import numpy as np
@@ -44,108 +71,136 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
 from capsulekit.bem import kernels
-from capsulekit.bem.quadrature import distance_to_triangle, duffy_rule, polar_sinh_rule, triangle_rule
+from capsulekit.bem.quadrature import (
+    distance_to_triangle,
+    duffy_rule,
+    polar_sinh_rule,
+    subdivided_rule,
+    surface_rule,
+)
 from capsulekit.errors import ParameterError
 from capsulekit.geometry.mesh import SurfaceMesh
 
 Array = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
-__all__ = ["SingleLayerQuadrature", "single_layer_apply", "single_layer_matrix"]
+__all__ = [
+    "SingleLayerOperator",
+    "SingleLayerQuadrature",
+    "single_layer_apply",
+    "single_layer_matrix",
+    "single_layer_operator",
+]
 
 _BLOCK = 2**21  # entries per temporary block in the NumPy loops (16 MB of float64)
+_NODE_TOLERANCE = 1e-10  # a target this close to a node (over the smallest edge) is that node
+_EXCLUSION = 1e-8  # surface-rule points this close to a target (same unit) are left out
+_POLAR_REFERENCE = 0.3  # D/h from which the polar rule uses near_points; one more per decade below
+_ON_TRIANGLE = 3e-3  # the D/h whose polar points a target on the triangle (D = 0) gets
+_ANGULAR_LIMITED = 0.1  # D/h from which the polar rule needs only near_angular_points
+_POLAR, _GAUSS = 3, 4  # pair kinds (0, 1, 2: Duffy with the target at that vertex), as in _numba
 
 
 @dataclass(frozen=True)
 class SingleLayerQuadrature:
-    """How each (target, triangle) pair is integrated, by ``η = |x − c_e| / h_e``.
+    """How each (target, triangle) pair is integrated (module docstring: rule plus corrections).
 
     Parameters
     ----------
     far_degree
-        Degree of the symmetric Gauss rule for ``η ≥ mid_radius`` (7 points; ``2e−6`` relative
-        error per pair at ``η = 3``).
+        Degree of the surface rule (:func:`~.quadrature.surface_rule`) used for every pair that
+        is not special: 3 is the vertex–midpoint–centroid rule (``N + E + m ≈ 3m`` points on the
+        surface), 2 the vertex–centroid rule (``N + m``), 5 the 7-point Radon rule of the first
+        version (``7m``).
     mid_degree
-        Degree of the rule for ``near_radius ≤ η < mid_radius`` (16 points; ``6e−7`` at ``η = 1.5``).
-    mid_radius, near_radius
-        Tier boundaries in units of the triangle diameter ``h_e``.
+        Degree of the Gauss rule of the special pairs at ``D/h ≥ near_distance`` (16 points;
+        ``1e−5`` relative error per pair at ``D/h = 0.75``, ``1e−6`` at 1, where ``D`` is the
+        distance from the target to the triangle and ``h`` its diameter).
+    mid_radius
+        Pairs with ``η = |x − c_e| / h_e < mid_radius`` (centroid distance over the triangle
+        diameter) are special: integrated by their own rule instead of the surface rule.
+    near_distance
+        Special pairs with ``D/h ≥ near_distance`` use the mid rule.
+    subdivisions
+        Closer pairs with ``2^l D/h ≥ near_distance`` for some ``l ≤ subdivisions`` use the mid
+        rule on the triangle split ``l`` times into four similar ones (:func:`~.quadrature.
+        subdivided_rule`: 64 nodes at ``l = 1``, 256 at 2); the polar sinh rule below.
     near_points
-        Gauss–Legendre points per direction of the polar sinh rule (``η < near_radius``):
-        ``6 near_points²`` nodes per pair.
+        Radial Gauss–Legendre points of the polar rule at ``D/h ≥ 0.3``, one more per decade
+        below (at most 12 more; a target on the triangle, ``D = 0``, counts as ``D/h = 3e−3``):
+        5 keeps the error per pair ``≤ 1.6e−5`` at every ``D/h``.
+    near_angular_points
+        Angular points of the polar rule at ``D/h ≥ 0.1``, where the radial direction limits the
+        accuracy; below, as many as radial ones. Each of the six sub-triangles gets
+        ``n_radial n_angular`` nodes.
     singular_points
         ``(n_radial, n_angular)`` of the Duffy rule; P1 densities are integrated exactly in the
         radial direction from ``n_radial = 1``.
+
+    Examples
+    --------
+    Accurate to ``1e−7`` of the velocity rather than ``1e−5``, for 1.5–1.9 times the cost:
+
+    >>> accurate = SingleLayerQuadrature(far_degree=5)
     """
 
-    far_degree: int = 5
+    far_degree: int = 3
     mid_degree: int = 8
-    mid_radius: float = 3.0
-    near_radius: float = 1.5
-    near_points: int = 8
-    singular_points: tuple[int, int] = (2, 8)
+    mid_radius: float = 2.0
+    near_distance: float = 0.75
+    subdivisions: int = 2
+    near_points: int = 5
+    near_angular_points: int = 4
+    singular_points: tuple[int, int] = (1, 8)
 
     def __post_init__(self) -> None:
-        if not 0.0 <= self.near_radius <= self.mid_radius:
-            raise ParameterError(
-                f"need 0 <= near_radius <= mid_radius, got {self.near_radius}, {self.mid_radius}"
-            )
+        if not self.mid_radius >= 0.0:
+            raise ParameterError(f"need mid_radius >= 0, got {self.mid_radius}")
+        if not self.near_distance >= 0.0:
+            raise ParameterError(f"need near_distance >= 0, got {self.near_distance}")
+        if self.subdivisions < 0:
+            raise ParameterError(f"need subdivisions >= 0, got {self.subdivisions}")
+        if self.near_points < 1 or self.near_angular_points < 1:
+            raise ParameterError(f"need near_points, near_angular_points >= 1, got {self.near_points}, "
+                                 f"{self.near_angular_points}")  # fmt: skip
+
+    def polar_points(self, ratio: ArrayLike) -> tuple[IntArray, IntArray]:
+        """Radial and angular polar points for targets at ``D/h = ratio``, each shaped as ratio."""
+        ratio = np.asarray(ratio, dtype=float)
+        ratio = np.where(ratio > 0.0, ratio, _ON_TRIANGLE)
+        extra = np.clip(np.ceil(np.log10(_POLAR_REFERENCE / ratio)), 0, 12).astype(np.int64)
+        n_radial = self.near_points + extra
+        return n_radial, np.where(ratio >= _ANGULAR_LIMITED, self.near_angular_points, n_radial)
 
 
 # --------------------------------------------------------------- NumPy reference loops
-def _excluded_mask(ptr: IntArray, idx: IntArray, lo: int, hi: int, m: int) -> NDArray[np.bool_]:
-    """Dense ``(hi − lo, m)`` mask of the (target, element) pairs listed in the CSR ``ptr, idx``."""
-    mask = np.zeros((hi - lo, m), dtype=bool)
-    counts = np.diff(ptr[lo : hi + 1])
-    mask[np.repeat(np.arange(hi - lo), counts), idx[ptr[lo] : ptr[hi]]] = True
-    return mask
-
-
 def _numpy_far_matrix(
-    targets: Array,
-    quad_points: Array,
-    quad_weights: Array,
-    triangles: IntArray,
-    n_nodes: int,
-    excluded: tuple[IntArray, IntArray],
-) -> Array:
-    """Σ_e Σ_q G(x_i − y_eq) W_eqk into column node t(e, k), shape ``(n, 3, N, 3)``, no prefactor.
+    targets: Array, points: Array, weights: tuple[IntArray, IntArray, Array], n_nodes: int,
+    exclusion_radius: float,
+) -> Array:  # fmt: skip
+    """``Σ_s G(x_i − y_s) B_sj`` into column node ``j``, shape ``(n, 3, N, 3)``, no prefactor.
 
-    ``W = 2A w_q φ_k`` ``(m, q, 3)``; the pairs in ``excluded`` (CSR: per target, sorted element
-    indices) are left out.
+    ``B`` ``(S, N)``: the surface rule's map from nodal densities to point forces, CSR
+    ``(ptr, indices, data)``; points within ``exclusion_radius`` of a target are left out.
     """
-    n, (m, nq) = len(targets), quad_points.shape[:2]
-    ptr, idx = excluded
-    out = np.zeros((n, 3, 3, n_nodes))
-    rows = np.repeat(np.arange(m), 3)
-    block = max(1, _BLOCK // (9 * m))
+    S, n = len(points), len(targets)
+    B = sp.csr_array((weights[2], weights[1], weights[0]), shape=(S, n_nodes))
+    out = np.empty((n, 3, 3, n_nodes))
+    block = max(1, _BLOCK // (9 * S))
     for lo in range(0, n, block):
-        hi = min(n, lo + block)
-        keep = ~_excluded_mask(ptr, idx, lo, hi, m)
-        for q in range(nq):  # the local-node scatter of this quadrature point: a sparse (m, N) matrix
-            scatter = sp.csr_array(
-                (quad_weights[:, q].ravel(), (rows, triangles.ravel())), shape=(m, n_nodes)
-            )
-            G = kernels.stokeslet(targets[lo:hi], quad_points[:, q]) * keep[..., None, None]  # (b, m, 3, 3)
-            Gt = G.transpose(0, 2, 3, 1).reshape(-1, m)
-            out[lo:hi] += (scatter.T @ Gt.T).T.reshape(-1, 3, 3, n_nodes)
+        G = kernels.stokeslet(targets[lo : lo + block], points, exclusion_radius)  # (b, S, 3, 3)
+        Gt = G.transpose(0, 2, 3, 1).reshape(-1, S)
+        out[lo : lo + block] = (B.T @ Gt.T).T.reshape(-1, 3, 3, n_nodes)
     return out.transpose(0, 1, 3, 2)
 
 
-def _numpy_far_apply(
-    targets: Array, quad_points: Array, quad_forces: Array, excluded: tuple[IntArray, IntArray]
-) -> Array:
-    """``Σ_e Σ_q G(x_i − y_eq)·F_eq`` over the pairs not in ``excluded``, shape ``(n, 3)``."""
-    n, (m, nq) = len(targets), quad_points.shape[:2]
-    ptr, idx = excluded
-    out = np.zeros((n, 3))
-    block = max(1, _BLOCK // (9 * m))
-    for lo in range(0, n, block):
-        hi = min(n, lo + block)
-        keep = ~_excluded_mask(ptr, idx, lo, hi, m)
-        for q in range(nq):
-            G = kernels.stokeslet(targets[lo:hi], quad_points[:, q])
-            out[lo:hi] += np.einsum("bm,bmij,mj->bi", keep, G, quad_forces[:, q])
-    return out
+def _numpy_rule_moments(
+    targets: Array, elements: IntArray, points: Array, index: IntArray, weights: Array,
+    exclusion_radius: float,
+) -> Array:  # fmt: skip
+    """``R[p, k] = Σ_q W_eqk G(x_p − y_s(e,q))`` with ``e = elements[p]``, shape ``(P, 3, 3, 3)``."""
+    G = kernels.stokeslet_r(targets[:, None, :] - points[index[elements]], exclusion_radius)  # (P, Q, 3, 3)
+    return np.einsum("pqk,pqab->pkab", weights[elements], G)
 
 
 def _numpy_pair_moments(targets: Array, vertices: Array, rule_points: Array, rule_weights: Array) -> Array:
@@ -179,24 +234,99 @@ def _numpy_polar_moments(targets: Array, vertices: Array, *, n_radial: int = 8, 
     return out
 
 
+def _numpy_ball_pairs(targets: Array, centres: Array, radii: Array) -> tuple[IntArray, IntArray]:
+    """Every (target i, ball e) with ``|x_i − c_e| < r_e``; k-d trees, balls binned by radius."""
+    if len(targets) == 0 or len(centres) == 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    tree = cKDTree(targets)
+    size_class = np.floor(np.log(radii / radii.min()) / np.log(1.5)).astype(np.int64)
+    rows, balls = [np.zeros(0, np.int64)], [np.zeros(0, np.int64)]
+    for c in np.unique(size_class):
+        sel = np.flatnonzero(size_class == c)
+        hits = tree.sparse_distance_matrix(cKDTree(centres[sel]), radii[sel].max(), output_type="ndarray")
+        keep = hits["v"] < radii[sel][hits["j"]]
+        rows.append(hits["i"][keep].astype(np.int64))
+        balls.append(sel[hits["j"][keep]].astype(np.int64))
+    return np.concatenate(rows), np.concatenate(balls)
+
+
+def _numpy_classify(
+    targets: Array, points: Array, triangles: IntArray, rows: IntArray, elements: IntArray, node: IntArray,
+    diameters: Array, centroids: Array, mid_radius: float, near_distance: float, levels: int,
+) -> tuple[IntArray, Array]:  # fmt: skip
+    """Rule of each candidate pair (0–2: the target is that vertex, Duffy; ``_POLAR``; ``_GAUSS +
+    l``: the mid rule on 4^l sub-triangles; −1: not special) and its ``D/h`` (0 if not computed)."""
+    slot = triangles[elements] == node[rows][:, None]
+    incident = slot.any(axis=1)
+    near = np.linalg.norm(targets[rows] - centroids[elements], axis=1) < mid_radius * diameters[elements]
+    test = ~incident & near
+    ratio = np.zeros(len(rows))
+    D, _ = distance_to_triangle(targets[rows[test]], points[triangles[elements[test]]])
+    ratio[test] = D / diameters[elements[test]]
+    kind = np.where(incident, np.argmax(slot, axis=1), np.where(near, _POLAR, -1))
+    for level in range(levels, -1, -1):  # the smallest level that is close enough wins
+        kind[test & (ratio * 2.0**level >= near_distance)] = _GAUSS + level
+    return kind.astype(np.int64), ratio
+
+
+def _numpy_corrections(
+    targets: Array, points: Array, triangles: IntArray, rows: IntArray, elements: IntArray, kind: IntArray,
+    polar_points: tuple[IntArray, IntArray], rules: dict, surface: tuple[Array, IntArray, Array],
+    exclusion_radius: float,
+) -> Array:  # fmt: skip
+    """Accurate moments minus the surface rule's, per special pair, shape ``(P, 3, 3, 3)``."""
+    x, v = targets[rows], points[triangles[elements]]
+    M = np.empty((len(rows), 3, 3, 3))
+    for k in range(3):
+        s = kind == k
+        M[s] = _numpy_pair_moments(x[s], v[s], rules["duffy"][0][k][None], rules["duffy"][1][None])
+    for level, (pts, w) in enumerate(rules["gauss"]):
+        s = kind == _GAUSS + level
+        M[s] = _numpy_pair_moments(x[s], v[s], pts[None], w[None])
+    polar = np.flatnonzero(kind == _POLAR)
+    sizes = np.stack([polar_points[0][polar], polar_points[1][polar]], axis=1)
+    for nr, na in np.unique(sizes, axis=0) if len(polar) else []:
+        s = polar[(sizes[:, 0] == nr) & (sizes[:, 1] == na)]
+        M[s] = _numpy_polar_moments(x[s], v[s], n_radial=int(nr), n_angular=int(na))
+    return M - _numpy_rule_moments(x, elements, *surface, exclusion_radius)
+
+
+def _numpy_apply_corrections(
+    rows: IntArray, nodes: IntArray, moments: Array, density: Array, n_targets: int
+) -> Array:
+    """``u_i = Σ_{p: rows[p] = i} Σ_k M[p, k]·f[nodes[p, k]]``, shape ``(n, 3)``."""
+    u = np.einsum("pkab,pkb->pa", moments, density[nodes])
+    return np.stack([np.bincount(rows, u[:, c], minlength=n_targets) for c in range(3)], axis=1)
+
+
+def _numpy_point_forces(
+    index: IntArray, weights: Array, triangles: IntArray, density: Array, n_points: int
+) -> Array:
+    """``F_s = Σ_{(e, q): index[e, q] = s} Σ_k W_eqk f_t(e,k)``, shape ``(S, 3)``."""
+    F = np.einsum("eqk,eki->eqi", weights, density[triangles]).reshape(-1, 3)
+    return np.stack([np.bincount(index.ravel(), F[:, c], minlength=n_points) for c in range(3)], axis=1)
+
+
+_KERNELS = ("stokeslet_sum", "point_forces", "far_matrix", "ball_pairs", "classify", "corrections",
+            "apply_corrections")  # fmt: skip
+
+
 def _numpy_backend() -> SimpleNamespace:
     return SimpleNamespace(
-        far_apply=_numpy_far_apply,
+        stokeslet_sum=kernels.stokeslet_sum,
+        point_forces=_numpy_point_forces,
         far_matrix=_numpy_far_matrix,
-        pair_moments=_numpy_pair_moments,
-        polar_moments=_numpy_polar_moments,
+        ball_pairs=_numpy_ball_pairs,
+        classify=_numpy_classify,
+        corrections=_numpy_corrections,
+        apply_corrections=_numpy_apply_corrections,
     )
 
 
 def _numba_backend() -> SimpleNamespace:
     from capsulekit.bem import _numba
 
-    return SimpleNamespace(
-        far_apply=_numba.far_apply,
-        far_matrix=_numba.far_matrix,
-        pair_moments=_numba.pair_moments,
-        polar_moments=_numba.polar_moments,
-    )
+    return SimpleNamespace(**{name: getattr(_numba, name) for name in _KERNELS})
 
 
 _BACKENDS: dict[str, Callable[[], SimpleNamespace]] = {"numpy": _numpy_backend, "numba": _numba_backend}
@@ -209,129 +339,159 @@ def _backend(name: str) -> SimpleNamespace:
         raise ParameterError(f"unknown backend {name!r}; available: {sorted(_BACKENDS)}") from None
 
 
+# ------------------------------------------------------------------------ surface rule
+@dataclass(frozen=True, eq=False)
+class _Layout:
+    """Which surface-rule nodes the triangles share: depends on the connectivity only."""
+
+    index: IntArray  # (m, Q): the point of node q of element e
+    vertex: IntArray  # rule nodes on a vertex (the mesh nodes, points 0 … N − 1)
+    edge: IntArray  # rule nodes on an edge (shared by the two triangles on it)
+    inner: IntArray  # interior rule nodes (one point per triangle)
+    first: IntArray  # for each shared edge point, the flat (e, edge node) that defines it
+
+
+_LAYOUTS: dict[tuple[bytes, int, int], _Layout] = {}  # a cache: a time step reuses its mesh's
+
+
+def _rule_layout(triangles: IntArray, n_points: int, degree: int) -> _Layout:
+    key = (hashlib.blake2b(np.ascontiguousarray(triangles).data, digest_size=16).digest(), n_points, degree)
+    if key not in _LAYOUTS:
+        if len(_LAYOUTS) >= 8:
+            _LAYOUTS.pop(next(iter(_LAYOUTS)))
+        _LAYOUTS[key] = _make_layout(triangles, n_points, surface_rule(degree).hats())
+    return _LAYOUTS[key]
+
+
+def _make_layout(tri: IntArray, N: int, lam: Array) -> _Layout:
+    m = len(tri)
+    support = (lam > 0.0).sum(axis=1)  # 1: a vertex, 2: on an edge, 3: interior
+    vertex, edge, inner = (np.flatnonzero(support == k) for k in (1, 2, 3))
+    index = np.empty((m, len(lam)), dtype=np.int64)
+    offset, first = 0, np.zeros(0, dtype=np.int64)
+    if len(vertex):
+        index[:, vertex] = tri[:, np.argmax(lam[vertex], axis=1)]
+        offset = N
+    if len(edge):  # key: the edge's nodes (low, high) and the coordinate on the low one
+        ka, kb = np.sort(np.argsort(-lam[edge], axis=1)[:, :2], axis=1).T  # its two local vertices
+        a, b = tri[:, ka], tri[:, kb]  # (m, Qe)
+        lam_a = np.broadcast_to(lam[edge, ka], a.shape)
+        lam_low = np.where(a < b, lam_a, 1.0 - lam_a)
+        levels, level = np.unique(np.round(lam_low, 12), return_inverse=True)
+        key = (np.minimum(a, b) * N + np.maximum(a, b)) * len(levels) + level.reshape(a.shape)
+        _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
+        index[:, edge] = offset + inverse.reshape(a.shape)
+        offset += len(first)
+    index[:, inner] = offset + np.arange(m * len(inner)).reshape(m, len(inner))
+    for a in (index, vertex, edge, inner, first):
+        a.setflags(write=False)
+    return _Layout(index, vertex, edge, inner, first)
+
+
+@dataclass(frozen=True, eq=False)
+class _SurfaceRule:
+    """A triangle rule laid out on a mesh, its vertex and edge nodes shared between triangles.
+
+    ``points`` ``(S, 3)``: the distinct nodes (mesh nodes first when the rule has vertex nodes,
+    then edge nodes, then interior ones); ``index`` ``(m, Q)``: the point of node ``q`` of
+    element ``e``; ``weights`` ``(m, Q, 3)``: ``2A_e w_q φ_k(ξ_q)``. A shared node has one
+    entry in ``points``, so every triangle sees it at the same (bitwise) place.
+    """
+
+    points: Array
+    index: IntArray
+    weights: Array
+    triangles: IntArray
+
+    @classmethod
+    def on(cls, mesh: SurfaceMesh, degree: int) -> _SurfaceRule:
+        rule = surface_rule(degree)
+        lam = rule.hats()  # (Q, 3): barycentric coordinates of the nodes
+        layout = _rule_layout(mesh.triangles, mesh.n_points, degree)
+        x = mesh.points[mesh.triangles]  # (m, 3, 3)
+        blocks = [mesh.points] if len(layout.vertex) else []
+        if len(layout.edge):
+            blocks.append(np.einsum("qk,mki->mqi", lam[layout.edge], x).reshape(-1, 3)[layout.first])
+        blocks.append(np.einsum("qk,mki->mqi", lam[layout.inner], x).reshape(-1, 3))
+        weights = 2.0 * mesh.triangle_areas[:, None, None] * rule.weights[None, :, None] * lam[None]
+        return cls(np.ascontiguousarray(np.vstack(blocks)), layout.index, weights, mesh.triangles)
+
+    def forces(self, density: Array, be: SimpleNamespace) -> Array:
+        """Point forces ``F_s = Σ W_eqk f_t(e,k)`` over the (e, q) of point s, shape ``(S, 3)``."""
+        return be.point_forces(self.index, self.weights, self.triangles, density, len(self.points))
+
+    def csr(self, n_nodes: int) -> tuple[IntArray, IntArray, Array]:
+        """The map ``B`` (S, N) from nodal densities to point forces, as CSR arrays."""
+        rows = np.repeat(self.index.ravel(), 3)
+        cols = np.repeat(self.triangles[:, None, :], self.index.shape[1], axis=1).ravel()
+        B = sp.csr_array((self.weights.ravel(), (rows, cols)), shape=(len(self.points), n_nodes))
+        B.sum_duplicates()
+        return B.indptr.astype(np.int64), B.indices.astype(np.int64), B.data
+
+
 # ----------------------------------------------------------------------- pair selection
-def _element_rule(mesh: SurfaceMesh, degree: int) -> tuple[Array, Array]:
-    """Regular-rule nodes ``(m, q, 3)`` and weights ``2A w_q φ_k`` ``(m, q, 3)`` of every element."""
-    rule = triangle_rule(degree)
-    x = mesh.points[mesh.triangles]  # (m, 3, 3)
-    hats = rule.hats()  # (q, 3)
-    y = np.einsum("qk,mki->mqi", hats, x)
-    w = 2.0 * mesh.triangle_areas[:, None, None] * rule.weights[None, :, None] * hats[None]
-    return y, w
-
-
-def _extra_points(x: Array, vertices: Array, h: Array) -> IntArray:
-    """One more polar point per direction for each decade of D/h below 1e−3 (0 on the triangle).
-
-    The sinh maps lose accuracy like log(h/D); this keeps the polar rule's error per pair below
-    ``3e−6`` (``near_points = 8``) for every ``D/h`` down to 1e−10 (measured in the tests).
-    """
-    D, _ = distance_to_triangle(x, vertices)
-    ratio = np.where(D > 0.0, D / h, 1.0)
-    return np.clip(np.ceil(np.log10(1e-3 / ratio)), 0, 12).astype(np.int64)
-
-
-def _incident(mesh: SurfaceMesh, x: Array, self_targets: bool) -> tuple[IntArray, IntArray]:
-    """(target, 3e + k) for every target that is node ``t(e, k)`` of the source mesh.
-
-    A target within ``1e−10`` of the smallest edge from a node counts as that node, so that
-    ``targets=mesh.points`` gives the same operator as ``targets=None``.
-    """
-    flat = mesh.triangles.ravel()
-    if self_targets:
-        node = np.arange(mesh.n_points)
-    else:
-        dist, j = cKDTree(mesh.points).query(x, distance_upper_bound=1e-10 * mesh.edge_lengths.min())
-        node = np.where(np.isfinite(dist), j, -1)
-    order = np.argsort(flat, kind="stable")
-    ptr = np.concatenate([[0], np.cumsum(np.bincount(flat, minlength=mesh.n_points))])
-    ti = np.flatnonzero(node >= 0)
-    start, count = ptr[node[ti]], np.diff(ptr)[node[ti]]
-    offset = np.arange(count.sum()) - np.repeat(np.cumsum(count) - count, count)
-    return np.repeat(ti, count), order[np.repeat(start, count) + offset]
-
-
-@dataclass(frozen=True)
-class _SpecialPairs:
-    """Pairs integrated by a special rule: target ``rows``, element ``elements``, hat nodes ``cols``
-    (in the order of the rule's vertices) and their moments ``∫_e G(x − y) φ_k dS``."""
+@dataclass(frozen=True, eq=False)
+class _Corrections:
+    """Special pairs (target ``rows``, element ``elements``) and their corrections ``C[p, k]``
+    (accurate moment minus the surface rule's, for the element's own vertex order)."""
 
     rows: IntArray  # (P,)
     elements: IntArray  # (P,)
-    cols: IntArray  # (P, 3)
     moments: Array  # (P, 3, 3, 3): pair, local node, component, component
 
-    def excluded(self, n_targets: int) -> tuple[IntArray, IntArray]:
-        """The pairs as CSR ``(ptr (n + 1,), elements sorted per target)`` for the regular loops."""
-        order = np.lexsort((self.elements, self.rows))
-        ptr = np.zeros(n_targets + 1, dtype=np.int64)
-        np.cumsum(np.bincount(self.rows, minlength=n_targets), out=ptr[1:])
-        return ptr, np.ascontiguousarray(self.elements[order])
+    def apply(self, density: Array, triangles: IntArray, n_targets: int, be: SimpleNamespace) -> Array:
+        return be.apply_corrections(self.rows, triangles[self.elements], self.moments, density, n_targets)
 
-    def sparse(self, n_targets: int, n_nodes: int) -> sp.csr_array:
-        """The moments as a ``(3n, 3N)`` sparse matrix (duplicates summed), flat node-major."""
-        ab = np.arange(3)
-        r = 3 * self.rows[:, None, None, None] + ab[None, None, :, None]
-        c = 3 * self.cols[:, :, None, None] + ab[None, None, None, :]
-        r, c = np.broadcast_arrays(r, c)
-        shape = (3 * n_targets, 3 * n_nodes)
-        return sp.csr_array((self.moments.ravel(), (r.ravel(), c.ravel())), shape=shape)
+    def add_to(self, A: Array, triangles: IntArray) -> None:
+        """Add the corrections to the dense ``(n, 3, N, 3)`` matrix ``A`` in place."""
+        nodes, by_node = triangles[self.elements], A.transpose(0, 2, 1, 3)  # a (n, N, 3, 3) view
+        for k in range(3):
+            np.add.at(by_node, (self.rows, nodes[:, k]), self.moments[:, k])
+
+
+def _geometry(mesh: SurfaceMesh) -> tuple[Array, float]:
+    """Triangle diameters ``(m,)`` and the smallest edge length."""
+    v = mesh.points[mesh.triangles]
+    edges = np.linalg.norm(v - np.roll(v, 1, axis=1), axis=2)
+    return edges.max(axis=1), float(edges.min())
+
+
+@cache
+def _pair_rules(quad: SingleLayerQuadrature) -> dict:
+    """The Duffy rule with its singular vertex at vertex 0, 1 and 2 in turn, and the mid rule at
+    each subdivision level."""
+    duffy = duffy_rule(*quad.singular_points)
+    lam = duffy.hats()  # barycentric coordinates, the singular vertex first
+    rotated = np.stack([np.roll(lam, k, axis=1)[:, 1:] for k in range(3)])  # (3, Q, 2)
+    gauss = [subdivided_rule(quad.mid_degree, level) for level in range(quad.subdivisions + 1)]
+    return {"duffy": (rotated, duffy.weights), "gauss": [(r.points, r.weights) for r in gauss]}
 
 
 def _special_pairs(
-    mesh: SurfaceMesh, x: Array, self_targets: bool, near_field: bool, quad: SingleLayerQuadrature, be
-) -> _SpecialPairs:
-    tri, m = mesh.triangles, mesh.n_triangles
-    rows, elements, cols, moments = [], [], [], []
-
-    def add(ti: IntArray, local: IntArray, rule: Callable[[Array, Array], Array]) -> None:
-        if len(ti) == 0:
-            return
-        nodes = tri.ravel()[local]  # (P, 3): the pair's triangle, in the order the rule wants
-        rows.append(ti)
-        elements.append(local[:, 0] // 3)
-        cols.append(nodes)
-        moments.append(rule(x[ti], mesh.points[nodes]))
-
-    # targets on a source node: Duffy rule on the triangles around it, vertices rotated so that
-    # the node comes first
-    ti, slot = _incident(mesh, x, self_targets)
-    e = slot // 3
-    incident = ti * m + e
-    duffy = duffy_rule(*quad.singular_points)
-    local = 3 * e[:, None] + (slot[:, None] % 3 + np.arange(3)) % 3
-    add(ti, local, partial(be.pair_moments, rule_points=duffy.points[None], rule_weights=duffy.weights[None]))
-
-    if near_field and quad.mid_radius > 0.0:
-        vert = mesh.points[tri]
-        h = np.max(np.linalg.norm(vert - np.roll(vert, 1, axis=1), axis=2), axis=1)  # diameters
-        c = mesh.triangle_centroids
-        hits = cKDTree(c).query_ball_point(x, r=quad.mid_radius * h.max())
-        ti = np.repeat(np.arange(len(x)), [len(hh) for hh in hits])
-        te = np.concatenate([np.asarray(hh, dtype=np.int64) for hh in hits]) if len(ti) else ti
-        eta = np.linalg.norm(x[ti] - c[te], axis=1) / h[te]
-        keep = (eta < quad.mid_radius) & ~np.isin(ti * m + te, incident)
-        ti, te, eta = ti[keep], te[keep], eta[keep]
-        local = 3 * te[:, None] + np.arange(3)
-        mid = eta >= quad.near_radius
-        rule = triangle_rule(quad.mid_degree)
-        add(
-            ti[mid],
-            local[mid],
-            partial(be.pair_moments, rule_points=rule.points[None], rule_weights=rule.weights[None]),
-        )
-        ti, te, local = ti[~mid], te[~mid], local[~mid]
-        n_points = quad.near_points + _extra_points(x[ti], mesh.points[tri[te]], h[te])
-        for n in np.unique(n_points):
-            sel = n_points == n
-            add(ti[sel], local[sel], partial(be.polar_moments, n_radial=int(n), n_angular=int(n)))
-
-    if not rows:
-        empty = np.zeros(0, np.int64)
-        return _SpecialPairs(empty, empty, np.zeros((0, 3), np.int64), np.zeros((0, 3, 3, 3)))
-    return _SpecialPairs(
-        np.concatenate(rows), np.concatenate(elements), np.concatenate(cols), np.concatenate(moments)
-    )
+    mesh: SurfaceMesh, x: Array, self_targets: bool, near_field: bool, quad: SingleLayerQuadrature,
+    rule: _SurfaceRule, be: SimpleNamespace, exclusion_radius: float,
+) -> _Corrections:  # fmt: skip
+    h, h_min = _geometry(mesh)
+    if self_targets:
+        node = np.arange(mesh.n_points)
+    else:
+        dist, j = cKDTree(mesh.points).query(x, distance_upper_bound=_NODE_TOLERANCE * h_min)
+        node = np.where(np.isfinite(dist), j, -1)
+    mid_radius = quad.mid_radius if near_field else 0.0
+    centroids = mesh.triangle_centroids
+    rows, elements = be.ball_pairs(x, centroids, max(mid_radius, 1.0) * h)  # incident pairs: η ≤ 2/3
+    kind, ratio = be.classify(
+        x, mesh.points, mesh.triangles, rows, elements, node, h, centroids, mid_radius, quad.near_distance,
+        quad.subdivisions,
+    )  # fmt: skip
+    keep = kind >= 0
+    rows, elements, kind, ratio = rows[keep], elements[keep], kind[keep], ratio[keep]
+    moments = be.corrections(
+        x, mesh.points, mesh.triangles, rows, elements, kind, quad.polar_points(ratio),
+        _pair_rules(quad), (rule.points, rule.index, rule.weights),
+        exclusion_radius,
+    )  # fmt: skip
+    return _Corrections(rows, elements, moments)
 
 
 def _prepare(source: SurfaceMesh, targets: ArrayLike | None, viscosity: float, backend: str):
@@ -340,10 +500,82 @@ def _prepare(source: SurfaceMesh, targets: ArrayLike | None, viscosity: float, b
     x = source.points if targets is None else np.atleast_2d(np.asarray(targets, dtype=float))
     if x.ndim != 2 or x.shape[1] != 3:
         raise ParameterError(f"targets must have shape (n, 3), got {x.shape}")
-    return np.ascontiguousarray(x), _backend(backend)
+    return np.array(x, dtype=float, order="C"), _backend(backend)  # a writable copy: one numba type
 
 
 # --------------------------------------------------------------------------- public API
+@dataclass(frozen=True, eq=False)
+class SingleLayerOperator:
+    """The single layer of one source geometry at fixed targets, prepared for many densities.
+
+    Build it with :func:`single_layer_operator`. Calling it with a nodal density ``(N, 3)`` costs
+    one point sum and the special pairs' stored corrections; ``matrix()`` assembles the dense
+    matrix. Both give what :func:`single_layer_apply` and :func:`single_layer_matrix` give.
+    """
+
+    source: SurfaceMesh = field(repr=False)
+    targets: Array = field(repr=False)
+    viscosity: float
+    rule: _SurfaceRule = field(repr=False)
+    corrections: _Corrections = field(repr=False)
+    exclusion_radius: float
+    backend: SimpleNamespace = field(repr=False)
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """``(3n, 3N)``, the shape of :meth:`matrix`."""
+        return 3 * len(self.targets), 3 * self.source.n_points
+
+    def __call__(self, density: ArrayLike) -> Array:
+        """Velocities ``(n, 3)`` of the nodal density ``(N, 3)`` [force/area]."""
+        f = np.asarray(density, dtype=float)
+        if f.shape != (self.source.n_points, 3):
+            raise ParameterError(f"density must have shape ({self.source.n_points}, 3), got {f.shape}")
+        forces = self.rule.forces(f, self.backend)
+        u = self.backend.stokeslet_sum(self.targets, self.rule.points, forces, self.exclusion_radius)
+        u += self.corrections.apply(f, self.source.triangles, len(self.targets), self.backend)
+        return u / (8.0 * np.pi * self.viscosity)
+
+    def matrix(self) -> Array:
+        """Dense matrix ``A`` ``(3n, 3N)`` with ``u.ravel() = A @ f.ravel()`` (node-major)."""
+        n, N = len(self.targets), self.source.n_points
+        A = self.backend.far_matrix(
+            self.targets, self.rule.points, self.rule.csr(N), N, self.exclusion_radius
+        )
+        self.corrections.add_to(A, self.source.triangles)
+        A *= 1.0 / (8.0 * np.pi * self.viscosity)
+        return A.reshape(3 * n, 3 * N)
+
+
+def single_layer_operator(
+    source: SurfaceMesh,
+    targets: ArrayLike | None = None,
+    *,
+    viscosity: float = 1.0,
+    near_field: bool = True,
+    quadrature: SingleLayerQuadrature = SingleLayerQuadrature(),
+    backend: str = "numba",
+) -> SingleLayerOperator:
+    """Prepare ``u(x) = 1/(8πμ) ∫_S G(x, y)·f(y) dS_y`` on ``source`` at ``targets`` for any ``f``.
+
+    Finds and integrates the special pairs once (most of the cost of an apply on a fine mesh);
+    each call of the result then costs the point sum. Arguments as in :func:`single_layer_matrix`.
+
+    Examples
+    --------
+    >>> import capsulekit as ck
+    >>> S = single_layer_operator(ck.icosphere(2))
+    >>> u = S(np.tile([0.0, 0.0, 1.0], (162, 1)))  # a translating sphere: u ≈ 2/3 e_z
+    >>> round(float(u[:, 2].mean()), 2)
+    0.66
+    """
+    x, be = _prepare(source, targets, viscosity, backend)
+    rule = _SurfaceRule.on(source, quadrature.far_degree)
+    exclusion = _EXCLUSION * _geometry(source)[1]
+    special = _special_pairs(source, x, targets is None, near_field, quadrature, rule, be, exclusion)
+    return SingleLayerOperator(source, x, float(viscosity), rule, special, exclusion, be)
+
+
 def single_layer_matrix(
     source: SurfaceMesh,
     targets: ArrayLike | None = None,
@@ -369,8 +601,8 @@ def single_layer_matrix(
     viscosity
         μ [Pa·s] (or 1 in the units of physics.md §1).
     near_field
-        Use the refined rules for pairs closer than ``quadrature.mid_radius``; ``False`` keeps only
-        the regular rule (and the Duffy rule of a self-interaction), to show what the near-field
+        Use the special rules for pairs closer than ``quadrature.mid_radius``; ``False`` keeps only
+        the surface rule (and the Duffy rule of a target on a node), to show what the near-field
         treatment buys; a target on a source triangle then meets the rule's nodes and the result
         is meaningless.
     quadrature
@@ -394,15 +626,9 @@ def single_layer_matrix(
     >>> round(float((A @ f)[2]), 2)  # 2/3, less the O(h²) error of the inscribed mesh
     0.66
     """
-    x, be = _prepare(source, targets, viscosity, backend)
-    special = _special_pairs(source, x, targets is None, near_field, quadrature, be)
-    yq, wq = _element_rule(source, quadrature.far_degree)
-    A = be.far_matrix(x, yq, wq, source.triangles, source.n_points, special.excluded(len(x)))
-    A = A.reshape(3 * len(x), 3 * source.n_points)
-    S = special.sparse(len(x), source.n_points).tocoo()
-    A[S.row, S.col] += S.data  # csr_array summed the duplicates: (row, col) are unique
-    A *= 1.0 / (8.0 * np.pi * viscosity)
-    return A
+    return single_layer_operator(
+        source, targets, viscosity=viscosity, near_field=near_field, quadrature=quadrature, backend=backend
+    ).matrix()
 
 
 def single_layer_apply(
@@ -418,9 +644,8 @@ def single_layer_apply(
     """Matrix-free single-layer velocity ``u(x) = 1/(8πμ) ∫_S G(x, y)·f(y) dS_y``.
 
     Same quadrature as :func:`single_layer_matrix` (the same result to rounding), with memory
-    ``O(n + N)`` plus the special pairs: the regular rule is summed over every (target, element)
-    pair that is not special, as a point-force sum over the elements' quadrature nodes, and the
-    special pairs add their moments.
+    ``O(n + N)`` plus the special pairs: one point sum over the surface rule's ``N + m`` nodes
+    and the special pairs' corrections.
 
     Parameters
     ----------
@@ -441,10 +666,6 @@ def single_layer_apply(
     f = np.asarray(density, dtype=float)
     if f.shape != (source.n_points, 3):
         raise ParameterError(f"density must have shape ({source.n_points}, 3), got {f.shape}")
-    x, be = _prepare(source, targets, viscosity, backend)
-    special = _special_pairs(source, x, targets is None, near_field, quadrature, be)
-    yq, wq = _element_rule(source, quadrature.far_degree)
-    forces = np.einsum("eqk,eki->eqi", wq, f[source.triangles])  # (m, q, 3): weight times density
-    u = be.far_apply(x, yq, forces, special.excluded(len(x)))
-    np.add.at(u, special.rows, np.einsum("pkab,pkb->pa", special.moments, f[special.cols]))
-    return u / (8.0 * np.pi * viscosity)
+    return single_layer_operator(
+        source, targets, viscosity=viscosity, near_field=near_field, quadrature=quadrature, backend=backend
+    )(f)

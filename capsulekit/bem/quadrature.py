@@ -1,5 +1,6 @@
-"""Quadrature on flat triangles: regular Gauss rules, a Duffy rule for a vertex singularity and a
-polar rule with sinh transformations for near-singular targets.
+"""Quadrature on flat triangles: regular Gauss rules, rules with shared vertex and edge nodes for
+whole surfaces, subdivided Gauss rules and a polar rule with sinh transformations for near-singular
+targets, and a Duffy rule for a vertex singularity.
 
 Every rule is expressed on the reference triangle ``T̂ = {(ξ, η): ξ, η ≥ 0, ξ + η ≤ 1}`` with
 weights that sum to ``|T̂| = 1/2``. A physical triangle with vertices ``x0, x1, x2`` is
@@ -35,6 +36,8 @@ __all__ = [
     "duffy_rule",
     "gauss_legendre",
     "polar_sinh_rule",
+    "subdivided_rule",
+    "surface_rule",
     "triangle_rule",
 ]
 
@@ -168,6 +171,87 @@ def triangle_rule(degree: int) -> TriangleRule:
         if d >= degree:
             return _RULES[d]
     raise ParameterError(f"no triangle rule of degree {degree}; available: {available_degrees()}")
+
+
+# Rules with nodes on the vertices and edges, which neighbouring triangles share: summed over a
+# closed mesh (N ≈ m/2 nodes, 3m/2 edges) they cost fewer distinct points than Gauss rules.
+_SHARED_RULES: dict[int, TriangleRule] = {
+    # trapezoidal (vertex) rule, A/3 at each vertex: the lumped nodal areas; ½ point per triangle
+    1: TriangleRule(np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]), np.full(3, 1 / 6), 1, "vertex"),
+    # 3/4 of the centroid rule plus 1/4 of the vertex rule: their quadratic errors cancel (for
+    # ξ², -1/36 and +1/12 of the exact 1/12), so A/12 at each vertex and 3A/4 at the centroid
+    # integrate every quadratic exactly; 1½ points per triangle
+    2: TriangleRule(
+        np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1 / 3, 1 / 3]]),
+        np.array([1 / 24, 1 / 24, 1 / 24, 3 / 8]),
+        2,
+        "vertex-centroid",
+    ),
+    # the classical 7-node rule, 3A/60 at the vertices, 8A/60 at the edge midpoints, 27A/60 at
+    # the centroid: exact for cubics; 3 points per triangle
+    3: TriangleRule(
+        np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [0.5, 0.0], [0.5, 0.5], [0.0, 0.5], [1 / 3, 1 / 3]]),
+        np.array([3, 3, 3, 8, 8, 8, 27]) / 120.0,
+        3,
+        "vertex-midpoint-centroid",
+    ),
+}
+
+
+def surface_rule(degree: int) -> TriangleRule:
+    """The rule of ``degree`` with the fewest distinct nodes per triangle when summed over a mesh.
+
+    Nodes on a vertex are shared by the triangles around it, nodes on an edge by the two triangles
+    on it, so on a closed triangulation (``N ≈ m/2`` nodes, ``3m/2`` edges) the vertex rule
+    (degree 1) costs ½ node per triangle, the vertex–centroid rule (degree 2: ``A/12`` per vertex,
+    ``3A/4`` at the centroid) 1½ and the vertex–midpoint–centroid rule (degree 3) 3, against 1, 3
+    and 6 for the cheapest Gauss rules of those degrees. From degree 4 on, the symmetric Gauss
+    rule of :func:`triangle_rule` (interior nodes only).
+
+    Examples
+    --------
+    >>> surface_rule(3).name, surface_rule(5).n_points
+    ('vertex-midpoint-centroid', 7)
+    """
+    return _SHARED_RULES[degree] if degree in _SHARED_RULES else triangle_rule(degree)
+
+
+# midpoint subdivision of the reference triangle: the four children, as barycentric coordinates
+# (rows) of their vertices; each is similar to the parent with half its diameter
+_CHILDREN = np.array(
+    [
+        [[1.0, 0.0, 0.0], [0.5, 0.5, 0.0], [0.5, 0.0, 0.5]],
+        [[0.5, 0.5, 0.0], [0.0, 1.0, 0.0], [0.0, 0.5, 0.5]],
+        [[0.5, 0.0, 0.5], [0.0, 0.5, 0.5], [0.0, 0.0, 1.0]],
+        [[0.0, 0.5, 0.5], [0.5, 0.0, 0.5], [0.5, 0.5, 0.0]],
+    ]
+)
+
+
+@cache
+def subdivided_rule(degree: int, levels: int) -> TriangleRule:
+    """The Gauss rule of ``degree`` on each triangle of ``levels`` midpoint subdivisions.
+
+    ``4^levels`` copies of :func:`triangle_rule` ``(degree)``, one per similar sub-triangle of
+    diameter ``h / 2^levels``. A target at distance ``D`` from the triangle is at least ``D`` from
+    every sub-triangle, so the rule is at least as accurate as the plain one at ``2^levels D/h``
+    (a composite rule for near-singular targets that needs no knowledge of the target).
+
+    Examples
+    --------
+    >>> subdivided_rule(8, 1).n_points
+    64
+    """
+    rule = triangle_rule(degree)
+    lam = rule.hats()  # (q, 3)
+    children = np.eye(3)[None]  # (c, 3, 3): the vertices of each sub-triangle, barycentric
+    for _ in range(levels):
+        children = np.einsum("kab,cbi->ckai", _CHILDREN, children).reshape(-1, 3, 3)
+    bary = np.einsum("qa,cai->cqi", lam, children).reshape(-1, 3)
+    weights = np.tile(rule.weights, len(children)) / len(children)
+    return TriangleRule(
+        np.ascontiguousarray(bary[:, 1:]), weights, rule.degree, f"{rule.name}, {levels}x subdivided"
+    )
 
 
 @cache

@@ -34,12 +34,12 @@ from pathlib import Path
 import numpy as np
 from scipy.linalg import lu_factor, lu_solve
 
-from capsulekit.bem.operators import single_layer_matrix
+from capsulekit.bem.operators import SingleLayerQuadrature, single_layer_matrix
 from capsulekit.geometry.mesh import Array, SurfaceMesh
 
 log = logging.getLogger(__name__)
 
-_FORMAT_VERSION = "wall-lu-1"
+_FORMAT_VERSION = "wall-lu-2"
 
 
 def default_cache_dir() -> Path:
@@ -81,8 +81,9 @@ class WallSolver:
         return lu_solve((self.lu, self.piv), r, check_finite=False).reshape(-1, 3)
 
 
-def _assemble(mesh: SurfaceMesh, deflation: float) -> tuple[np.ndarray, np.ndarray]:
-    A = single_layer_matrix(mesh)
+def _assemble(mesh: SurfaceMesh, deflation: float,
+              quadrature: SingleLayerQuadrature) -> tuple[np.ndarray, np.ndarray]:
+    A = single_layer_matrix(mesh, quadrature=quadrature)
     n = mesh.vertex_normals.reshape(-1)
     w = (mesh.vertex_normals * mesh.vertex_areas[:, None]).reshape(-1)
     A += deflation * np.outer(n, w)
@@ -105,8 +106,9 @@ def _load(path: Path, key: str, size: int) -> tuple[np.ndarray, np.ndarray] | No
         return None
 
 
-def wall_solver(mesh: SurfaceMesh, *, deflation: float = 1.0, cache_dir: Path | str | None = None,
-                use_cache: bool = True) -> WallSolver:
+def wall_solver(mesh: SurfaceMesh, *, deflation: float = 1.0,
+                quadrature: SingleLayerQuadrature = SingleLayerQuadrature(),
+                cache_dir: Path | str | None = None, use_cache: bool = True) -> WallSolver:
     """Assemble and LU-factor the wall matrix of a channel boundary, or load it from the disk cache.
 
     Parameters
@@ -116,6 +118,8 @@ def wall_solver(mesh: SurfaceMesh, *, deflation: float = 1.0, cache_dir: Path | 
     deflation
         ν, weight of the rank-one deflation of the normal null vector (any positive value gives
         the same velocities; 1 is well scaled for S ~ h/μ entries).
+    quadrature
+        Single-layer quadrature of the wall matrix (part of the cache key).
     cache_dir
         Folder of the factorisation cache (default :func:`default_cache_dir`).
     use_cache
@@ -127,7 +131,7 @@ def wall_solver(mesh: SurfaceMesh, *, deflation: float = 1.0, cache_dir: Path | 
     (2000 nodes: 290 MB). The cache file is written atomically (temporary name, then rename).
     """
     size = 3 * mesh.n_points
-    key = mesh_key(mesh, deflation)
+    key = mesh_key(mesh, deflation, quadrature)
     path = Path(cache_dir or default_cache_dir()) / f"wall-{key[:24]}.npz"
     if use_cache and path.exists():
         loaded = _load(path, key, size)
@@ -135,7 +139,7 @@ def wall_solver(mesh: SurfaceMesh, *, deflation: float = 1.0, cache_dir: Path | 
             log.info("wall factorisation loaded from %s", path)
             return WallSolver(mesh, deflation, *loaded)
     log.info("assembling and factoring the wall matrix (%d unknowns)", size)
-    lu, piv = _assemble(mesh, deflation)
+    lu, piv = _assemble(mesh, deflation, quadrature)
     if use_cache:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp.npz")
