@@ -110,9 +110,24 @@ class Simulation:
     def bounded(self) -> bool:
         return not isinstance(self.flow, SimpleShear)
 
-    def initial_mesh(self) -> SurfaceMesh:
+    def reference_mesh(self) -> SurfaceMesh:
         """The stress-free sphere of radius a/ℓ, centred at the origin."""
         return icosphere(icosphere_level(self.nodes), radius=self.size_ratio)
+
+    def initial_mesh(self) -> SurfaceMesh:
+        """The shape the run starts from: the stress-free sphere when it fits in the channel with a
+        gap of at least 10 % of the wall distance; otherwise the prolate spheroid of the same volume
+        with equatorial radius 0.9 × the wall distance (a/ℓ ≳ 0.9 cannot start as a sphere: it would
+        cross the wall). The membrane is then pre-deformed; its reference stays the sphere."""
+        sphere = self.reference_mesh()
+        if not self.bounded:
+            return sphere
+        room = 0.9 * float(_UNIT_FLOW[type(self.flow)](self.flow).wall_distance(np.zeros((1, 3)))[0])
+        a = self.size_ratio
+        if a <= room:
+            return sphere
+        axial = a**3 / room**2
+        return sphere.with_points(sphere.points * [room / a, room / a, axial / a])
 
     def capsule_flow(self) -> CapsuleFlow:
         """The velocity callable (assembles or loads the wall factorisation for channels)."""
@@ -121,7 +136,7 @@ class Simulation:
         if self.bounded:
             boundary = unit.boundary_mesh(element_size=self.wall_element_size, half_length=self.wall_half_length)
             wall = wall_solver(boundary, cache_dir=self.cache_dir)
-        mesh = self.initial_mesh()
+        mesh = self.reference_mesh()
         return CapsuleFlow(law=self.law, reference=reference_configuration(mesh), triangles=mesh.triangles,
                            undisturbed=unit, capillary_number=self.capillary_number, wall=wall,
                            comoving=self.bounded)
@@ -167,7 +182,7 @@ class SimulationResult:
             "vo_over_V": float(v_o[2]),
             "max_node_speed_capsule_frame": float(np.linalg.norm(self.flow(mesh.points), axis=1).max()),
             "volume_drift": mesh.volume / self.initial.volume - 1.0,
-            "area": mesh.area / self.initial.area,
+            "area": mesh.area / sim.reference_mesh().area,
             "time": self.run.time, "steps": self.run.steps,
             "velocity_evaluations": self.run.velocity_evaluations,
             "wall_time_s": self.run.wall_time_s,

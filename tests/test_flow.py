@@ -95,3 +95,13 @@ def test_simulation_validates_its_parameters():
         Simulation(law=law, flow=ck.SimpleShear(), size_ratio=0.5, capillary_number=0.1)
     with pytest.raises(ck.ParameterError, match="642"):
         Simulation(law=law, flow=ck.SquareChannel(), size_ratio=1.0, capillary_number=0.1, nodes=1000)
+
+
+def test_a_capsule_larger_than_the_channel_starts_as_a_spheroid_inside_it():
+    sim = Simulation(law=ck.get_law("nh"), flow=ck.SquareChannel(), size_ratio=1.1, capillary_number=0.05,
+                     nodes=642)
+    start, sphere = sim.initial_mesh(), sim.reference_mesh()
+    assert np.abs(start.points[:, :2]).max() <= 0.9 + 1e-12  # 10 % of the half-side left as a film
+    assert start.volume == pytest.approx(sphere.volume, rel=1e-12)
+    small = Simulation(law=ck.get_law("nh"), flow=ck.SquareChannel(), size_ratio=0.85, capillary_number=0.05)
+    assert np.array_equal(small.initial_mesh().points, small.reference_mesh().points)
