@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import json
-from dataclasses import replace
 from collections.abc import Callable
-from typing import cast
+from dataclasses import replace
 from pathlib import Path
+from typing import cast
 
 import typer
 from rich.console import Console

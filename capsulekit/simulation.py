@@ -10,20 +10,18 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable
-from typing import cast
 from dataclasses import dataclass
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
 from capsulekit.bem.wall import wall_solver
 from capsulekit.dynamics import AdaptiveRK23, RunResult, Solver, StopCriteria
-from capsulekit.rkc import RKC2
 from capsulekit.errors import ParameterError
 from capsulekit.fem import reference_configuration
 from capsulekit.flow import CapsuleFlow, centroid_velocity, pressure_drop
 from capsulekit.geometry.channels import (
-    Channel,
     CircularChannel,
     RectangularChannel,
     SimpleShear,
@@ -33,6 +31,7 @@ from capsulekit.geometry.mesh import SurfaceMesh
 from capsulekit.geometry.shapes import icosphere, icosphere_level
 from capsulekit.laws.base import MembraneLaw
 from capsulekit.observables import profile_observables, taylor_deformation
+from capsulekit.rkc import RKC2
 
 log = logging.getLogger(__name__)
 

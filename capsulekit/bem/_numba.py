@@ -30,7 +30,7 @@ import numpy as np
 from numba import njit, prange
 from numpy.typing import ArrayLike, NDArray
 
-Array = NDArray[np.float64]
+from capsulekit._typing import Array
 
 _BETA_MIN = 1e-12  # as in quadrature.polar_sinh_rule
 POLAR, GAUSS = 3, 4  # pair kinds of classify (0, 1, 2: Duffy with the target at that vertex)
@@ -49,18 +49,6 @@ def _i64(a: ArrayLike) -> NDArray[np.int64]:
 # Per-pair code works on tuples of scalars (X: the target, V: the nine vertex coordinates, the
 # 18 moment sums: three hats times the six components xx, yy, zz, xy, xz, yz of G).
 @njit(cache=True, inline="always")
-def _g6(rx, ry, rz):
-    """The six independent components (xx, yy, zz, xy, xz, yz) of G(r); zeros at r = 0."""
-    r2 = rx * rx + ry * ry + rz * rz
-    if r2 == 0.0:
-        return 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-    inv = 1.0 / math.sqrt(r2)
-    inv3 = inv * inv * inv
-    return (inv + rx * rx * inv3, inv + ry * ry * inv3, inv + rz * rz * inv3,
-            rx * ry * inv3, rx * rz * inv3, ry * rz * inv3)  # fmt: skip
-
-
-@njit(cache=True, inline="always")
 def _g6x(rx, ry, rz, r2min):
     """As :func:`_g6`, zeros for ``|r|² ≤ r2min``."""
     r2 = rx * rx + ry * ry + rz * rz
@@ -70,6 +58,12 @@ def _g6x(rx, ry, rz, r2min):
     inv3 = inv * inv * inv
     return (inv + rx * rx * inv3, inv + ry * ry * inv3, inv + rz * rz * inv3,
             rx * ry * inv3, rx * rz * inv3, ry * rz * inv3)  # fmt: skip
+
+
+@njit(cache=True, inline="always")
+def _g6(rx, ry, rz):
+    """The six independent components (xx, yy, zz, xy, xz, yz) of G(r); zeros at r = 0."""
+    return _g6x(rx, ry, rz, 0.0)
 
 
 @njit(cache=True, inline="always")

@@ -23,9 +23,9 @@ The Numba backend ``capsulekit.bem._numba`` has the same signatures and is teste
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
-Array = NDArray[np.float64]
+from capsulekit._typing import Array
 
 __all__ = ["stokeslet", "stokeslet_r", "stokeslet_sum"]
 

@@ -67,9 +67,10 @@ from types import SimpleNamespace
 
 import numpy as np
 import scipy.sparse as sp
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 from scipy.spatial import cKDTree
 
+from capsulekit._typing import Array, IntArray
 from capsulekit.bem import kernels
 from capsulekit.bem.quadrature import (
     distance_to_triangle,
@@ -80,9 +81,6 @@ from capsulekit.bem.quadrature import (
 )
 from capsulekit.errors import ParameterError
 from capsulekit.geometry.mesh import SurfaceMesh
-
-Array = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 __all__ = [
     "SingleLayerOperator",

@@ -22,11 +22,9 @@ from dataclasses import dataclass
 from functools import cache
 
 import numpy as np
-from numpy.typing import NDArray
 
+from capsulekit._typing import Array
 from capsulekit.errors import ParameterError
-
-Array = NDArray[np.float64]
 
 __all__ = [
     "TriangleRule",

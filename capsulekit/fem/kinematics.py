@@ -26,13 +26,11 @@ from dataclasses import dataclass
 from functools import cached_property
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from capsulekit._typing import Array, IntArray
 from capsulekit.errors import MeshError
 from capsulekit.geometry.mesh import SurfaceMesh, readonly
-
-Array = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 #: Triangles whose reference area is below this fraction of the mean area are rejected.
 DEGENERATE_AREA_FRACTION = 1e-12

@@ -36,6 +36,7 @@ import numpy as np
 import scipy.sparse as sp
 from numpy.typing import ArrayLike, NDArray
 
+from capsulekit._typing import Array, IntArray
 from capsulekit.fem.kinematics import (
     MembraneReference,
     cauchy_green,
@@ -45,9 +46,6 @@ from capsulekit.fem.kinematics import (
     principal_stretches,
 )
 from capsulekit.laws.base import MembraneLaw
-
-Array = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 
 # ------------------------------------------------------------------------------------ kernels

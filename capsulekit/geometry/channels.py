@@ -30,8 +30,9 @@ from functools import cached_property
 from typing import ClassVar, Protocol, runtime_checkable
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from capsulekit._typing import Array, BoolArray
 from capsulekit.errors import ParameterError
 from capsulekit.geometry.channel_mesh import (
     INLET,
@@ -44,9 +45,6 @@ from capsulekit.geometry.channel_mesh import (
 )
 from capsulekit.geometry.duct_flow import duct_flux, duct_velocity
 from capsulekit.geometry.mesh import SurfaceMesh
-
-Array = NDArray[np.float64]
-BoolArray = NDArray[np.bool_]
 
 __all__ = [
     "INLET",

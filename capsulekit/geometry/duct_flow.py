@@ -48,7 +48,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.special import bernoulli, zeta
 
-Array = NDArray[np.float64]
+from capsulekit._typing import Array
+
 ComplexArray = NDArray[np.complex128]
 
 N_REMAINDER = 10  # K_R, terms of R

@@ -16,12 +16,10 @@ from functools import cached_property
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from capsulekit._typing import Array, IntArray
 from capsulekit.errors import MeshError
-
-Array = NDArray[np.float64]
-IntArray = NDArray[np.int64]
 
 
 def readonly(a: np.ndarray) -> np.ndarray:

@@ -17,9 +17,9 @@ from dataclasses import fields
 from typing import ClassVar
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
-Array = NDArray[np.float64]
+from capsulekit._typing import Array
 
 
 class MembraneLaw(ABC):
