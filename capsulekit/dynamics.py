@@ -6,7 +6,9 @@ for channels). A :class:`Solver` advances the node positions with it and decides
 state is reached or that there is none:
 
 - steady state (paper §III D): the capsule area varies by less than ``5e-4 · 4πa²`` over a
-  nondimensional time window of 1 (``area_window``), after at least ``min_time``;
+  nondimensional time window of 1 (``area_window``), after at least ``min_time``; in channels the
+  largest node speed must also be small, in simple shear the Taylor deformation D12 and the
+  inclination must also have settled over the window (the area alone stops small-Ca shear runs early);
 - no steady state (continuous elongation of NH capsules above Ca_max, paper Fig. 4): the length
   exceeds ``max_length`` (in units of the length scale), or ``max_time`` passes while it still grows.
 
@@ -28,6 +30,7 @@ import numpy as np
 
 from capsulekit.errors import ConvergenceError, ParameterError
 from capsulekit.geometry.mesh import Array, SurfaceMesh
+from capsulekit.observables import taylor_deformation
 
 log = logging.getLogger(__name__)
 
@@ -55,6 +58,10 @@ class StopCriteria:
         Also require the largest node speed (integration frame) below this [V]; None to skip (simple
         shear, where the membrane tank-treads at steady state). The area criterion alone is weak at
         small Ca, where the area hardly changes while the shape still settles.
+    deformation_tolerance, angle_tolerance_deg
+        Also require the Taylor deformation D12 to vary by less than ``deformation_tolerance`` and
+        its inclination by less than ``angle_tolerance_deg`` [degrees] over the window; None to skip
+        (the default; simple shear sets them, the shear-plane D12 means nothing in a channel).
     """
 
     area_tolerance: float = 5e-4
@@ -63,11 +70,17 @@ class StopCriteria:
     max_time: float = 40.0
     max_length: float = 8.0
     speed_tolerance: float | None = 0.02
+    deformation_tolerance: float | None = None
+    angle_tolerance_deg: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("area_tolerance", "area_window", "max_time", "max_length"):
             if not getattr(self, name) > 0:
                 raise ParameterError(f"{name} must be positive, got {getattr(self, name)!r}")
+        for name in ("speed_tolerance", "deformation_tolerance", "angle_tolerance_deg"):
+            value = getattr(self, name)
+            if value is not None and not value > 0:
+                raise ParameterError(f"{name} must be positive or None, got {value!r}")
         if not self.min_time >= 0:
             raise ParameterError(f"min_time must be non-negative, got {self.min_time!r}")
 
@@ -82,6 +95,8 @@ class History:
     length: list[float] = field(default_factory=list)
     max_speed: list[float] = field(default_factory=list)
     step: list[float] = field(default_factory=list)
+    deformation: list[float] = field(default_factory=list)
+    angle_deg: list[float] = field(default_factory=list)
 
     def append(self, t: float, mesh: SurfaceMesh, u: Array, dt: float) -> None:
         self.time.append(t)
@@ -90,6 +105,9 @@ class History:
         self.length.append(float(np.ptp(mesh.points[:, 2])))
         self.max_speed.append(float(np.linalg.norm(u, axis=1).max()))
         self.step.append(dt)
+        shear_plane = taylor_deformation(mesh)
+        self.deformation.append(shear_plane["D12"])
+        self.angle_deg.append(shear_plane["angle_deg"])
 
 
 @dataclass(frozen=True)
@@ -113,18 +131,33 @@ def stop_reason(history: History, criteria: StopCriteria, reference_area: float)
         return False, f"no steady state: continuous elongation (L = {history.length[-1]:.3g} > {criteria.max_length})"
     if t >= max(criteria.min_time, criteria.area_window):
         times = np.asarray(history.time)
-        window = np.asarray(history.area)[times >= t - criteria.area_window]
-        variation = float(window.max() - window.min())
+        recent = times >= t - criteria.area_window
+        variation = _spread(history.area, recent)
         speed = history.max_speed[-1]
         slow = criteria.speed_tolerance is None or speed < criteria.speed_tolerance
-        if variation < criteria.area_tolerance * reference_area and slow:
-            return True, (f"steady: area varied by {variation / reference_area:.2e} of the initial area "
-                          f"over the last {criteria.area_window:g} time units; largest node speed {speed:.2e}")
+        settled = (_settled(history.deformation, recent, criteria.deformation_tolerance)
+                   and _settled(history.angle_deg, recent, criteria.angle_tolerance_deg))
+        if variation < criteria.area_tolerance * reference_area and slow and settled:
+            reason = (f"steady: area varied by {variation / reference_area:.2e} of the initial area "
+                      f"over the last {criteria.area_window:g} time units; largest node speed {speed:.2e}")
+            if criteria.deformation_tolerance is not None or criteria.angle_tolerance_deg is not None:
+                reason += (f"; D12 varied by {_spread(history.deformation, recent):.1e}, "
+                           f"the angle by {_spread(history.angle_deg, recent):.2f} deg")
+            return True, reason
     if t >= criteria.max_time:
         growth = history.length[-1] - np.interp(t - criteria.area_window, history.time, history.length)
         kind = "length still growing" if growth > 0 else "area still varying"
         return False, f"no steady state by t = {t:.3g} ({kind}: dL = {growth:.2e} over the last window)"
     return None
+
+
+def _spread(series: list[float], recent: Array) -> float:
+    window = np.asarray(series)[recent]
+    return float(window.max() - window.min())
+
+
+def _settled(series: list[float], recent: Array, tolerance: float | None) -> bool:
+    return tolerance is None or _spread(series, recent) < tolerance
 
 
 class Solver(Protocol):

@@ -46,6 +46,12 @@ _UNIT_FLOW: dict[type, Callable] = {
 
 DEFAULT_NODES = 2562
 
+SHEAR_CRITERIA = StopCriteria(speed_tolerance=None, deformation_tolerance=2e-4, angle_tolerance_deg=0.1,
+                              min_time=3.0)
+"""Simple shear: no node-speed condition (the membrane tank-treads), D12 and the inclination settled
+over the window instead (the area criterion alone stopped a 642-node Ca = 0.075 run at γ̇t = 3.7 with
+the angle 2.4° from its steady value)."""
+
 
 @dataclass(frozen=True)
 class Simulation:
@@ -68,8 +74,8 @@ class Simulation:
         Time integrator; None picks :class:`capsulekit.rkc.RKC2` in channels (stiff, real spectrum)
         and :class:`capsulekit.dynamics.AdaptiveRK23` in shear (rotation).
     criteria
-        Steady-state and stop criteria; None gives the defaults, without the node-speed condition
-        in shear (the membrane tank-treads there).
+        Steady-state and stop criteria; None gives the defaults in channels and
+        :data:`SHEAR_CRITERIA` in shear.
     wall_element_size, wall_half_length
         Channel boundary mesh options over ℓ (None: the channel's defaults).
     cache_dir
@@ -103,7 +109,7 @@ class Simulation:
         if self.solver is None:
             object.__setattr__(self, "solver", RKC2() if self.bounded else AdaptiveRK23())
         if self.criteria is None:
-            object.__setattr__(self, "criteria", StopCriteria() if self.bounded else StopCriteria(speed_tolerance=None))
+            object.__setattr__(self, "criteria", StopCriteria() if self.bounded else SHEAR_CRITERIA)
 
     @property
     def bounded(self) -> bool:
@@ -128,6 +134,15 @@ class Simulation:
         axial = a**3 / room**2
         return sphere.with_points(sphere.points * [room / a, room / a, axial / a])
 
+    def _checked_start(self, start: SurfaceMesh) -> SurfaceMesh:
+        reference = self.reference_mesh()
+        if start.n_points != reference.n_points or not np.array_equal(start.triangles, reference.triangles):
+            raise ParameterError(f"the start shape must have the {reference.n_points}-node icosphere's connectivity "
+                                 f"(got {start.n_points} nodes)")
+        if self.bounded and np.any(_UNIT_FLOW[type(self.flow)](self.flow).wall_distance(start.points) <= 0):
+            raise ParameterError("the start shape crosses the channel wall")
+        return start
+
     def capsule_flow(self) -> CapsuleFlow:
         """The velocity callable (assembles or loads the wall factorisation for channels)."""
         unit = _UNIT_FLOW[type(self.flow)](self.flow)
@@ -140,10 +155,22 @@ class Simulation:
                            undisturbed=unit, capillary_number=self.capillary_number, wall=wall,
                            comoving=self.bounded)
 
-    def run(self, progress: Callable[[float, SurfaceMesh], None] | None = None) -> SimulationResult:
-        """Run to the steady state (or until the criteria say there is none)."""
+    def run(self, progress: Callable[[float, SurfaceMesh], None] | None = None,
+            start: SurfaceMesh | None = None) -> SimulationResult:
+        """Run to the steady state (or until the criteria say there is none).
+
+        Parameters
+        ----------
+        progress
+            Called as ``progress(t, mesh)`` after every accepted step.
+        start
+            Shape to start from instead of :meth:`initial_mesh`, with the reference mesh's
+            connectivity, lengths over ℓ in the capsule frame: e.g.
+            ``coarse.mesh.refined()`` to continue a 2562-node steady state
+            on 10242 nodes.
+        """
+        mesh = self.initial_mesh() if start is None else self._checked_start(start)
         flow = self.capsule_flow()
-        mesh = self.initial_mesh()
         solver, criteria = cast(Solver, self.solver), cast(StopCriteria, self.criteria)  # set in __post_init__
         result = solver.run(flow, mesh, criteria, progress=progress)
         return SimulationResult(self, flow, mesh, result)

@@ -95,7 +95,7 @@ def shear(capillary_numbers: tuple[float, ...] = (0.0375, 0.075, 0.15, 0.3, 0.6)
         results = {}
         for n in nodes:
             sim = Simulation(law=NeoHookean(), flow=SimpleShear(), size_ratio=1.0, capillary_number=ca, nodes=n,
-                             criteria=StopCriteria(min_time=3.0, max_time=30.0, speed_tolerance=None))
+                             criteria=replace(SHEAR_CRITERIA, max_time=30.0))
             results[n] = s = _run(sim)
             note = f"{n} nodes, steady={s['steady']}, t={s['time']:.2f}, {s['wall_time_s']:.0f} s"
             yield row("shear", f"D12 at Ca={ca}", s["D12"], 25 / 12 * ca, note)

@@ -52,6 +52,34 @@ def test_continuous_elongation_is_not_called_steady():
     assert not result.steady and "length still growing" in result.reason
 
 
+def test_shear_criteria_wait_for_the_inclination_and_the_deformation():
+    """A rigid rotation about z keeps the area and D12 fixed: steady for the area criterion alone,
+    never steady once the inclination must settle. A relaxation seen through D12 only (area
+    tolerance made useless) stops once D12 has settled to the tolerance over the window."""
+    ellipsoid = ck.icosphere(2).with_points(ck.icosphere(2).points * [1.3, 0.8, 1.0])
+    rotation = lambda x: 0.2 * np.stack([-x[:, 1], x[:, 0], 0 * x[:, 2]], axis=1)  # noqa: E731
+    area_only = StopCriteria(min_time=1.0, max_time=4.0, speed_tolerance=None)
+    assert AdaptiveRK23().run(rotation, ellipsoid, area_only).steady
+    with_angle = StopCriteria(min_time=1.0, max_time=4.0, speed_tolerance=None, angle_tolerance_deg=0.1)
+    result = AdaptiveRK23().run(rotation, ellipsoid, with_angle)
+    assert not result.steady and result.time >= 4.0
+    assert np.ptp(result.history.angle_deg[-5:]) > 0  # the angle kept turning: 0.2 rad per unit time
+
+    sphere = ck.icosphere(2)
+    target = sphere.points * [1.3, 0.8, 1.0]
+    d12 = StopCriteria(min_time=1.0, max_time=30.0, area_tolerance=1.0, speed_tolerance=None,
+                       deformation_tolerance=1e-4)
+    result = AdaptiveRK23(tolerance=1e-5).run(relaxation(target, 1.0), sphere, d12)
+    assert result.steady and "D12 varied by" in result.reason
+    t = np.asarray(result.history.time)
+    recent = np.asarray(result.history.deformation)[t >= result.time - 1.0]
+    assert np.ptp(recent) < 1e-4
+    # the D12 variation over a unit window of x* + (x0 − x*)e^{−t} falls below 1e-4 only after t ≈ 7
+    assert result.time > 6.0
+    with pytest.raises(ck.ParameterError):
+        StopCriteria(deformation_tolerance=0.0)
+
+
 def test_fixed_step_euler_is_first_order_and_stops_after_max_steps():
     sphere = ck.icosphere(1)
     target = sphere.points * 1.2

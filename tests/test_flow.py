@@ -95,6 +95,11 @@ def test_simulation_validates_its_parameters():
         Simulation(law=law, flow=ck.SimpleShear(), size_ratio=0.5, capillary_number=0.1)
     with pytest.raises(ck.ParameterError, match="642"):
         Simulation(law=law, flow=ck.SquareChannel(), size_ratio=1.0, capillary_number=0.1, nodes=1000)
+    sim = Simulation(law=law, flow=ck.SquareChannel(), size_ratio=0.8, capillary_number=0.1, nodes=162)
+    with pytest.raises(ck.ParameterError, match="connectivity"):
+        sim.run(start=ck.icosphere(3, 0.8))
+    with pytest.raises(ck.ParameterError, match="crosses the channel wall"):
+        sim.run(start=ck.icosphere(2, 1.2))
 
 
 def test_a_capsule_larger_than_the_channel_starts_as_a_spheroid_inside_it():

@@ -42,6 +42,28 @@ def test_volume_and_area_converge_at_second_order():
     assert rate_a == pytest.approx(2.0, abs=0.1)
 
 
+def _ellipsoid_level_error(points, axes):
+    return float(np.abs(np.sqrt(((points / axes) ** 2).sum(axis=1)) - 1.0).max())
+
+
+@pytest.mark.parametrize("level", [1, 2, 3])
+def test_refined_keeps_the_icosphere_numbering_and_lifts_midpoints_onto_the_surface(level):
+    """icosphere(k).refined() has icosphere(k + 1)'s connectivity and nodes (to the normal-lift error),
+    and on a deformed (ellipsoidal) mesh its new nodes lie far closer to the surface than the chord
+    midpoints (measured 17x, 7x, 7x at levels 1, 2, 3)."""
+    coarse, fine = ck.icosphere(level, 2.0), ck.icosphere(level + 1, 2.0)
+    refined = coarse.refined()
+    assert np.array_equal(refined.triangles, fine.triangles)
+    assert np.array_equal(refined.points[: coarse.n_points], coarse.points)
+    assert np.abs(refined.points - fine.points).max() < 4e-3 * 2.0
+    axes = np.array([2.6, 1.6, 2.0])
+    ellipsoid = coarse.with_points(coarse.points * axes / 2.0)
+    chord = 0.5 * (ellipsoid.points[ellipsoid.edges[:, 0]] + ellipsoid.points[ellipsoid.edges[:, 1]])
+    lifted = ellipsoid.refined().points[coarse.n_points:]
+    assert _ellipsoid_level_error(lifted, axes) < 0.2 * _ellipsoid_level_error(chord, axes)
+    assert ellipsoid.refined().is_closed()
+
+
 def test_centroid_and_volume_follow_a_translation_and_scaling():
     mesh = ck.icosphere(2)
     moved = mesh.translated([0.1, -0.2, 3.0]).scaled(2.0)

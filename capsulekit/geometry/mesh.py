@@ -29,6 +29,20 @@ def readonly(a: np.ndarray) -> np.ndarray:
     return a
 
 
+def split_triangles(triangles: np.ndarray, n_points: int) -> tuple[np.ndarray, np.ndarray]:
+    """Split each triangle in four at its edge midpoints: the edges (unique, sorted node pairs) in
+    the order their midpoints are numbered from ``n_points`` on, and the new triangles."""
+    t = triangles
+    edges = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
+    unique, inverse = np.unique(np.sort(edges, axis=1), axis=0, return_inverse=True)
+    m = len(t)
+    a, b, c = (n_points + inverse.reshape(3, m)[k] for k in range(3))  # midpoints of 01, 12, 20
+    new = np.concatenate(
+        [np.stack([t[:, 0], a, c], 1), np.stack([a, t[:, 1], b], 1),
+         np.stack([c, b, t[:, 2]], 1), np.stack([a, b, c], 1)])  # fmt: skip
+    return unique, new
+
+
 @dataclass(frozen=True, eq=False)
 class SurfaceMesh:
     """A surface made of flat (P1) triangles.
@@ -180,6 +194,28 @@ class SurfaceMesh:
     def translated(self, offset: ArrayLike) -> SurfaceMesh:
         """Translated by ``offset`` (3,)."""
         return self.with_points(self.points + np.asarray(offset, dtype=float))
+
+    def refined(self) -> SurfaceMesh:
+        """Subdivided once, each triangle in four (:func:`split_triangles`, labels inherited), in
+        the node order of :func:`~capsulekit.geometry.shapes.icosphere`: ``icosphere(k).refined()``
+        has the connectivity of ``icosphere(k + 1)``, so a shape reached on a coarse mesh can start
+        a run on the finer one (mesh continuation).
+
+        The new node on edge ij is the chord midpoint lifted along the mean nodal normal by
+        ``(x_j − x_i)·(n_j − n_i)/8``, the sag of the circular arc through x_i, x_j with normals
+        n_i, n_j. With area-weighted nodal normals the distance to the surface stays O(h²), but
+        7–17× smaller than the chord midpoint's (measured on an ellipsoid, levels 1–3,
+        ``tests/test_mesh.py``). The first ``n_points`` nodes are the original ones.
+        """
+        x, n = self.points, self.vertex_normals
+        edges, triangles = split_triangles(self.triangles, self.n_points)
+        i, j = edges[:, 0], edges[:, 1]
+        normal = n[i] + n[j]
+        normal /= np.linalg.norm(normal, axis=1, keepdims=True)
+        sag = np.einsum("ij,ij->i", x[j] - x[i], n[j] - n[i]) / 8.0
+        mid = 0.5 * (x[i] + x[j]) + sag[:, None] * normal
+        labels = None if self.labels is None else np.tile(self.labels, 4)
+        return SurfaceMesh(np.concatenate([x, mid]), triangles, labels)
 
     def flipped(self) -> SurfaceMesh:
         """Reversed orientation (normals point the other way)."""

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from capsulekit.errors import ParameterError
-from capsulekit.geometry.mesh import SurfaceMesh
+from capsulekit.geometry.mesh import SurfaceMesh, split_triangles
 
 _PHI = (1.0 + 5.0**0.5) / 2.0
 _ICOSAHEDRON_POINTS = np.array(
@@ -31,21 +31,6 @@ def icosphere_level(n_nodes: int) -> int:
             return level
     valid = ", ".join(str(icosphere_nodes(k)) for k in range(1, 7))
     raise ParameterError(f"no icosahedral sphere has {n_nodes} nodes; choose one of {valid}")
-
-
-def _subdivide(points: np.ndarray, triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Split each triangle in four at its edge midpoints, projected back on the unit sphere."""
-    t = triangles
-    edges = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
-    unique, inverse = np.unique(np.sort(edges, axis=1), axis=0, return_inverse=True)
-    mid = points[unique[:, 0]] + points[unique[:, 1]]
-    mid /= np.linalg.norm(mid, axis=1, keepdims=True)
-    m = len(t)
-    a, b, c = (len(points) + inverse.reshape(3, m)[k] for k in range(3))  # midpoints of 01, 12, 20
-    new = np.concatenate(
-        [np.stack([t[:, 0], a, c], 1), np.stack([a, t[:, 1], b], 1),
-         np.stack([c, b, t[:, 2]], 1), np.stack([a, b, c], 1)])  # fmt: skip
-    return np.concatenate([points, mid]), new
 
 
 def icosphere(level: int = 4, radius: float = 1.0) -> SurfaceMesh:
@@ -76,5 +61,8 @@ def icosphere(level: int = 4, radius: float = 1.0) -> SurfaceMesh:
     points = _ICOSAHEDRON_POINTS / np.linalg.norm(_ICOSAHEDRON_POINTS, axis=1, keepdims=True)
     triangles = _ICOSAHEDRON_TRIANGLES.copy()
     for _ in range(int(level)):
-        points, triangles = _subdivide(points, triangles)
+        edges, triangles = split_triangles(triangles, len(points))
+        mid = points[edges[:, 0]] + points[edges[:, 1]]
+        points = np.concatenate([points, mid / np.linalg.norm(mid, axis=1, keepdims=True)])
     return SurfaceMesh(radius * points, triangles)
+
