@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import logging
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import cast
@@ -31,6 +31,7 @@ from capsulekit.geometry.mesh import SurfaceMesh
 from capsulekit.geometry.shapes import icosphere, icosphere_level
 from capsulekit.laws.base import MembraneLaw
 from capsulekit.observables import profile_observables, taylor_deformation
+from capsulekit.output.snapshot import SnapshotRecorder, SnapshotSink, chain
 from capsulekit.rkc import RKC2
 
 log = logging.getLogger(__name__)
@@ -155,8 +156,9 @@ class Simulation:
                            undisturbed=unit, capillary_number=self.capillary_number, wall=wall,
                            comoving=self.bounded)
 
-    def run(self, progress: Callable[[float, SurfaceMesh], None] | None = None,
-            start: SurfaceMesh | None = None) -> SimulationResult:
+    def run(self, progress: Callable[[float, SurfaceMesh], None] | None = None, *,
+            start: SurfaceMesh | None = None, outputs: Sequence[SnapshotSink] = (),
+            save_interval: float = 0.25) -> SimulationResult:
         """Run to the steady state (or until the criteria say there is none).
 
         Parameters
@@ -165,15 +167,35 @@ class Simulation:
             Called as ``progress(t, mesh)`` after every accepted step.
         start
             Shape to start from instead of :meth:`initial_mesh`, with the reference mesh's
-            connectivity, lengths over ℓ in the capsule frame: e.g.
-            ``coarse.mesh.refined()`` to continue a 2562-node steady state
-            on 10242 nodes.
+            connectivity, lengths over ℓ in the capsule frame: e.g. ``coarse.mesh.refined()`` to
+            continue a 2562-node steady state on 10242 nodes.
+        outputs
+            Sinks fed with snapshots (``capsulekit.output``: VTK series, rerun recording, figures).
+        save_interval
+            Time between snapshots [ℓ/V] (1/γ̇ in shear); the start and final states are always saved.
         """
         mesh = self.initial_mesh() if start is None else self._checked_start(start)
         flow = self.capsule_flow()
         solver, criteria = cast(Solver, self.solver), cast(StopCriteria, self.criteria)  # set in __post_init__
-        result = solver.run(flow, mesh, criteria, progress=progress)
+        recorder = None
+        if outputs:
+            recorder = SnapshotRecorder(flow, outputs, save_interval, size_ratio=self.size_ratio,
+                                        initial_volume=mesh.volume)
+            recorder.start(self.description(), flow.wall.mesh if flow.wall is not None else None, mesh)
+        result = solver.run(flow, mesh, criteria, progress=chain(progress, recorder and recorder.progress))
+        if recorder is not None:
+            recorder.finish(result.time, mesh.with_points(result.points))
         return SimulationResult(self, flow, mesh, result)
+
+    def description(self) -> dict:
+        """The run's parameters, JSON-ready (law, geometry, a/ℓ, Ca, nodes, channel dimensions)."""
+        out: dict = {"law": type(self.law).__name__, "law_parameters": self.law.parameters(),
+                     "geometry": type(self.flow).__name__, "size_ratio": self.size_ratio,
+                     "capillary_number": self.capillary_number, "nodes": self.nodes,
+                     "solver": type(self.solver).__name__}
+        if isinstance(self.flow, RectangularChannel):
+            out["width_over_depth"] = self.flow.width / self.flow.depth
+        return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -201,10 +223,8 @@ class SimulationResult:
         u = self.flow.lab_velocity(mesh.points)
         v_o = centroid_velocity(mesh, u)
         out: dict = {
-            "steady": bool(self.run.steady), "reason": self.run.reason,
-            "law": type(sim.law).__name__, "law_parameters": sim.law.parameters(),
-            "geometry": type(sim.flow).__name__, "size_ratio": a, "capillary_number": sim.capillary_number,
-            "nodes": mesh.n_points, **obs.as_dict(),
+            "steady": bool(self.run.steady), "reason": self.run.reason, **sim.description(),
+            **obs.as_dict(),
             "vo_over_V": float(v_o[2]),
             "max_node_speed_capsule_frame": float(np.linalg.norm(self.flow(mesh.points), axis=1).max()),
             "volume_drift": mesh.volume / self.initial.volume - 1.0,
