@@ -28,6 +28,7 @@ from typing import Protocol
 
 import numpy as np
 
+from capsulekit._typing import BoolArray
 from capsulekit.errors import ConvergenceError, ParameterError
 from capsulekit.geometry.mesh import Array, SurfaceMesh
 from capsulekit.observables import taylor_deformation
@@ -151,12 +152,12 @@ def stop_reason(history: History, criteria: StopCriteria, reference_area: float)
     return None
 
 
-def _spread(series: list[float], recent: Array) -> float:
+def _spread(series: list[float], recent: BoolArray) -> float:
     window = np.asarray(series)[recent]
     return float(window.max() - window.min())
 
 
-def _settled(series: list[float], recent: Array, tolerance: float | None) -> bool:
+def _settled(series: list[float], recent: BoolArray, tolerance: float | None) -> bool:
     return tolerance is None or _spread(series, recent) < tolerance
 
 

@@ -37,7 +37,7 @@ def available(group: str) -> dict[str, Any]:
             continue
         try:
             parts[name] = ep.load()
-        except Exception as err:  # a broken plugin must not break capsulekit
+        except Exception as err:  # noqa: BLE001 -- a broken plugin must not break capsulekit
             warnings.warn(f"{group} plugin {ep.name!r} failed to load: {err}", RuntimeWarning, stacklevel=2)
     return parts
 

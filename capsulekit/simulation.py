@@ -46,6 +46,8 @@ _UNIT_FLOW: dict[type, Callable] = {
 }
 
 DEFAULT_NODES = 2562
+"""The coarsest icosphere under 1 % error on L, L_p and v_o of the confined convergence case against
+10242 nodes (0.09 %, 0.13 %, 0.02 %; 642 nodes: 0.5 %, 10.8 %, 1.1 %), docs/validation.md."""
 
 SHEAR_CRITERIA = StopCriteria(speed_tolerance=None, deformation_tolerance=2e-4, angle_tolerance_deg=0.1,
                               min_time=3.0)
@@ -182,7 +184,7 @@ class Simulation:
             recorder = SnapshotRecorder(flow, outputs, save_interval, size_ratio=self.size_ratio,
                                         initial_volume=mesh.volume)
             recorder.start(self.description(), flow.wall.mesh if flow.wall is not None else None, mesh)
-        result = solver.run(flow, mesh, criteria, progress=chain(progress, recorder and recorder.progress))
+        result = solver.run(flow, mesh, criteria, progress=chain(progress, recorder.progress if recorder else None))
         if recorder is not None:
             recorder.finish(result.time, mesh.with_points(result.points))
         return SimulationResult(self, flow, mesh, result)

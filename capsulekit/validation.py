@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Iterator
+from dataclasses import replace
 
 import numpy as np
 
@@ -18,9 +19,10 @@ from capsulekit.bem.operators import single_layer_apply
 from capsulekit.bem.wall import wall_solver
 from capsulekit.dynamics import StopCriteria
 from capsulekit.geometry.channels import CircularChannel, SimpleShear, SquareChannel
+from capsulekit.geometry.mesh import SurfaceMesh
 from capsulekit.geometry.shapes import icosphere
 from capsulekit.laws.neo_hookean import NeoHookean
-from capsulekit.simulation import Simulation
+from capsulekit.simulation import SHEAR_CRITERIA, Simulation
 
 Row = dict[str, object]
 
@@ -51,7 +53,7 @@ _FORCE = np.array([[0.3, -0.2, 1.0], [-0.3, 0.2, -1.0]])
 
 def _pair_disturbance(mesh, x):
     solver = wall_solver(mesh, use_cache=False)
-    pair = lambda p: stokeslet_sum(p, _PAIR, _FORCE) / (8 * np.pi)  # noqa: E731
+    pair = lambda p: stokeslet_sum(p, _PAIR, _FORCE) / (8 * np.pi)
     phi = solver.density(pair(mesh.points))
     return pair(x) - single_layer_apply(mesh, phi, x)
 
@@ -80,11 +82,13 @@ def wall_noslip(element_sizes: tuple[float, ...] = (0.4, 0.3, 0.2, 0.15)) -> Ite
                   float(np.abs(_pair_disturbance(mesh, c)).max()) / scale, None, f"{mesh.n_points} wall nodes")
 
 
-def _run(sim: Simulation) -> dict:
-    start = time.perf_counter()
-    summary = sim.run().summary()
-    summary["wall_time_s"] = time.perf_counter() - start
-    return summary
+def _run(sim: Simulation, start: SurfaceMesh | None = None) -> tuple[dict, SurfaceMesh]:
+    """Summary (with the wall time of the whole run, wall assembly included) and final shape."""
+    t0 = time.perf_counter()
+    result = sim.run(start=start)
+    summary = result.summary()
+    summary["wall_time_s"] = time.perf_counter() - t0
+    return summary, result.mesh
 
 
 def shear(capillary_numbers: tuple[float, ...] = (0.0375, 0.075, 0.15, 0.3, 0.6),
@@ -96,7 +100,7 @@ def shear(capillary_numbers: tuple[float, ...] = (0.0375, 0.075, 0.15, 0.3, 0.6)
         for n in nodes:
             sim = Simulation(law=NeoHookean(), flow=SimpleShear(), size_ratio=1.0, capillary_number=ca, nodes=n,
                              criteria=replace(SHEAR_CRITERIA, max_time=30.0))
-            results[n] = s = _run(sim)
+            results[n] = s = _run(sim)[0]
             note = f"{n} nodes, steady={s['steady']}, t={s['time']:.2f}, {s['wall_time_s']:.0f} s"
             yield row("shear", f"D12 at Ca={ca}", s["D12"], 25 / 12 * ca, note)
             yield row("shear", f"angle (deg) at Ca={ca}", s["angle_deg"], 45.0, note)
@@ -121,24 +125,35 @@ def rigid_tube(size_ratios: tuple[float, ...] = (0.5, 0.7, 0.9), nodes: int = 64
     for a in size_ratios:
         sim = Simulation(law=NeoHookean(), flow=CircularChannel(), size_ratio=a, capillary_number=capillary_number,
                          nodes=nodes, criteria=StopCriteria(max_time=5.0))
-        s = _run(sim)
+        s = _run(sim)[0]
         yield row("rigid-tube", f"v_o/V at a/ℓ={a}", s["vo_over_V"], haberman_sayre(a),
                   f"Haberman-Sayre reference; {nodes} nodes, steady={s['steady']}, {s['wall_time_s']:.0f} s")
 
 
-def confined_convergence(nodes: tuple[int, ...] = (642, 2562)) -> Iterator[Row]:
-    """Square channel, NH, a/ℓ = 1.1, Ca = 0.05: L/ℓ, L_p/ℓ, v_o/V against resolution."""
-    results = {}
+def confined_convergence(nodes: tuple[int, ...] = (642, 2562, 10242)) -> Iterator[Row]:
+    """Square channel, NH, a/ℓ = 1.1, Ca = 0.05: L/ℓ, L_p/ℓ, v_o/V against resolution.
+
+    Every level but 10242 starts from the same-volume spheroid; 10242 continues from the refined
+    steady state of the level below (``SurfaceMesh.refined``; from the spheroid it would need ~1 h).
+    Errors are against the finest level; the default resolution is the coarsest under 1 % on all
+    three observables.
+    """
+    results: dict[int, dict] = {}
+    previous: SurfaceMesh | None = None
     for n in nodes:
         sim = Simulation(law=NeoHookean(), flow=SquareChannel(), size_ratio=1.1, capillary_number=0.05, nodes=n)
-        results[n] = s = _run(sim)
+        start = previous.refined() if n == 10242 and previous is not None and 4 * previous.n_points - 6 == n else None
+        results[n], previous = _run(sim, start)
+        s = results[n]
+        how = "refined from the level below" if start is not None else "from the spheroid"
         for key in ("L", "Lp", "vo_over_V"):
             yield row("confined-convergence", f"{key} at {n} nodes", s[key], None,
-                      f"steady={s['steady']}, {s['wall_time_s']:.0f} s")
+                      f"steady={s['steady']} at t={s['time']:.2f}, {how}, {s['wall_time_s']:.0f} s")
     finest = results[nodes[-1]]
     for n in nodes[:-1]:
-        yield row("confined-convergence", f"L error at {n} nodes vs {nodes[-1]}",
-                  abs(results[n]["L"] - finest["L"]) / finest["L"], None, "relative")
+        for key in ("L", "Lp", "vo_over_V"):
+            yield row("confined-convergence", f"{key} error at {n} nodes vs {nodes[-1]}",
+                      abs(results[n][key] - finest[key]) / finest[key], None, "relative")
 
 
 CASES: dict[str, Callable[[], Iterator[Row]]] = {

@@ -43,11 +43,11 @@ def test_rk23_error_shrinks_with_the_tolerance():
 
 def test_continuous_elongation_is_not_called_steady():
     sphere = ck.icosphere(1)
-    stretch = lambda x: np.stack([0 * x[:, 0], 0 * x[:, 1], 0.5 * x[:, 2]], axis=1)  # noqa: E731
+    stretch = lambda x: np.stack([0 * x[:, 0], 0 * x[:, 1], 0.5 * x[:, 2]], axis=1)
     result = AdaptiveRK23().run(stretch, sphere, StopCriteria(max_length=5.0))
     assert not result.steady and "continuous elongation" in result.reason
     # slow growth that never reaches the length limit: reported at max_time
-    slow = lambda x: 0.02 * stretch(x)  # noqa: E731
+    slow = lambda x: 0.02 * stretch(x)
     result = AdaptiveRK23().run(slow, sphere, StopCriteria(max_time=3.0, area_tolerance=1e-6))
     assert not result.steady and "length still growing" in result.reason
 
@@ -57,7 +57,7 @@ def test_shear_criteria_wait_for_the_inclination_and_the_deformation():
     never steady once the inclination must settle. A relaxation seen through D12 only (area
     tolerance made useless) stops once D12 has settled to the tolerance over the window."""
     ellipsoid = ck.icosphere(2).with_points(ck.icosphere(2).points * [1.3, 0.8, 1.0])
-    rotation = lambda x: 0.2 * np.stack([-x[:, 1], x[:, 0], 0 * x[:, 2]], axis=1)  # noqa: E731
+    rotation = lambda x: 0.2 * np.stack([-x[:, 1], x[:, 0], 0 * x[:, 2]], axis=1)
     area_only = StopCriteria(min_time=1.0, max_time=4.0, speed_tolerance=None)
     assert AdaptiveRK23().run(rotation, ellipsoid, area_only).steady
     with_angle = StopCriteria(min_time=1.0, max_time=4.0, speed_tolerance=None, angle_tolerance_deg=0.1)
@@ -85,9 +85,9 @@ def test_fixed_step_euler_is_first_order_and_stops_after_max_steps():
     target = sphere.points * 1.2
     errs = []
     for dt in (1e-2, 5e-3):
-        res = FixedStepEuler(step=dt, max_steps=int(round(0.5 / dt))).run(
+        res = FixedStepEuler(step=dt, max_steps=round(0.5 / dt)).run(
             relaxation(target, 1.0), sphere, StopCriteria())
-        assert res.steps == int(round(0.5 / dt)) and not res.steady
+        assert res.steps == round(0.5 / dt) and not res.steady
         exact = target + (sphere.points - target) * np.exp(-res.time)
         errs.append(np.abs(res.points - exact).max())
     assert errs[0] / errs[1] == pytest.approx(2.0, rel=0.05)

@@ -60,7 +60,7 @@ def test_tensions_are_the_stretch_derivatives_of_the_energy(law):
     """τ1 = (1/λ2) ∂w/∂λ1: the shared tension formula against finite differences in λ."""
     l1, l2 = STRETCHES
     t1, t2 = law.tensions(l1, l2)
-    w = lambda a, b: law.energy(*invariants(a, b))  # noqa: E731
+    w = lambda a, b: law.energy(*invariants(a, b))
     dw1 = (w(l1 + FD_STEP, l2) - w(l1 - FD_STEP, l2)) / (2 * FD_STEP)
     dw2 = (w(l1, l2 + FD_STEP) - w(l1, l2 - FD_STEP)) / (2 * FD_STEP)
     assert np.allclose(t1, dw1 / l2, rtol=FD_TOL, atol=FD_TOL)
@@ -100,7 +100,7 @@ def test_neo_hookean_uniaxial_tension_closed_form():
     """τ2 = 0 gives λ2 = λ1^(−1/2) and τ1/G_s = λ1^(3/2) − λ1^(−3/2) (paper eq. 11)."""
     law = ck.get_law("nh", shear_modulus=2.0)
     for l1 in [0.7, 1.0, 1.3, 2.0, 3.5]:
-        l2 = brentq(lambda s: law.tensions(l1, s)[1], 0.2, 3.0, xtol=1e-15)
+        l2 = brentq(lambda s, l1=l1: law.tensions(l1, s)[1], 0.2, 3.0, xtol=1e-15)
         assert l2 == pytest.approx(l1**-0.5, rel=1e-12)
         assert law.tensions(l1, l2)[0] / 2.0 == pytest.approx(l1**1.5 - l1**-1.5, rel=1e-10, abs=1e-14)
 

@@ -47,7 +47,7 @@ def test_stiff_linear_relaxation_is_accurate_and_cheap():
     L = graph_laplacian(mesh)
     k = 200.0
     target = mesh.points * [1.0, 1.0, 1.3]
-    f = lambda x: -k * (L @ (x - target))  # noqa: E731
+    f = lambda x: -k * (L @ (x - target))
     rho, _, _ = spectral_radius(f, mesh.points, f(mesh.points), iterations=30)
     lam_max = float(np.linalg.eigvalsh(L.toarray()).max())
     assert rho == pytest.approx(k * lam_max, rel=0.05)

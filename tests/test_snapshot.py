@@ -1,5 +1,7 @@
 """Snapshots handed to the outputs: fields, observables, save interval, start and final states."""
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -69,7 +71,7 @@ def test_recorder_saves_at_the_interval_plus_start_and_final_states():
     times = [s.time for s in sink.snapshots]
     assert times[0] == 0.0 and times[-1] == pytest.approx(result.run.time)
     assert np.all(np.diff(times) > 0)
-    assert all(b - a >= 0.2 - 1e-9 for a, b in zip(times[:-2], times[1:-1]))  # interior saves: interval apart
+    assert all(b - a >= 0.2 - 1e-9 for a, b in itertools.pairwise(times[:-1]))  # interior saves: interval apart
     assert np.array_equal(sink.snapshots[-1].mesh.points, result.mesh.points)
     assert sink.snapshots[-1].observables["D12"] == pytest.approx(result.summary()["D12"], rel=1e-12)
     with pytest.raises(ck.ParameterError, match="save interval"):

@@ -107,7 +107,7 @@ def _load(path: Path, key: str, size: int) -> tuple[np.ndarray, np.ndarray] | No
 
 
 def wall_solver(mesh: SurfaceMesh, *, deflation: float = 1.0,
-                quadrature: SingleLayerQuadrature = SingleLayerQuadrature(),
+                quadrature: SingleLayerQuadrature | None = None,
                 cache_dir: Path | str | None = None, use_cache: bool = True) -> WallSolver:
     """Assemble and LU-factor the wall matrix of a channel boundary, or load it from the disk cache.
 
@@ -119,7 +119,7 @@ def wall_solver(mesh: SurfaceMesh, *, deflation: float = 1.0,
         ν, weight of the rank-one deflation of the normal null vector (any positive value gives
         the same velocities; 1 is well scaled for S ~ h/μ entries).
     quadrature
-        Single-layer quadrature of the wall matrix (part of the cache key).
+        Single-layer quadrature of the wall matrix (part of the cache key); None: the defaults.
     cache_dir
         Folder of the factorisation cache (default :func:`default_cache_dir`).
     use_cache
@@ -131,6 +131,7 @@ def wall_solver(mesh: SurfaceMesh, *, deflation: float = 1.0,
     (2000 nodes: 290 MB). The cache file is written atomically (temporary name, then rename).
     """
     size = 3 * mesh.n_points
+    quadrature = quadrature or SingleLayerQuadrature()
     key = mesh_key(mesh, deflation, quadrature)
     path = Path(cache_dir or default_cache_dir()) / f"wall-{key[:24]}.npz"
     if use_cache and path.exists():

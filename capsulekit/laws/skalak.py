@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -26,7 +27,7 @@ class Skalak(MembraneLaw):
     """
 
     name = "sk"
-    aliases = {"C": "area_ratio"}
+    aliases: ClassVar[dict[str, str]] = {"C": "area_ratio"}
     shear_modulus: float = 1.0
     area_ratio: float = 1.0
 

@@ -12,6 +12,7 @@ after which ``capsulekit.get_law("yeoh", hardening=0.5)`` works, and every capsu
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -41,7 +42,7 @@ class Yeoh(MembraneLaw):
     """
 
     name = "yeoh"
-    aliases = {"beta": "hardening"}
+    aliases: ClassVar[dict[str, str]] = {"beta": "hardening"}
     shear_modulus: float = 1.0
     hardening: float = 0.5
 

@@ -2,9 +2,9 @@
 
 import numpy as np
 import pytest
+from capsulekit_yeoh import Yeoh
 
 import capsulekit as ck
-from capsulekit_yeoh import Yeoh
 
 
 def test_plugin_is_registered_through_the_entry_point():
