@@ -153,7 +153,7 @@ def validate(
     table = Table(title="validation")
     for column in ("case", "quantity", "measured", "reference", "rel. error", "note"):
         table.add_column(column)
-    fmt = lambda v: "" if v is None else f"{v:.6g}" if isinstance(v, float) else str(v)  # noqa: E731
+    fmt = lambda v: "" if v is None else f"{v:.6g}" if isinstance(v, float) else str(v)
     for name in cases:
         for r in CASES[name]():
             rows.append(r)
