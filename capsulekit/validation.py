@@ -92,22 +92,42 @@ def _run(sim: Simulation, start: SurfaceMesh | None = None) -> tuple[dict, Surfa
 
 
 def shear(capillary_numbers: tuple[float, ...] = (0.0375, 0.075, 0.15, 0.3, 0.6),
-          nodes: tuple[int, ...] = (642, 2562)) -> Iterator[Row]:
+          nodes: tuple[int, ...] = (642, 2562), max_time: float = 30.0,
+          averaging: float = 10.0) -> Iterator[Row]:
     """NH capsule, λ = 1, unbounded simple shear: steady D12 and inclination against the
-    small-deformation limit D12 = (25/12) Ca, 45° (Barthès-Biesel & Rallison 1981)."""
+    small-deformation limit D12 = (25/12) Ca, 45° (Barthès-Biesel & Rallison 1981).
+
+    A run that does not settle by ``max_time`` (γ̇t) reports the mean of D12 and of the angle over
+    the last ``averaging`` and their standard deviation in the note: at small Ca most of the
+    membrane carries a negative minor tension and, without bending stiffness, wrinkles (Lac et
+    al. 2004, J. Fluid Mech. 516), so the shape keeps fluctuating about a mean.
+    """
     for ca in capillary_numbers:
         results = {}
         for n in nodes:
             sim = Simulation(law=NeoHookean(), flow=SimpleShear(), size_ratio=1.0, capillary_number=ca, nodes=n,
-                             criteria=replace(SHEAR_CRITERIA, max_time=30.0))
-            results[n] = s = _run(sim)[0]
+                             criteria=replace(SHEAR_CRITERIA, max_time=max_time))
+            t0 = time.perf_counter()
+            result = sim.run()
+            s = result.summary()
+            s["wall_time_s"] = time.perf_counter() - t0
             note = f"{n} nodes, steady={s['steady']}, t={s['time']:.2f}, {s['wall_time_s']:.0f} s"
+            if not s["steady"]:
+                h = result.run.history
+                last = np.asarray(h.time) >= h.time[-1] - averaging
+                d12, angle = np.asarray(h.deformation)[last], np.asarray(h.angle_deg)[last]
+                s["D12"], s["angle_deg"] = float(d12.mean()), float(angle.mean())
+                note += (f"; mean over the last {averaging:g}: D12 std {d12.std():.1e}, "
+                         f"angle std {angle.std():.2f} deg")
+            results[n] = s
             yield row("shear", f"D12 at Ca={ca}", s["D12"], 25 / 12 * ca, note)
             yield row("shear", f"angle (deg) at Ca={ca}", s["angle_deg"], 45.0, note)
         if len(nodes) > 1:
             a, b = results[nodes[0]], results[nodes[-1]]
             yield row("shear", f"D12 change {nodes[0]} -> {nodes[-1]} nodes at Ca={ca}",
                       abs(b["D12"] - a["D12"]) / b["D12"], None, "relative")
+            yield row("shear", f"angle change (deg) {nodes[0]} -> {nodes[-1]} nodes at Ca={ca}",
+                      b["angle_deg"] - a["angle_deg"], None, "difference")
 
 
 def haberman_sayre(size_ratio: float) -> float:

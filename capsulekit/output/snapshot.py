@@ -193,6 +193,10 @@ class SnapshotRecorder:
         """Save the final state (unless just saved) and close every sink."""
         if t > self._last_time:
             self._save(t, mesh)
+        self.close()
+
+    def close(self) -> None:
+        """Close every sink (also after a failed run: what was saved stays readable)."""
         for sink in self.sinks:
             sink.close()
         log.info("saved %d snapshots", self.saved)
