@@ -1,4 +1,5 @@
-# capsulekit: `make demo` sets up and runs the default example, `make test` sets up and runs the tests.
+# capsulekit: `make demo` sets up and runs the default case (square channel, NH, a/ℓ = 1.05, Ca = 0.05,
+# 2562 nodes, to steady state, every output), `make test` sets up and runs the tests.
 PYTHON ?= python3
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
@@ -16,7 +17,7 @@ $(STAMP): pyproject.toml plugins/capsulekit-yeoh/pyproject.toml
 setup: $(STAMP)
 
 demo: $(STAMP)
-	$(PY) examples/membrane_inflation.py --out $(DEMO_OUT)
+	$(VENV)/bin/capsulekit simulate --out $(DEMO_OUT)
 
 test: $(STAMP)
 	$(PY) -m pytest -q

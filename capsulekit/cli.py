@@ -80,21 +80,33 @@ def simulate(
     geometry: str = typer.Option("square", help=f"One of {sorted(GEOMETRIES)}."),
     law: str = typer.Option("nh", help="Membrane law name (see `capsulekit laws`)."),
     law_param: list[str] = typer.Option([], help="Law parameter NAME=VALUE, repeatable (e.g. C=1)."),
-    size_ratio: float = typer.Option(1.0, help="a/ℓ (must be 1 for shear: lengths over a)."),
+    size_ratio: float = typer.Option(None, help="a/ℓ [default: 1.05; 1 for shear, where lengths are over a]."),
     ca: float = typer.Option(0.05, help="Capillary number Ca = μV/G_s (μγ̇a/G_s for shear)."),
     nodes: int = typer.Option(2562, help="Capsule mesh nodes: 162, 642, 2562 or 10242."),
     width: float = typer.Option(2.0, help="Rectangular channel width W (along y)."),
     depth: float = typer.Option(2.0, help="Rectangular channel depth h (along x)."),
     max_time: float = typer.Option(40.0, help="Stop at this time (ℓ/V) if not steady."),
-    out: Path = typer.Option(Path("capsulekit-run"), help="Output folder (summary.json, final shape)."),
+    save_interval: float = typer.Option(0.25, help="Time between saved snapshots (ℓ/V; 1/γ̇ in shear)."),
+    vtk: bool = typer.Option(True, help="Write the ParaView series DIR/vtk/capsule.pvd."),
+    rerun: bool = typer.Option(True, help="Write the rerun recording DIR/capsule.rrd."),
+    figures: bool = typer.Option(True, help="Write DIR/figures/ (profile, histories, 3D tension, GIF)."),
+    out: Path = typer.Option(Path("capsulekit-run"), help="Output folder."),
 ) -> None:
-    """Run one capsule to its steady state and write DIR/summary.json."""
+    """Run one capsule to its steady state; write DIR/summary.json and the outputs asked for.
+
+    The defaults are the demo case: NH capsule, square channel, a/ℓ = 1.05, Ca = 0.05, 2562 nodes.
+    """
     from capsulekit.dynamics import StopCriteria
+    from capsulekit.output import FigureSet, RerunRecording, SnapshotSink, VTKSeries
     from capsulekit.simulation import Simulation
 
     if geometry not in GEOMETRIES:
         raise typer.BadParameter(f"unknown geometry {geometry!r}; choose from {sorted(GEOMETRIES)}",
                                  param_hint="--geometry")
+    if size_ratio is None:
+        size_ratio = 1.0 if geometry == "shear" else 1.05
+    if not save_interval > 0:
+        raise typer.BadParameter(f"must be positive, got {save_interval}", param_hint="--save-interval")
     try:
         sim = Simulation(law=ck.get_law(law, **_parse_law_params(law_param)),
                          flow=GEOMETRIES[geometry](width, depth), size_ratio=size_ratio,
@@ -104,15 +116,26 @@ def simulate(
         console.print(f"[red]error:[/red] {err}")
         raise typer.Exit(2) from None
     out.mkdir(parents=True, exist_ok=True)
+    outputs: list[tuple[SnapshotSink, Path, str]] = []  # (sink, where to look, what it is)
+    if vtk:
+        series = VTKSeries(out / "vtk")
+        outputs.append((series, series.pvd_path, "ParaView time series (with vtk/channel.vtp, the channel)"))
+    if rerun:
+        outputs.append((RerunRecording(out / "capsule.rrd"), out / "capsule.rrd", "rerun recording: `rerun FILE`"))
+    if figures:
+        outputs.append((FigureSet(out / "figures"), out / "figures",
+                        "profile.png, history.png, tension_3d.png, profile.gif"))
     with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("t = {task.completed:.3f}"),
                   TimeElapsedColumn(), console=console) as bar:
         task = bar.add_task(f"{geometry} {law} a/ℓ={size_ratio:g} Ca={ca:g}", total=max_time)
-        result = sim.run(progress=lambda t, mesh: bar.update(task, completed=t))
+        result = sim.run(progress=lambda t, mesh: bar.update(task, completed=t),
+                         outputs=[sink for sink, _, _ in outputs], save_interval=save_interval)
     summary = result.summary()
     write_json_atomic(out / "summary.json", summary)
-    result.mesh.write(out / "final_shape.vtu")
     _print_summary(summary)
-    console.print(f"wrote {out / 'summary.json'} and {out / 'final_shape.vtu'}")
+    console.print("where to look:")
+    for path, what in [(out / "summary.json", "every observable, JSON"), *((p, w) for _, p, w in outputs)]:
+        console.print(f"  {path}  ({what})")
 
 
 def write_json_atomic(path: Path, data: dict) -> None:

@@ -32,15 +32,27 @@ def test_module_entry_point_runs():
     assert out.stdout.strip() == f"capsulekit {ck.__version__}"
 
 
-def test_simulate_writes_a_summary(tmp_path):
+def test_simulate_writes_a_summary_and_every_output(tmp_path, monkeypatch):
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))  # rerun writes analytics under $HOME
+    monkeypatch.setenv("MESA_SHADER_CACHE_DIR", str(tmp_path / "mesa"))
     out = tmp_path / "run"
     result = runner.invoke(app, ["simulate", "--geometry", "shear", "--law", "sk", "--law-param", "C=2",
-                                 "--ca", "0.05", "--nodes", "162", "--max-time", "0.05", "--out", str(out)])
+                                 "--ca", "0.05", "--nodes", "162", "--max-time", "0.05",
+                                 "--save-interval", "0.02", "--out", str(out)], env={"COLUMNS": "200"})
     assert result.exit_code == 0, result.output
     summary = json.loads((out / "summary.json").read_text())
     assert summary["law_parameters"] == {"shear_modulus": 1.0, "area_ratio": 2.0}
+    assert summary["size_ratio"] == 1.0  # the shear default
     assert {"steady", "reason", "D12", "angle_deg", "volume_drift", "steps"} <= set(summary)
-    assert (out / "final_shape.vtu").exists()
+    for path in ("vtk/capsule.pvd", "vtk/capsule_00000.vtp", "capsule.rrd", "figures/profile.png",
+                 "figures/history.png", "figures/tension_3d.png", "figures/profile.gif"):
+        assert (out / path).exists(), path
+        assert str(out / path.split("/")[0]) in result.output.replace("\n", "")  # told where to look
+    bare = tmp_path / "bare"
+    result = runner.invoke(app, ["simulate", "--geometry", "shear", "--nodes", "162", "--max-time", "0.02",
+                                 "--no-vtk", "--no-rerun", "--no-figures", "--out", str(bare)])
+    assert result.exit_code == 0, result.output
+    assert sorted(p.name for p in bare.iterdir()) == ["summary.json"]
 
 
 def test_simulate_rejects_bad_input_clearly(tmp_path):
@@ -52,3 +64,5 @@ def test_simulate_rejects_bad_input_clearly(tmp_path):
     assert result.exit_code != 0 and "NAME=VALUE" in result.output
     result = runner.invoke(app, ["simulate", "--ca", "-1", "--out", str(tmp_path)])
     assert result.exit_code == 2 and "capillary number must be positive" in result.output
+    result = runner.invoke(app, ["simulate", "--save-interval", "0", "--out", str(tmp_path)])
+    assert result.exit_code != 0 and "must be positive" in result.output
