@@ -59,6 +59,14 @@ class StopCriteria:
         Also require the largest node speed (integration frame) below this [V]; None to skip (simple
         shear, where the membrane tank-treads at steady state). The area criterion alone is weak at
         small Ca, where the area hardly changes while the shape still settles.
+    elongation_window, elongation_rate
+        Continuous elongation is also declared, before ``max_length``, when over each of the last
+        three ``elongation_window`` the length grew by more than ``elongation_rate`` × L per unit
+        time, each time by at least 0.999 × as much as over the window before (growth that does
+        not slow down). An exponential approach to a steady state decelerates by e^{−w/τ}: to pass,
+        it would need τ > 1000 w (2000 at the default w = 2) and so, at the default rate, more than
+        2.5e-3 × 2000 = 5 L still to grow: an elongation without bound for any practical purpose.
+        None disables it.
     deformation_tolerance, angle_tolerance_deg
         Also require the Taylor deformation D12 to vary by less than ``deformation_tolerance`` and
         its inclination by less than ``angle_tolerance_deg`` [degrees] over the window; None to skip
@@ -71,6 +79,8 @@ class StopCriteria:
     max_time: float = 40.0
     max_length: float = 8.0
     speed_tolerance: float | None = 0.02
+    elongation_window: float | None = 2.0
+    elongation_rate: float = 2.5e-3
     deformation_tolerance: float | None = None
     angle_tolerance_deg: float | None = None
 
@@ -78,7 +88,7 @@ class StopCriteria:
         for name in ("area_tolerance", "area_window", "max_time", "max_length"):
             if not getattr(self, name) > 0:
                 raise ParameterError(f"{name} must be positive, got {getattr(self, name)!r}")
-        for name in ("speed_tolerance", "deformation_tolerance", "angle_tolerance_deg"):
+        for name in ("speed_tolerance", "elongation_window", "deformation_tolerance", "angle_tolerance_deg"):
             value = getattr(self, name)
             if value is not None and not value > 0:
                 raise ParameterError(f"{name} must be positive or None, got {value!r}")
@@ -145,10 +155,26 @@ def stop_reason(history: History, criteria: StopCriteria, reference_area: float)
                 reason += (f"; D12 varied by {_spread(history.deformation, recent):.1e}, "
                            f"the angle by {_spread(history.angle_deg, recent):.2f} deg")
             return True, reason
+    elongating = _steady_elongation(history, criteria)
+    if elongating is not None:
+        return False, elongating
     if t >= criteria.max_time:
         growth = history.length[-1] - np.interp(t - criteria.area_window, history.time, history.length)
         kind = "length still growing" if growth > 0 else "area still varying"
         return False, f"no steady state by t = {t:.3g} ({kind}: dL = {growth:.2e} over the last window)"
+    return None
+
+
+def _steady_elongation(history: History, criteria: StopCriteria) -> str | None:
+    """The no-steady-state reason when the length grows without slowing down (see StopCriteria)."""
+    w, t = criteria.elongation_window, history.time[-1]
+    if w is None or t < max(criteria.min_time, 3 * w):
+        return None
+    L = np.interp([t - 3 * w, t - 2 * w, t - w, t], history.time, history.length)
+    growth = np.diff(L)
+    if np.all(growth > criteria.elongation_rate * w * L[-1]) and np.all(growth[1:] >= 0.999 * growth[:-1]):
+        return (f"no steady state: continuous elongation (L = {L[-1]:.3g} grew by "
+                f"{', '.join(f'{g:.2e}' for g in growth)} over the last three windows of {w:g}, not slowing)")
     return None
 
 

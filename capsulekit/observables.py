@@ -150,3 +150,48 @@ def taylor_deformation(mesh: SurfaceMesh) -> dict[str, float]:
     angle = angle - 180.0 if angle > 90.0 else angle + 180.0 if angle <= -90.0 else angle
     return {"D12": float((semi[1] - semi[0]) / (semi[1] + semi[0])), "angle_deg": angle,
             "L1": float(semi[1]), "L2": float(semi[0])}
+
+
+def _point_polygon_distance(points: Array, polygon: Array) -> Array:
+    """Distance from each point (k, 2) to the closed polygon (p, 2) (its nearest segment)."""
+    a, b = polygon, np.roll(polygon, -1, axis=0)
+    ab = b - a
+    s = np.einsum("kpi,pi->kp", points[:, None, :] - a[None], ab) / np.einsum("pi,pi->p", ab, ab)
+    nearest = a[None] + np.clip(s, 0.0, 1.0)[..., None] * ab[None]
+    return np.linalg.norm(points[:, None, :] - nearest, axis=2).min(axis=1)
+
+
+def profile_distance(first: Array, second: Array, *, samples: int = 400) -> float:
+    """RMS normal distance between two closed profiles (k, 2), e.g. NH and SK mid-plane profiles.
+
+    Both polygons are resampled at ``samples`` points equally spaced in arc length; the distance of
+    each sample to the other polygon is taken, and the RMS runs over both sets (symmetric). The
+    profiles are compared where they are (the capsule-centroid frame of the runs): no alignment.
+    Same units as the profiles.
+    """
+    def resample(polygon: Array) -> Array:
+        closed = np.vstack([polygon, polygon[:1]])
+        arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(closed, axis=0), axis=1))])
+        s = np.linspace(0.0, arc[-1], samples, endpoint=False)
+        return np.stack([np.interp(s, arc, closed[:, k]) for k in range(2)], axis=1)
+
+    d = np.concatenate([_point_polygon_distance(resample(first), second),
+                        _point_polygon_distance(resample(second), first)])
+    return float(np.sqrt(np.mean(d**2)))
+
+
+def corner_filling(section: Array) -> float:
+    """How far an xy cross-section reaches into the corners of a square channel.
+
+    Ratio of the section's largest extent along the diagonals (|x| = |y|) to its largest extent
+    along the axes: 1 for a circle, √2 for a section that fills the square. Interpolated on the
+    polygon (k, 2) at the angles 45°, 135°, 225°, 315° and 0°, 90°, 180°, 270°.
+    """
+    angle = np.arctan2(section[:, 1], section[:, 0])
+    radius = np.hypot(section[:, 0], section[:, 1])
+    order = np.argsort(angle)
+    angle, radius = angle[order], radius[order]
+    at = lambda degrees: np.interp(np.radians(degrees), angle, radius, period=2 * np.pi)  # noqa: E731
+    diagonal = max(at(d) for d in (45.0, 135.0, -45.0, -135.0))
+    axes = max(at(d) for d in (0.0, 90.0, 180.0, -90.0))
+    return float(diagonal / axes)

@@ -52,6 +52,23 @@ def test_continuous_elongation_is_not_called_steady():
     assert not result.steady and "length still growing" in result.reason
 
 
+def test_elongation_that_does_not_slow_down_is_caught_before_max_length():
+    """Uniform axial stretching at a constant rate: no steady state long before L reaches
+    max_length; a slow exponential approach (time constant 20, increments shrinking by e^{-0.1}
+    per window) is not mistaken for it and runs on to max_time."""
+    sphere = ck.icosphere(1)
+    stretch = lambda x: np.stack([0 * x[:, 0], 0 * x[:, 1], 0.05 * np.sign(x[:, 2]) + 0 * x[:, 2]], axis=1)  # noqa: E731
+    result = AdaptiveRK23().run(stretch, sphere, StopCriteria(max_length=100.0, max_time=30.0))
+    assert not result.steady and "not slowing" in result.reason and result.time < 7.0
+    target = sphere.points * [1.0, 1.0, 2.0]
+    slow = relaxation(target, 1 / 20)
+    result = AdaptiveRK23().run(slow, sphere, StopCriteria(max_length=100.0, max_time=12.0, area_tolerance=1e-9))
+    assert not result.steady and "no steady state by t = 12" in result.reason
+    assert StopCriteria(elongation_window=None).elongation_window is None
+    with pytest.raises(ck.ParameterError):
+        StopCriteria(elongation_window=0.0)
+
+
 def test_shear_criteria_wait_for_the_inclination_and_the_deformation():
     """A rigid rotation about z keeps the area and D12 fixed: steady for the area criterion alone,
     never steady once the inclination must settle. A relaxation seen through D12 only (area

@@ -86,3 +86,26 @@ def test_taylor_deformation_of_a_rotated_ellipsoid():
     d = taylor_deformation(rotated.translated([0.3, -0.2, 0.1]))
     assert d["angle_deg"] == pytest.approx(35.0, abs=1e-6)
     assert d["D12"] == pytest.approx(0.5 / 2.1, rel=2e-3)
+
+
+def test_profile_distance_of_concentric_circles_is_the_radius_difference():
+    from capsulekit.observables import profile_distance
+
+    theta = np.linspace(0, 2 * np.pi, 300, endpoint=False)
+    circle = lambda r: np.stack([r * np.cos(theta), r * np.sin(theta)], axis=1)  # noqa: E731
+    assert profile_distance(circle(1.0), circle(1.1)) == pytest.approx(0.1, rel=1e-3)
+    assert profile_distance(circle(1.0), circle(1.0)) < 1e-12
+    shifted = circle(1.0) + [0.05, 0.0]  # RMS of |0.05 cos θ| to first order: 0.05/√2
+    assert profile_distance(circle(1.0), shifted) == pytest.approx(0.05 / np.sqrt(2), rel=2e-2)
+
+
+def test_corner_filling_is_one_for_a_circle_and_sqrt2_for_a_square():
+    from capsulekit.observables import corner_filling
+
+    theta = np.linspace(0, 2 * np.pi, 400, endpoint=False)
+    circle = np.stack([np.cos(theta), np.sin(theta)], axis=1)
+    assert corner_filling(circle) == pytest.approx(1.0, abs=1e-4)
+    s = np.linspace(-1, 1, 50, endpoint=False)
+    square = np.concatenate([np.stack([s, -np.ones_like(s)], 1), np.stack([np.ones_like(s), s], 1),
+                             np.stack([-s, np.ones_like(s)], 1), np.stack([-np.ones_like(s), -s], 1)])
+    assert corner_filling(square) == pytest.approx(np.sqrt(2), rel=1e-3)
