@@ -161,8 +161,12 @@ def _print_summary(summary: dict) -> None:
 def validate(
     cases: list[str] = typer.Argument(None, help="Validation cases to run (default: list them)."),
     json_out: Path = typer.Option(None, "--json", help="Also write the rows to this JSON file."),
+    store: Path = typer.Option(None, help="Keep the runs of the paper-reproduction cases here and reuse "
+                                          "them (an interrupted sweep resumes)."),
 ) -> None:
     """Run named validation cases at production resolution; print measured, reference, error."""
+    import inspect
+
     from capsulekit.validation import CASES
 
     if not cases:
@@ -178,7 +182,8 @@ def validate(
         table.add_column(column)
     fmt = lambda v: "" if v is None else f"{v:.6g}" if isinstance(v, float) else str(v)
     for name in cases:
-        for r in CASES[name]():
+        kwargs = {"store": store} if store is not None and "store" in inspect.signature(CASES[name]).parameters else {}
+        for r in CASES[name](**kwargs):
             rows.append(r)
             console.print(f"{r['case']}: {r['quantity']} = {fmt(r['measured'])} (ref {fmt(r['reference'])})")
             table.add_row(*(fmt(r[k]) for k in ("case", "quantity", "measured", "reference", "rel_error", "note")))

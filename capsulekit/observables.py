@@ -191,7 +191,7 @@ def corner_filling(section: Array) -> float:
     radius = np.hypot(section[:, 0], section[:, 1])
     order = np.argsort(angle)
     angle, radius = angle[order], radius[order]
-    at = lambda degrees: np.interp(np.radians(degrees), angle, radius, period=2 * np.pi)  # noqa: E731
+    at = lambda degrees: np.interp(np.radians(degrees), angle, radius, period=2 * np.pi)
     diagonal = max(at(d) for d in (45.0, 135.0, -45.0, -135.0))
     axes = max(at(d) for d in (0.0, 90.0, 180.0, -90.0))
     return float(diagonal / axes)

@@ -14,6 +14,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from capsulekit import reproduction
 from capsulekit.bem.kernels import stokeslet_sum
 from capsulekit.bem.operators import single_layer_apply
 from capsulekit.bem.wall import wall_solver
@@ -176,12 +177,19 @@ def confined_convergence(nodes: tuple[int, ...] = (642, 2562, 10242)) -> Iterato
                       abs(results[n][key] - finest[key]) / finest[key], None, "relative")
 
 
-CASES: dict[str, Callable[[], Iterator[Row]]] = {
+CASES: dict[str, Callable[..., Iterator[Row]]] = {
     "stokes-drag": stokes_drag,
     "wall-length": wall_length,
     "wall-noslip": wall_noslip,
     "shear": shear,
     "rigid-tube": rigid_tube,
     "confined-convergence": confined_convergence,
+    "fig3-profiles": reproduction.fig3_profiles,
+    "fig3-high-ca": reproduction.fig3_high_ca,
+    "ca-max": reproduction.ca_max,
+    "fig9-pairs": reproduction.fig9_pairs,
+    "apparent-radius": reproduction.apparent_radius,
 }
+"""Every case by name. The paper-reproduction cases (:mod:`capsulekit.reproduction`) also take
+``store=DIR`` to keep and reuse their runs."""
 

@@ -1,0 +1,238 @@
+"""Reproduction of the reference paper's model results (Hu et al. 2013, Fig. 3, 4, 9 and §III E).
+
+Each case is a generator of validation rows (``capsulekit validate NAME``, see
+:mod:`capsulekit.validation`) built on steady runs of :class:`~capsulekit.simulation.Simulation`.
+The runs are memoised in a :class:`RunStore` folder when one is given (``--store DIR``): a sweep
+interrupted half-way resumes from the runs it finished, and the NH/SK overlay figures of
+``docs/validation.md`` are drawn from the stored shapes (:func:`overlay_figure`).
+
+What the paper says and what is measured:
+
+- ``fig3-profiles``: a/ℓ = 1.1; at Ca = 0.01 the NH and SK profiles almost superimpose, at
+  Ca = 0.05 NH has a parachute (L_p/ℓ > 0.05) while SK is still a slug, and the xy section fills
+  the corners (:func:`~capsulekit.observables.corner_filling` > 1);
+- ``fig3-high-ca``: a/ℓ = 1.1, Ca = 0.1: SK reaches a steady state, NH elongates continuously;
+- ``ca-max``: the largest Ca with an NH steady state, bracketed by bisection for a/ℓ = 0.9–1.2 in
+  the square channel and in a tube of radius ℓ (paper Fig. 4: the square's is the larger);
+- ``fig9-pairs``: NH (0.08, 0.90) ≈ SK (0.17, 0.90) and NH (0.03, 1.10) ≈ SK (0.05, 1.09);
+- ``apparent-radius``: a_app/a − 1 ≈ 17 % for small capsules, < 10 % for the largest.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from collections.abc import Iterator
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+from capsulekit.geometry.channels import CircularChannel, SquareChannel
+from capsulekit.geometry.mesh import SurfaceMesh
+from capsulekit.geometry.shapes import icosphere, icosphere_level
+from capsulekit.laws.registry import get_law
+from capsulekit.observables import corner_filling, mid_plane_profile, profile_distance, widest_cross_section
+from capsulekit.output._atomic import atomic_write
+from capsulekit.simulation import Simulation
+
+log = logging.getLogger(__name__)
+
+Row = dict[str, object]
+
+_CHANNELS: dict[str, type[SquareChannel | CircularChannel]] = {"square": SquareChannel,
+                                                                  "circular": CircularChannel}
+
+
+@dataclass(frozen=True)
+class Case:
+    """One steady run: law ("nh" or "sk", SK with C = 1), channel ("square", "circular"), a/ℓ, Ca."""
+
+    law: str
+    size_ratio: float
+    capillary_number: float
+    geometry: str = "square"
+    nodes: int = 2562
+
+    @property
+    def key(self) -> str:
+        return (f"{self.geometry}-{self.law}-a{self.size_ratio:.4f}-ca{self.capillary_number:.5f}"
+                f"-n{self.nodes}")
+
+    def simulation(self) -> Simulation:
+        return Simulation(law=get_law(self.law), flow=_CHANNELS[self.geometry](), size_ratio=self.size_ratio,
+                          capillary_number=self.capillary_number, nodes=self.nodes)
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """A finished case: its summary (physics.md §5 observables) and final shape."""
+
+    case: Case
+    summary: dict
+    mesh: SurfaceMesh
+
+    @property
+    def steady(self) -> bool:
+        return bool(self.summary["steady"])
+
+
+class RunStore:
+    """Finished cases in a folder, one ``KEY.json`` (summary) and ``KEY.npy`` (node positions) each,
+    written atomically; None as folder keeps nothing (every case is run)."""
+
+    def __init__(self, folder: Path | str | None = None):
+        self.folder = None if folder is None else Path(folder)
+
+    def get(self, case: Case) -> Outcome:
+        """The stored outcome of ``case``, running it (and storing it) if absent."""
+        if self.folder is not None:
+            summary_path, points_path = self.folder / f"{case.key}.json", self.folder / f"{case.key}.npy"
+            if summary_path.exists() and points_path.exists():
+                summary = json.loads(summary_path.read_text())
+                if summary.get("case") == asdict(case):
+                    mesh = icosphere(icosphere_level(case.nodes)).with_points(np.load(points_path))
+                    return Outcome(case, summary, mesh)
+                log.warning("stored run %s does not match its case; running it again", summary_path)
+        log.info("running %s", case.key)
+        result = case.simulation().run()
+        summary = {**result.summary(), "case": asdict(case)}
+        outcome = Outcome(case, summary, result.mesh)
+        if self.folder is not None:
+            atomic_write(self.folder / f"{case.key}.npy", lambda tmp: np.save(tmp, result.mesh.points))
+            atomic_write(self.folder / f"{case.key}.json", _json_writer(summary))
+        return outcome
+
+
+def _json_writer(data: dict):
+    def write(tmp: Path) -> None:
+        tmp.write_text(json.dumps(data, indent=1, sort_keys=True))
+
+    return write
+
+
+def _row(case: str, quantity: str, measured: float, reference: float | None = None, note: str = "") -> Row:
+    rel = None if reference in (None, 0) else abs(measured - reference) / abs(reference)
+    return {"case": case, "quantity": quantity, "measured": measured, "reference": reference,
+            "rel_error": rel, "note": note}
+
+
+def _note(o: Outcome) -> str:
+    s = o.summary
+    return f"{o.case.nodes} nodes, steady={s['steady']} at t={s['time']:.1f}, {s['wall_time_s']:.0f} s"
+
+
+def compare_profiles(name: str, first: Outcome, second: Outcome) -> Iterator[Row]:
+    """Rows comparing two steady profiles: RMS normal distance, L and L_p differences (over ℓ)."""
+    label = f"{first.case.law.upper()}({first.case.capillary_number:g}, {first.case.size_ratio:g}) vs " \
+            f"{second.case.law.upper()}({second.case.capillary_number:g}, {second.case.size_ratio:g})"
+    distance = profile_distance(mid_plane_profile(first.mesh), mid_plane_profile(second.mesh))
+    yield _row(name, f"RMS profile distance/ℓ, {label}", distance, None, f"{first.case.nodes} nodes")
+    for key in ("L", "Lp"):
+        yield _row(name, f"{key} difference/ℓ, {label}", first.summary[key] - second.summary[key], None,
+                   f"{first.summary[key]:.4f} vs {second.summary[key]:.4f}")
+
+
+def fig3_profiles(nodes: int = 2562, store: Path | str | None = None) -> Iterator[Row]:
+    """Paper Fig. 3(a): NH and SK at a/ℓ = 1.1, Ca = 0.01 and 0.05."""
+    runs = RunStore(store)
+    for ca in (0.01, 0.05):
+        nh, sk = (runs.get(Case(law, 1.1, ca, nodes=nodes)) for law in ("nh", "sk"))
+        for o in (nh, sk):
+            tag = f"{o.case.law.upper()} at Ca={ca}"
+            yield _row("fig3-profiles", f"L_p/ℓ, {tag}", o.summary["Lp"], None, _note(o))
+            yield _row("fig3-profiles", f"L/ℓ, {tag}", o.summary["L"], None, _note(o))
+            yield _row("fig3-profiles", f"corner filling (diagonal/axial extent), {tag}",
+                       corner_filling(widest_cross_section(o.mesh)), None, "1: circle, 1.414: fills the square")
+        yield from compare_profiles("fig3-profiles", nh, sk)
+
+
+def fig3_high_ca(nodes: int = 642, store: Path | str | None = None) -> Iterator[Row]:
+    """Paper Fig. 3(b), §III D: at a/ℓ = 1.1, Ca = 0.1 only SK has a steady state."""
+    runs = RunStore(store)
+    for law in ("sk", "nh"):
+        o = runs.get(Case(law, 1.1, 0.1, nodes=nodes))
+        yield _row("fig3-high-ca", f"{law.upper()} steady (1 = yes) at a/ℓ=1.1, Ca=0.1", float(o.steady),
+                   1.0 if law == "sk" else 0.0, f"{_note(o)}; {o.summary['reason']}")
+
+
+def bracket_ca_max(size_ratio: float, geometry: str, *, nodes: int = 642, guess: float = 0.1,
+                   precision: float = 0.1, store: Path | str | None = None) -> tuple[float, float, list[Outcome]]:
+    """Bracket Ca_max, the largest Ca with an NH steady state, between a steady Ca and a larger one
+    without steady state, to a relative width ``precision``.
+
+    From ``guess``, Ca is multiplied (steady) or divided (not) by 1.5 until both kinds are found,
+    then the bracket is bisected. Returns (lower, upper, the runs made).
+    """
+    runs, outcomes = RunStore(store), []
+
+    def steady(ca: float) -> bool:
+        outcomes.append(runs.get(Case("nh", size_ratio, round(ca, 5), geometry, nodes)))
+        return outcomes[-1].steady
+
+    lower = upper = None
+    ca = guess
+    while lower is None or upper is None:
+        if steady(ca):
+            lower, ca = ca, ca * 1.5
+        else:
+            upper, ca = ca, ca / 1.5
+        if lower is not None and upper is not None and lower > upper:  # not monotone: report as is
+            break
+    assert lower is not None and upper is not None
+    while (upper - lower) / lower > precision:
+        mid = 0.5 * (lower + upper)
+        lower, upper = (mid, upper) if steady(mid) else (lower, mid)
+    return lower, upper, outcomes
+
+
+CA_MAX_GUESS = {0.9: 0.15, 1.0: 0.12, 1.1: 0.08, 1.2: 0.06}
+
+
+def ca_max(size_ratios: tuple[float, ...] = (0.9, 1.0, 1.1, 1.2), nodes: int = 642, precision: float = 0.1,
+           store: Path | str | None = None) -> Iterator[Row]:
+    """Paper Fig. 4: Ca_max(a/ℓ) of NH capsules, square channel against a tube of radius ℓ."""
+    for a in size_ratios:
+        brackets = {}
+        for geometry in ("square", "circular"):
+            lo, hi, outcomes = bracket_ca_max(a, geometry, nodes=nodes, guess=CA_MAX_GUESS.get(a, 0.1),
+                                              precision=precision, store=store)
+            brackets[geometry] = (lo, hi)
+            runs = ", ".join(f"{o.case.capillary_number:g}{'s' if o.steady else 'x'}" for o in outcomes)
+            yield _row("ca-max", f"Ca_max {geometry} at a/ℓ={a}, bracket midpoint", 0.5 * (lo + hi), None,
+                       f"[{lo:.4g}, {hi:.4g}] from runs {runs} (s steady, x not), {nodes} nodes")
+        (slo, shi), (clo, chi) = brackets["square"], brackets["circular"]
+        yield _row("ca-max", f"square minus circular Ca_max at a/ℓ={a}", 0.5 * (slo + shi - clo - chi), None,
+                   "paper: > 0 (corners)" + ("; brackets overlap" if slo < chi and clo < shi else ""))
+
+
+def fig9_pairs(nodes: int = 2562, store: Path | str | None = None) -> Iterator[Row]:
+    """Paper Fig. 9: NH and SK cases fitted to the same recorded profiles give nearly the same profile."""
+    runs = RunStore(store)
+    for nh_case, sk_case in ((Case("nh", 0.90, 0.08, nodes=nodes), Case("sk", 0.90, 0.17, nodes=nodes)),
+                             (Case("nh", 1.10, 0.03, nodes=nodes), Case("sk", 1.09, 0.05, nodes=nodes))):
+        yield from compare_profiles("fig9-pairs", runs.get(nh_case), runs.get(sk_case))
+
+
+def apparent_radius(nodes: int = 2562, store: Path | str | None = None) -> Iterator[Row]:
+    """§III E: a_app = (3ℓS/2π)^(1/3) against a, for a small (0.9) and the largest (1.2) capsule."""
+    runs = RunStore(store)
+    for a, ca, paper in ((0.9, 0.08, "≈ 17 % (small capsules)"), (1.2, 0.03, "< 10 % (largest)")):
+        o = runs.get(Case("nh", a, ca, nodes=nodes))
+        yield _row("apparent-radius", f"a_app/a − 1 at a/ℓ={a}, NH Ca={ca}", o.summary["a_app"] / a - 1.0, None,
+                   f"paper: {paper}; {_note(o)}")
+
+
+def overlay_figure(first: Outcome, second: Outcome, path: Path | str) -> Path:
+    """The paper-style overlay of two stored runs (profile and xy section, walls drawn) as a PNG."""
+    from capsulekit.output.figures import profile_figure, save_figure
+    from capsulekit.output.snapshot import take_snapshot
+
+    snaps = []
+    for o in (first, second):
+        flow = o.case.simulation().capsule_flow()
+        snaps.append(take_snapshot(flow, o.summary["time"], o.mesh, size_ratio=o.case.size_ratio,
+                                   initial_volume=o.case.simulation().initial_mesh().volume))
+    label = lambda o: f"{o.case.law.upper()} Ca={o.case.capillary_number:g} a/ℓ={o.case.size_ratio:g}"
+    fig = profile_figure(snaps[0], first.case.simulation().description(), compare=[(label(second), snaps[1])])
+    return save_figure(fig, path)

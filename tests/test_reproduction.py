@@ -1,0 +1,59 @@
+"""Paper-reproduction machinery: the run store resumes, Ca_max bracketing brackets, profiles compare."""
+
+import numpy as np
+import pytest
+
+import capsulekit as ck
+from capsulekit import reproduction
+from capsulekit.reproduction import Case, Outcome, RunStore, bracket_ca_max, compare_profiles
+
+
+def _fake_outcome(case, ca_max=0.1234):
+    mesh = ck.icosphere(2, case.size_ratio)
+    return Outcome(case, {"steady": case.capillary_number <= ca_max, "time": 1.0, "wall_time_s": 0.0,
+                          "L": 2.0, "Lp": 0.0}, mesh)
+
+
+def test_bracketing_finds_a_bracket_of_the_asked_width_around_ca_max(monkeypatch):
+    monkeypatch.setattr(RunStore, "get", lambda self, case: _fake_outcome(case))
+    for guess in (0.02, 0.1, 0.5):
+        lo, hi, runs = bracket_ca_max(1.0, "square", guess=guess, precision=0.05)
+        assert lo <= 0.1234 < hi and (hi - lo) / lo <= 0.05
+        assert all(o.case.law == "nh" and o.case.geometry == "square" for o in runs)
+
+
+def test_run_store_keeps_and_reuses_finished_runs(tmp_path, monkeypatch):
+    case = Case("sk", 0.8, 0.1, nodes=162)
+    calls = []
+
+    class Result:
+        mesh = ck.icosphere(2, 0.8).scaled(1.01)
+
+        def summary(self):
+            return {"steady": True, "L": 1.7, "time": 2.0}
+
+    monkeypatch.setattr(ck.Simulation, "run", lambda self, *a, **k: calls.append(1) or Result())
+    first = RunStore(tmp_path).get(case)
+    again = RunStore(tmp_path).get(case)
+    assert len(calls) == 1 and again.summary == first.summary
+    assert np.array_equal(again.mesh.points, Result.mesh.points)
+    assert sorted(p.suffix for p in tmp_path.iterdir()) == [".json", ".npy"]
+    RunStore(None).get(case)  # no folder: always runs
+    assert len(calls) == 2
+
+
+def test_profile_comparison_of_a_sphere_and_a_scaled_sphere():
+    a = Outcome(Case("nh", 1.0, 0.1), {"L": 2.0, "Lp": 0.0}, ck.icosphere(4))
+    b = Outcome(Case("sk", 1.0, 0.2), {"L": 2.2, "Lp": 0.0}, ck.icosphere(4, 1.1))
+    rows = {r["quantity"].split(",")[0]: r["measured"] for r in compare_profiles("t", a, b)}
+    assert rows["RMS profile distance/ℓ"] == pytest.approx(0.1, rel=1e-2)
+    assert rows["L difference/ℓ"] == pytest.approx(-0.2)
+
+
+def test_every_reproduction_case_is_registered():
+    from capsulekit.validation import CASES
+
+    for name, func in (("fig3-profiles", reproduction.fig3_profiles), ("fig3-high-ca", reproduction.fig3_high_ca),
+                       ("ca-max", reproduction.ca_max), ("fig9-pairs", reproduction.fig9_pairs),
+                       ("apparent-radius", reproduction.apparent_radius)):
+        assert CASES[name] is func
