@@ -228,11 +228,14 @@ def overlay_figure(first: Outcome, second: Outcome, path: Path | str) -> Path:
     from capsulekit.output.figures import profile_figure, save_figure
     from capsulekit.output.snapshot import take_snapshot
 
-    snaps = []
-    for o in (first, second):
-        flow = o.case.simulation().capsule_flow()
-        snaps.append(take_snapshot(flow, o.summary["time"], o.mesh, size_ratio=o.case.size_ratio,
-                                   initial_volume=o.case.simulation().initial_mesh().volume))
-    label = lambda o: f"{o.case.law.upper()} Ca={o.case.capillary_number:g} a/ℓ={o.case.size_ratio:g}"
-    fig = profile_figure(snaps[0], first.case.simulation().description(), compare=[(label(second), snaps[1])])
+    def snapshot(o: Outcome):
+        sim = o.case.simulation()
+        return take_snapshot(sim.capsule_flow(), o.summary["time"], o.mesh, size_ratio=o.case.size_ratio,
+                             initial_volume=sim.initial_mesh().volume)
+
+    def label(o: Outcome) -> str:
+        return f"{o.case.law.upper()} Ca={o.case.capillary_number:g} a/ℓ={o.case.size_ratio:g}"
+
+    fig = profile_figure(snapshot(first), first.case.simulation().description(), label=label(first),
+                         compare=[(label(second), snapshot(second))])
     return save_figure(fig, path)

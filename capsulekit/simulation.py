@@ -31,7 +31,7 @@ from capsulekit.geometry.mesh import SurfaceMesh
 from capsulekit.geometry.shapes import icosphere, icosphere_level
 from capsulekit.laws.base import MembraneLaw
 from capsulekit.observables import profile_observables, taylor_deformation
-from capsulekit.output.snapshot import SnapshotRecorder, SnapshotSink, chain
+from capsulekit.output.snapshot import Snapshot, SnapshotRecorder, SnapshotSink, chain, take_snapshot
 from capsulekit.rkc import RKC2
 
 log = logging.getLogger(__name__)
@@ -249,6 +249,12 @@ class SimulationResult:
         else:
             out.update(taylor_deformation(mesh))
         return out
+
+    def snapshot(self) -> Snapshot:
+        """The final state as an output :class:`~capsulekit.output.Snapshot` (fields, load and
+        observables), e.g. for ``capsulekit.output.profile_figure``."""
+        return take_snapshot(self.flow, self.run.time, self.mesh, size_ratio=self.simulation.size_ratio,
+                             initial_volume=self.initial.volume)
 
     def pressure_drop(self) -> float:
         """Additional pressure drop ΔP ℓ/(μV) due to the capsule (paper eq. 7), see

@@ -57,7 +57,7 @@ def test_elongation_that_does_not_slow_down_is_caught_before_max_length():
     max_length; a slow exponential approach (time constant 20, increments shrinking by e^{-0.1}
     per window) is not mistaken for it and runs on to max_time."""
     sphere = ck.icosphere(1)
-    stretch = lambda x: np.stack([0 * x[:, 0], 0 * x[:, 1], 0.05 * np.sign(x[:, 2]) + 0 * x[:, 2]], axis=1)  # noqa: E731
+    stretch = lambda x: np.stack([0 * x[:, 0], 0 * x[:, 1], 0.05 * np.sign(x[:, 2]) + 0 * x[:, 2]], axis=1)
     result = AdaptiveRK23().run(stretch, sphere, StopCriteria(max_length=100.0, max_time=30.0))
     assert not result.steady and "not slowing" in result.reason and result.time < 7.0
     target = sphere.points * [1.0, 1.0, 2.0]

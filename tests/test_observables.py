@@ -92,7 +92,7 @@ def test_profile_distance_of_concentric_circles_is_the_radius_difference():
     from capsulekit.observables import profile_distance
 
     theta = np.linspace(0, 2 * np.pi, 300, endpoint=False)
-    circle = lambda r: np.stack([r * np.cos(theta), r * np.sin(theta)], axis=1)  # noqa: E731
+    circle = lambda r: np.stack([r * np.cos(theta), r * np.sin(theta)], axis=1)
     assert profile_distance(circle(1.0), circle(1.1)) == pytest.approx(0.1, rel=1e-3)
     assert profile_distance(circle(1.0), circle(1.0)) < 1e-12
     shifted = circle(1.0) + [0.05, 0.0]  # RMS of |0.05 cos θ| to first order: 0.05/√2

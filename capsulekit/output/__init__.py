@@ -10,11 +10,12 @@ from capsulekit.output.snapshot import Snapshot, SnapshotRecorder, SnapshotSink,
 
 _LAZY = {
     "FigureSet": "figures", "animate": "figures", "history_figure": "figures", "profile_figure": "figures",
+    "save_figure": "figures",
     "RerunRecording": "recording", "render_tension": "rendering", "VTKSeries": "vtk",
 }
 
 __all__ = ["FigureSet", "RerunRecording", "Snapshot", "SnapshotRecorder", "SnapshotSink", "VTKSeries",
-           "animate", "history_figure", "profile_figure", "render_tension", "take_snapshot"]
+           "animate", "history_figure", "profile_figure", "render_tension", "save_figure", "take_snapshot"]
 
 
 def __getattr__(name: str):

@@ -160,7 +160,7 @@ def _title(snapshot: Snapshot, description: dict, shear: bool) -> str:
 
 def profile_figure(snapshot: Snapshot, description: dict, *,
                    compare: Sequence[tuple[str, Snapshot]] | None = None,
-                   boundary: SurfaceMesh | None = None) -> Figure:
+                   boundary: SurfaceMesh | None = None, label: str | None = None) -> Figure:
     """Two panels after paper Fig. 3: the mid-plane profile and the cross-section at the widest point.
 
     Left: the (z, y) profile of the section x = 0 (closed: first point repeated) between the walls
@@ -179,15 +179,17 @@ def profile_figure(snapshot: Snapshot, description: dict, *,
         Other states to overlay, as (label, snapshot); a legend names each.
     boundary
         Channel boundary mesh, used for the walls when the description does not give them.
+    label
+        Legend label of ``snapshot`` (default: the description's law).
     """
     shear = description.get("geometry") == SHEAR
     section = channel_section(description, boundary)
     fig = Figure(figsize=(10.0, 4.2), layout="constrained")
     left, right = fig.subplots(1, 2, width_ratios=[1.6, 1.0])
     unit = "a" if shear else r"\ell"
-    runs = [(str(description.get("law", "capsule")), snapshot), *(compare or [])]
-    for i, (label, snap) in enumerate(runs):
-        style = {"color": f"C{i}", "linewidth": 1.6 if i == 0 else 1.2, "label": label}
+    runs = [(label or str(description.get("law", "capsule")), snapshot), *(compare or [])]
+    for i, (name, snap) in enumerate(runs):
+        style = {"color": f"C{i}", "linewidth": 1.6 if i == 0 else 1.2, "label": name}
         main, cross = _main_section(snap, shear), _cross_section(snap, shear)
         if main is not None:
             left.plot(*_closed(main).T, **style)  # type: ignore[arg-type]
@@ -203,7 +205,7 @@ def profile_figure(snapshot: Snapshot, description: dict, *,
         if section is not None:
             right.add_patch(section.patch())
     for ax in (left, right):
-        ax.set_aspect("equal", adjustable="datalim")
+        ax.set_aspect("equal", adjustable="box")  # "datalim" would override the walls' y limits
         ax.grid(True, alpha=0.3)
     if compare:
         left.legend(loc="upper right", fontsize="small")
