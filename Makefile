@@ -20,6 +20,8 @@ demo: $(STAMP)
 	$(VENV)/bin/capsulekit simulate --out $(DEMO_OUT)
 
 test: $(STAMP)
+	$(VENV)/bin/ruff check capsulekit tests examples benchmarks plugins
+	$(VENV)/bin/mypy
 	$(PY) -m pytest -q
 
 clean:
