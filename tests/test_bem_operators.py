@@ -259,7 +259,8 @@ def test_numba_matrix_matches_numpy(targets):
 
 def test_numba_pair_search_and_classification_match_numpy():
     from capsulekit.bem import _numba
-    from capsulekit.bem.operators import _geometry, _numpy_ball_pairs, _numpy_classify
+    from capsulekit.bem._numpy import _numpy_ball_pairs, _numpy_classify
+    from capsulekit.bem.operators import _geometry
 
     wall = ck.SquareChannel().boundary_mesh(element_size=0.3, half_length=2.0)  # graded sizes
     x = 0.97 * ck.icosphere(2).points

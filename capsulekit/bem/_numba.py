@@ -1,7 +1,7 @@
 """Numba backend of the Stokes kernels and of the single-layer assembly loops.
 
 Every public function here has the signature of its NumPy reference (``capsulekit.bem.kernels``
-for the kernels, the ``_numpy_*`` functions of ``capsulekit.bem.operators`` for the assembly
+for the kernels, the ``_numpy_*`` functions of ``capsulekit.bem._numpy`` for the assembly
 loops: ``point_forces``, ``far_matrix``, ``pair_moments``, ``polar_moments``, ``ball_pairs``,
 ``classify``, ``corrections``, ``apply_corrections``) and is tested against it. The wrappers only
 normalise the arrays; the jitted loops run in parallel over targets, pairs or balls, which own
