@@ -42,19 +42,28 @@ from capsulekit.bem import operators
 
 REPO = Path(__file__).resolve().parents[1]
 FIRST_VERSION = "feb1d55"  # "Stokes single-layer operators (numpy reference + numba), ..."
-FILES = ("__init__.py", "kernels.py", "_numba.py", "quadrature.py", "operators.py")
 
 
 def load_baseline(ref: str):
-    """``capsulekit.bem.operators`` of commit ``ref``, imported as ``capsulekit_bem_<sha>``."""
+    """``capsulekit.bem.operators`` of commit ``ref``, imported as ``capsulekit_bem_<sha>``.
+
+    Every module of that commit's ``capsulekit/bem`` is copied, whatever the package's layout then.
+    """
     sha = subprocess.run(
         ["git", "rev-parse", "--short", ref], cwd=REPO, capture_output=True, text=True, check=True
     ).stdout.strip()
+    files = subprocess.run(
+        ["git", "ls-tree", "--name-only", sha, "capsulekit/bem/"],
+        cwd=REPO,
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout.split()
     name = f"capsulekit_bem_{sha}"
     root = Path(os.environ.get("CAPSULEKIT_CACHE", Path.home() / ".cache" / "capsulekit")) / "bench"
     package = root / name
     package.mkdir(parents=True, exist_ok=True)
-    for file in FILES:
+    for file in (Path(f).name for f in files if f.endswith(".py")):
         source = subprocess.run(
             ["git", "show", f"{sha}:capsulekit/bem/{file}"],
             cwd=REPO,
