@@ -18,6 +18,10 @@ coincident point is selected away, never multiplied), with branch-free kernels, 
 component-major and the per-pair sums in scalars. Results then differ from the NumPy reference in
 the last digits (``1e−15`` relative, more only where the terms of a rule cancel), which the tests
 bound.
+
+One file on purpose (over the ~400-line guideline): numba decides whether a cached function is
+stale from the source of its own module only, so per-pair helpers in another module could be
+edited while the cached loops that inline them keep running the old code, silently.
 """
 
 from __future__ import annotations
