@@ -2,7 +2,7 @@
 
 Measures, in one run and one process:
 1. the cost of one velocity evaluation (fem load -> capsule and wall single layers -> u), median of 3;
-2. wall-clock time to the steady state with the default solver (adaptive RK23);
+2. wall-clock time to the steady state with the default solver (RKC2);
 3. the paper's scheme (forward Euler at fixed Δt V/ℓ = 5e-5) timed over a fixed number of steps and
    extrapolated to the physical time that (2) needed; the speed-up is the ratio (3)/(2).
 
@@ -10,6 +10,7 @@ How long: minutes at 642 nodes; at 2562 nodes (the reference resolution) the ste
 long on 2 cores — see docs/benchmarks.md for the measured numbers.
 
     python benchmarks/r1_square_channel.py --nodes 2562 --paper-steps 20
+    python benchmarks/r1_square_channel.py --wall-element-size 0.2   # the paper's wall resolution
 """
 
 from __future__ import annotations
@@ -32,10 +33,13 @@ def main() -> None:
     parser.add_argument("--paper-steps", type=int, default=20)
     parser.add_argument("--max-time", type=float, default=40.0)
     parser.add_argument("--json", default=None)
+    parser.add_argument("--wall-element-size", type=float, default=None,
+                        help="wall element size over ℓ (default: the channel default, 0.1)")
     args = parser.parse_args()
 
     sim = Simulation(law=ck.get_law("nh"), flow=ck.SquareChannel(), size_ratio=1.0, capillary_number=0.05,
-                     nodes=args.nodes, criteria=StopCriteria(max_time=args.max_time))
+                     nodes=args.nodes, criteria=StopCriteria(max_time=args.max_time),
+                     wall_element_size=args.wall_element_size)
     t0 = time.perf_counter()
     flow = sim.capsule_flow()
     setup = time.perf_counter() - t0
@@ -58,7 +62,7 @@ def main() -> None:
     paper_total = per_step * summary["time"] / 5e-5
 
     report = {
-        "case": "R1 square NH a/l=1.0 Ca=0.05", "nodes": args.nodes, "machine": platform.processor() or platform.machine(),
+        "case": "R1 square NH a/l=1.0 Ca=0.05", "nodes": args.nodes, "wall_nodes": flow.wall.mesh.n_points, "machine": platform.processor() or platform.machine(),
         "wall_setup_s": setup, "one_velocity_evaluation_s": one_eval,
         "steady": summary["steady"], "reason": summary["reason"], "physical_time": summary["time"],
         "steps": summary["steps"], "velocity_evaluations": summary["velocity_evaluations"],

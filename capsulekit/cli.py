@@ -86,6 +86,7 @@ def simulate(
     width: float = typer.Option(2.0, help="Rectangular channel width W (along y)."),
     depth: float = typer.Option(2.0, help="Rectangular channel depth h (along x)."),
     max_time: float = typer.Option(40.0, help="Stop at this time (ℓ/V) if not steady."),
+    wall_element_size: float = typer.Option(None, help="Channel wall element size over ℓ [default: 0.1]."),
     save_interval: float = typer.Option(0.25, help="Time between saved snapshots (ℓ/V; 1/γ̇ in shear)."),
     vtk: bool = typer.Option(True, help="Write the ParaView series DIR/vtk/capsule.pvd."),
     rerun: bool = typer.Option(True, help="Write the rerun recording DIR/capsule.rrd."),
@@ -110,7 +111,7 @@ def simulate(
     try:
         sim = Simulation(law=ck.get_law(law, **_parse_law_params(law_param)),
                          flow=GEOMETRIES[geometry](width, depth), size_ratio=size_ratio,
-                         capillary_number=ca, nodes=nodes)
+                         capillary_number=ca, nodes=nodes, wall_element_size=wall_element_size)
         sim = replace(sim, criteria=replace(cast(StopCriteria, sim.criteria), max_time=max_time))
     except ValueError as err:
         console.print(f"[red]error:[/red] {err}")

@@ -28,6 +28,7 @@ from pathlib import Path
 
 import numpy as np
 
+from capsulekit.geometry.channel_mesh import MESH_DEFAULTS
 from capsulekit.geometry.channels import CircularChannel, SquareChannel
 from capsulekit.geometry.mesh import SurfaceMesh
 from capsulekit.geometry.shapes import icosphere, icosphere_level
@@ -46,22 +47,25 @@ _CHANNELS: dict[str, type[SquareChannel | CircularChannel]] = {"square": SquareC
 
 @dataclass(frozen=True)
 class Case:
-    """One steady run: law ("nh" or "sk", SK with C = 1), channel ("square", "circular"), a/ℓ, Ca."""
+    """One steady run: law ("nh" or "sk", SK with C = 1), channel ("square", "circular"), a/ℓ, Ca,
+    capsule nodes and wall element size over ℓ."""
 
     law: str
     size_ratio: float
     capillary_number: float
     geometry: str = "square"
     nodes: int = 2562
+    wall_element_size: float = MESH_DEFAULTS["element_size"]
 
     @property
     def key(self) -> str:
         return (f"{self.geometry}-{self.law}-a{self.size_ratio:.4f}-ca{self.capillary_number:.5f}"
-                f"-n{self.nodes}")
+                f"-n{self.nodes}-h{self.wall_element_size:.3f}")
 
     def simulation(self) -> Simulation:
         return Simulation(law=get_law(self.law), flow=_CHANNELS[self.geometry](), size_ratio=self.size_ratio,
-                          capillary_number=self.capillary_number, nodes=self.nodes)
+                          capillary_number=self.capillary_number, nodes=self.nodes,
+                          wall_element_size=self.wall_element_size)
 
 
 @dataclass(frozen=True)

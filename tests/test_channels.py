@@ -13,6 +13,7 @@ from scipy.special import zeta
 
 import capsulekit as ck
 from capsulekit.geometry import channel_mesh, channels, duct_flow
+from capsulekit.geometry.channel_mesh import MESH_DEFAULTS
 from capsulekit.geometry.channels import INLET, OUTLET, WALL, UndisturbedFlow
 from capsulekit.geometry.duct_flow import duct_error_bound, duct_flux, duct_velocity_reference
 
@@ -301,7 +302,7 @@ def test_boundary_mesh_closed_outward_and_labelled(meshes, name, channel):
 @pytest.mark.parametrize("name, channel", list(zip(IDS, CHANNELS, strict=True)), ids=IDS)
 def test_boundary_mesh_element_sizes(meshes, name, channel):
     mesh, ell = meshes[name], channel.length_scale
-    h = 0.2 * ell
+    h = MESH_DEFAULTS["element_size"] * ell
     z = np.unique(mesh.points[:, 2])
     dz = np.diff(z)
     mid = 0.5 * (z[1:] + z[:-1])
@@ -424,7 +425,7 @@ def test_parameter_validation(make, bad):
     "options",
     [{"element_size": 0.0}, {"element_size": -0.1}, {"element_size": math.nan}, {"half_length": 0.0},
      {"half_length": math.inf}, {"refined_half_length": -1.0}, {"growth": 0.9}, {"growth": math.nan},
-     {"max_element_size": 0.1}, {"element_size": "fine"}],
+     {"max_element_size": 0.05}, {"element_size": "fine"}],
 )  # fmt: skip
 @pytest.mark.parametrize("channel", CHANNELS, ids=IDS)
 def test_mesh_option_validation(channel, options):

@@ -31,8 +31,12 @@ from capsulekit.geometry.mesh import Array, IntArray, SurfaceMesh
 
 WALL, INLET, OUTLET = 0, 1, 2
 
-MESH_DEFAULTS = {"element_size": 0.2, "half_length": 6.0, "refined_half_length": 2.0, "max_element_size": 1.0}
-"""Default mesh lengths of :func:`channel_levels`, in units of the length scale ℓ (growth: 1.2)."""
+MESH_DEFAULTS = {"element_size": 0.1, "half_length": 6.0, "refined_half_length": 2.0, "max_element_size": 1.0}
+"""Default mesh lengths of :func:`channel_levels`, in units of the length scale ℓ (growth: 1.2).
+
+The element size 0.1 ℓ is the coarsest of 0.2, 0.14, 0.1 ℓ under 1 % error on L/ℓ and v_o/V of a
+confined capsule (NH and SK, a/ℓ = 1.1, Ca = 0.05; the wall density must resolve the lubrication
+film): 0.2 ℓ, near the paper's 1905-node wall, is 5 % low on v_o/V (docs/validation.md)."""
 
 
 def _n_intervals(length: float, size: float, multiple: int = 1) -> int:
@@ -118,7 +122,7 @@ def channel_levels(
 ) -> tuple[float, Array]:
     """Validate a channel's mesh options and return (element size h, :func:`axial_levels`).
 
-    ``None`` takes the default of :data:`MESH_DEFAULTS` times ``length_scale`` (element size 0.2 ℓ,
+    ``None`` takes the default of :data:`MESH_DEFAULTS` times ``length_scale`` (element size 0.1 ℓ,
     L_t = 6 ℓ, refined half-length 2 ℓ, largest axial size ℓ but at least h). Raises
     :class:`~capsulekit.errors.ParameterError` for non-finite, non-positive sizes, a negative
     refined half-length, growth < 1 or a largest size below h.
