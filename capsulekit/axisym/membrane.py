@@ -1,0 +1,175 @@
+"""Axisymmetric membrane mechanics: stretches, tensions and the load on the fluid, for any law.
+
+A material point with label θ sits at X0(θ) = (z0, r0) on the reference meridian and at X(θ) = (z, r)
+on the current one. The principal directions are the meridian tangent t and the azimuth e_φ, with
+stretches
+
+    λ_s = |X'(θ)| / |X0'(θ)|,    λ_φ = r / r0    (λ_φ = λ_s at the poles),
+
+and tensions (τ_s, τ_φ) = ``law.tensions(λ_s, λ_φ)`` (Cauchy, per unit current length, physics.md §2).
+Force balance on the element (s, s + ds) × (φ, φ + dφ) of a membrane without bending stiffness gives
+∇_s·T = (1/r) d(r τ_s t)/ds − (τ_φ/r) e_r; the load the fluid exerts on the membrane is q = −∇_s·T
+(the sign of :func:`capsulekit.fem.membrane_load`, q·n = 2τ/a on an inflated sphere), with components
+
+    q_n = τ_s κ_s + τ_φ κ_φ,    q_t = −dτ_s/ds + (τ_φ − τ_s) (dr/ds)/r,
+
+on the outward normal n = (r', −z')/|X'| and the tangent t = X'/|X'| (from the front pole to the rear),
+κ_s = (z' r'' − r' z'')/|X'|³ the meridional and κ_φ = −z'/(r|X'|) the azimuthal curvature (both 1/a on
+a sphere; Lefebvre & Barthès-Biesel 2007, eqs. 2.6–2.8, in this notation). At the poles q_t = 0,
+κ_φ = κ_s and τ_φ = τ_s by symmetry. Derivatives come from the periodic splines of the meridian and
+of τ_s (:class:`capsulekit.axisym.meridian.MeridianBasis`): q converges as O(h²) (second derivatives),
+which the tests measure. Nothing here depends on the law beyond ``law.tensions``.
+
+Compression: a membrane without bending stiffness cannot carry a compressive tension; in 3D it wrinkles
+(paper §III C). An axisymmetric meridian cannot wrinkle at a finite wavelength, and a negative tension
+makes its equations ill-posed (ripples at the node spacing grow at a rate ∝ |τ|/(μ h): a sphere started
+at a/R = 0.9, Ca = 0.05 blows up at t ≈ 0.25 from its compressed rear). With ``wrinkling=True`` the
+tension-field (relaxed) tensions of :mod:`capsulekit.axisym.wrinkling` are used instead, law-agnostic.
+The law's tensions stay in the state (:attr:`AxisymmetricMembraneState.compressed` marks where the
+relaxation acts).
+
+Bending (optional, physics.md §7): a Helfrich energy E_b = 2 k_b ∮ H² dA with H = (κ_s + κ_φ)/2 and no
+spontaneous curvature (every sphere is bending-free, so the reference stays stress-free) adds the normal
+load q_n^b = δE_b/δζ = −2 k_b [Δ_s H + 2H (H² − K)], K = κ_s κ_φ, Δ_s H = (1/r) d(r dH/ds)/ds
+(2 d²H/ds² at the poles), and no tangential load (Zhong-can & Helfrich 1989, in this sign convention:
+q·δx = δE, as for the tensions). Without it, a wrinkled (tension-free) parachute rim folds into a corner
+that no spline resolves; a small k_b rounds it at the scale √(k_b/τ).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from capsulekit._typing import Array, BoolArray
+from capsulekit.axisym.meridian import Meridian
+from capsulekit.axisym.wrinkling import relaxed_tensions
+from capsulekit.errors import MeshError
+from capsulekit.laws.base import MembraneLaw
+
+
+@dataclass(frozen=True, eq=False)
+class AxisymmetricMembraneState:
+    """Nodal stretches, tensions, curvatures and load of an axisymmetric membrane, each ``(n,)`` except
+    ``load`` ``(n, 2)`` as (q_z, q_r) [G_s/length]."""
+
+    stretch_meridional: Array
+    stretch_azimuthal: Array
+    tension_meridional: Array
+    tension_azimuthal: Array
+    curvature_meridional: Array
+    curvature_azimuthal: Array
+    load_normal: Array
+    load_tangential: Array
+    load: Array
+
+    @property
+    def compressed(self) -> BoolArray:
+        """Buckling map: min(τ_s, τ_φ) < 0 at the node (law tensions, before any wrinkling cut-off)."""
+        return np.minimum(self.tension_meridional, self.tension_azimuthal) < 0.0
+
+
+def stretches(reference: Meridian, current: Meridian) -> tuple[Array, Array]:
+    """(λ_s, λ_φ) at the nodes, each ``(n,)``."""
+    if reference.basis is not current.basis and not np.array_equal(reference.basis.theta, current.basis.theta):
+        raise MeshError("reference and current meridians must share their material parameters")
+    d0, d = reference.derivatives[0], current.derivatives[0]
+    ls = np.hypot(d[:, 0], d[:, 1]) / np.hypot(d0[:, 0], d0[:, 1])
+    r0, r = reference.nodes[:, 1], current.nodes[:, 1]
+    lp = ls.copy()
+    lp[1:-1] = r[1:-1] / r0[1:-1]
+    return ls, lp
+
+
+def _pole_values(theta: Array, f: Array) -> Array:
+    """Values at the two poles of an even field known at the three nearest interior nodes of each,
+    f ≈ a + b δ² + c δ⁴ in the distance δ to the pole (its limit −z''/(r'|X'|) would mix in the O(h²)
+    error of the spline second derivative, which a surface Laplacian of the curvature amplifies)."""
+    out = np.empty(2)
+    for k, (pole, idx) in enumerate(((theta[0], [1, 2, 3]), (theta[-1], [-2, -3, -4]))):
+        d2 = (theta[idx] - pole) ** 2
+        out[k] = np.linalg.solve(np.stack([np.ones(3), d2, d2**2], axis=1), f[idx])[0]
+    return out
+
+
+def _laplacian(current: Meridian, f: Array, speed: Array) -> Array:
+    """Surface Laplacian Δ_s f = (1/r) d(r df/ds)/ds of an even nodal field ``f`` (2 d²f/ds² at the poles)."""
+    d = current.basis.at_nodes
+    r = current.nodes[:, 1]
+    g = r * (d["e1"] @ f) / speed  # r df/ds, even, zero at the poles
+    out = np.empty_like(f)
+    out[1:-1] = (d["e1"] @ g)[1:-1] / (speed[1:-1] * r[1:-1])
+    out[[0, -1]] = 2.0 * (d["e2"] @ f)[[0, -1]] / speed[[0, -1]] ** 2
+    return out
+
+
+def bending_load(current: Meridian, curvatures: tuple[Array, Array], bending_modulus: float) -> Array:
+    """Helfrich normal load q_n^b = −2 k_b [Δ_s H + 2H (H² − K)] at the nodes, ``(n,)`` (module docstring)."""
+    ks, kp = curvatures
+    H, K = 0.5 * (ks + kp), ks * kp
+    speed = np.hypot(*current.derivatives[0].T)
+    return -2.0 * bending_modulus * (_laplacian(current, H, speed) + 2.0 * H * (H**2 - K))
+
+
+def membrane_state(law: MembraneLaw, reference: Meridian, current: Meridian, *,
+                   wrinkling: bool = False, bending_modulus: float = 0.0) -> AxisymmetricMembraneState:
+    """Stretches, tensions and the load q (module docstring) at the nodes of ``current``.
+
+    Parameters
+    ----------
+    law
+        Any membrane law (only ``law.tensions`` is used).
+    reference
+        Stress-free meridian (same material parameters θ).
+    current
+        Deformed meridian.
+    wrinkling
+        Use the tension-field tensions where the law's are compressive (module docstring).
+    bending_modulus
+        k_b [G_s · length²] of the Helfrich bending energy (module docstring); 0: none.
+
+    Examples
+    --------
+    >>> import capsulekit as ck
+    >>> from capsulekit.axisym.meridian import MeridianBasis, sphere_nodes, uniform_theta
+    >>> b = MeridianBasis(uniform_theta(33))
+    >>> ref, cur = Meridian(b, sphere_nodes(b.theta, 1.0)), Meridian(b, sphere_nodes(b.theta, 1.1))
+    >>> s = membrane_state(ck.get_law("nh"), ref, cur)
+    >>> tau = float(ck.get_law("nh").tensions(1.1, 1.1)[0])
+    >>> bool(np.allclose(s.load_normal, 2 * tau / 1.1, rtol=1e-3))  # O(h²)
+    True
+    """
+    ls, lp = stretches(reference, current)
+    ts, tp = law.tensions(ls, lp)
+    ts, tp = np.broadcast_to(ts, ls.shape).astype(float), np.broadcast_to(tp, ls.shape).astype(float)
+    raw = ts, tp
+    if wrinkling:
+        ts, tp = relaxed_tensions(law, ls, lp)
+    d1, d2 = current.derivatives
+    zp, rp, zpp, rpp = d1[:, 0], d1[:, 1], d2[:, 0], d2[:, 1]
+    speed = np.hypot(zp, rp)
+    ks = (zp * rpp - rp * zpp) / speed**3
+    r = current.nodes[:, 1]
+    kp = np.empty_like(ks)
+    kp[1:-1] = -zp[1:-1] / (r[1:-1] * speed[1:-1])
+    kp[[0, -1]] = _pole_values(current.basis.theta, kp)
+    dts = current.basis.at_nodes["e1"] @ ts / speed  # dτ_s/ds, τ_s even about the poles
+    qt = -dts
+    qt[1:-1] += (tp[1:-1] - ts[1:-1]) * rp[1:-1] / (speed[1:-1] * r[1:-1])
+    qt[[0, -1]] = 0.0
+    qn = ts * ks + tp * kp
+    if bending_modulus:
+        qn = qn + bending_load(current, (ks, kp), bending_modulus)
+    t = d1 / speed[:, None]
+    n = np.stack([t[:, 1], -t[:, 0]], axis=1)
+    q = qt[:, None] * t + qn[:, None] * n
+    q[[0, -1], 1] = 0.0
+    return AxisymmetricMembraneState(ls, lp, raw[0], raw[1], ks, kp, qn, qt, q)
+
+
+def membrane_load(law: MembraneLaw, reference: Meridian, current: Meridian, *, wrinkling: bool = False,
+                  bending_modulus: float = 0.0) -> Array:
+    """The load q ``(n, 2)`` as (q_z, q_r) the fluid exerts on the membrane [G_s/length] (see
+    :func:`membrane_state`)."""
+    return membrane_state(law, reference, current, wrinkling=wrinkling, bending_modulus=bending_modulus).load

@@ -1,0 +1,278 @@
+"""Axisymmetric capsule on the tube axis: time integration to the steady state and the summary.
+
+The meridian nodes are material points and move with the full fluid velocity, dx/dt = u(x) (paper
+eq. 9), in the frame of the capsule centroid (v_o e_z subtracted, paper §III C). Moving them with the
+normal velocity plus a tangential redistribution would need the material label θ of each node to be
+advected as an extra unknown, because the membrane stresses depend on the material stretches; the
+elastic membrane itself bounds how far the material points drift along the meridian, and at a steady
+state the membrane is at rest in the capsule frame (u = v_o e_z), so the Lagrangian nodes stay where
+the reference puts them.
+
+Time steps: the second-order Runge–Kutta–Chebyshev scheme of :mod:`capsulekit.rkc` (its coefficients,
+stage count and spectral-radius estimate, applied to the ``(n, 2)`` node array), with the same error
+control relative to the mean node spacing. Stop criteria are those of the 3D solver
+(:class:`capsulekit.dynamics.StopCriteria`, :func:`capsulekit.dynamics.stop_reason`): the steady
+state when the capsule area varies by less than 5e-4 of the initial area over a window of 1 ℓ/V and the
+largest node speed is below 0.02 V; no steady state when the length passes ``max_length``, grows without
+slowing down, or ``max_time`` passes.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from capsulekit._typing import Array
+from capsulekit.axisym.flow import AxisymmetricFlow
+from capsulekit.axisym.membrane import membrane_state
+from capsulekit.axisym.meridian import Meridian, MeridianBasis, sphere_nodes, uniform_theta
+from capsulekit.axisym.observables import axial_extent, profile_observables
+from capsulekit.axisym.wall import TubeWall
+from capsulekit.dynamics import History, RunResult, StopCriteria, finish_run, stop_reason
+from capsulekit.errors import ConvergenceError, ParameterError
+from capsulekit.laws.base import MembraneLaw
+from capsulekit.rkc import rkc_coefficients, spectral_radius, stability_bound, stages_for
+
+Velocity = Callable[[Array], Array]
+Progress = Callable[[float, Meridian], None]
+
+DEFAULT_NODES = 33
+"""Meridian nodes pole to pole (h = πa/32). NH, a/R = 0.9, Ca = 0.05 at the steady state: L, L_p, v_o/V
+and ΔP within 7e-5, 1.5e-3, 6e-5 and 4e-3 of 65 nodes (1.9019, 0.1510, 1.2284, 12.41 against 1.9018,
+0.1513, 1.2283, 12.47), in 3.4 s against 13.6 s on one core (measured by hand, 2026-12-14)."""
+
+MAX_TURNING_DEG = 60.0
+"""A meridian that turns by more than this between consecutive chords is no longer resolved."""
+
+
+def check_resolved(meridian: Meridian, radius: float | None) -> None:
+    """Raise :class:`ConvergenceError` when the meridian has a kink (turning angle between consecutive
+    chords above :data:`MAX_TURNING_DEG`) or crosses the wall r = ``radius``.
+
+    A kink is either a grid-scale instability (compression without the tension field) or a fold: in
+    the tension-field model a meridionally wrinkled zone has no meridional tension, and a deep
+    parachute rim sharpens there into a corner (NH at a/R = 0.9 from Ca ≈ 0.07, 33 and 65 nodes alike),
+    which no spline represents. Either way the run cannot go on to a trustworthy shape."""
+    x = meridian.nodes
+    loop = np.vstack([x[1:2] * [1.0, -1.0], x, x[-2:-1] * [1.0, -1.0]])
+    chord = np.diff(loop, axis=0)
+    cross = chord[:-1, 0] * chord[1:, 1] - chord[:-1, 1] * chord[1:, 0]
+    dot = np.einsum("ij,ij->i", chord[:-1], chord[1:])
+    turning = np.degrees(np.abs(np.arctan2(cross, dot)))
+    if turning.max() > MAX_TURNING_DEG:
+        raise ConvergenceError(f"the meridian is no longer resolved: it turns by {turning.max():.0f}° at node "
+                               f"{int(turning.argmax())} (a fold of a wrinkled parachute rim, or a grid-scale "
+                               "instability); bending_modulus > 0 or more nodes may carry the run further")
+    if radius is not None and x[:, 1].max() >= radius:
+        raise ConvergenceError("the capsule reached the tube wall")
+
+
+def record(history: History, t: float, meridian: Meridian, u: Array, dt: float) -> None:
+    """Append one accepted step to a :class:`capsulekit.dynamics.History` (no shear-plane D12 here)."""
+    zmin, zmax = axial_extent(meridian)
+    history.time.append(t)
+    history.area.append(meridian.area)
+    history.volume.append(meridian.volume)
+    history.length.append(zmax - zmin)
+    history.max_speed.append(float(np.linalg.norm(u, axis=1).max()))
+    history.step.append(dt)
+    history.deformation.append(math.nan)
+    history.angle_deg.append(math.nan)
+
+
+@dataclass(frozen=True)
+class AxisymmetricRKC:
+    """RKC2 (Sommeijer, Shampine & Verwer 1997) on the meridian nodes; see :class:`capsulekit.rkc.RKC2`.
+
+    Parameters
+    ----------
+    tolerance
+        Local error per step relative to the mean node spacing.
+    first_step, max_step
+        Initial and largest step [ℓ/V].
+    max_stages
+        Upper bound on the number of stages (the step is cut instead).
+    refresh_rho
+        Re-estimate the spectral radius every this many accepted steps.
+    """
+
+    tolerance: float = 1e-3
+    first_step: float = 1e-3
+    max_step: float = 0.2
+    max_stages: int = 60
+    refresh_rho: int = 25
+
+    def run(self, velocity: Velocity, start: Meridian, criteria: StopCriteria, *,
+            progress: Progress | None = None, radius: float | None = None) -> RunResult:
+        """Integrate from ``start`` until ``criteria`` stop the run (``radius``: the tube's, checked)."""
+        t0 = time.perf_counter()
+        x, t, dt = start.nodes.copy(), 0.0, self.first_step
+        h = start.arc_length / (start.basis.n - 1)
+        reference_area = start.area
+        history = History()
+        f0 = velocity(x)
+        rho, vec, evals = spectral_radius(velocity, x, f0)
+        evals += 1
+        steps = 0
+        record(history, t, start, f0, 0.0)
+        while True:
+            s = stages_for(rho * dt)
+            if s > self.max_stages:
+                s = self.max_stages
+                dt = stability_bound(s) / (1.2 * rho)
+            c = rkc_coefficients(s)
+            y_prev, y = x, x + c["mut"][1] * dt * f0
+            for j in range(2, s + 1):
+                y_new = ((1 - c["mu"][j] - c["nu"][j]) * x + c["mu"][j] * y + c["nu"][j] * y_prev
+                         + c["mut"][j] * dt * velocity(y) + c["gt"][j] * dt * f0)
+                y_prev, y = y, y_new
+            f1 = velocity(y)
+            evals += s
+            est = (12.0 * (x - y) + 6.0 * dt * (f0 + f1)) / 15.0
+            err = float(np.abs(est).max() / (self.tolerance * h))
+            if not math.isfinite(err):
+                raise ConvergenceError(f"non-finite velocity at t = {t:.4g}: the membrane blew up")
+            if err <= 1.0:
+                x, f0, t = y, f1, t + dt
+                steps += 1
+                current = start.with_nodes(x)
+                check_resolved(current, radius)
+                record(history, t, current, f0, dt)
+                if progress is not None:
+                    progress(t, current)
+                verdict = stop_reason(history, criteria, reference_area)
+                if verdict is not None:
+                    return finish_run(x, verdict, t, steps, evals, history, t0)
+                if steps % self.refresh_rho == 0:
+                    rho, vec, used = spectral_radius(velocity, x, f0, vec, iterations=3)
+                    evals += used
+            factor = 0.8 * err ** (-1.0 / 3.0) if err > 0 else 10.0
+            dt = float(min(dt * min(max(factor, 0.1), 10.0), self.max_step, criteria.max_time - t + 1e-12))
+            if dt < 1e-10:
+                raise ConvergenceError(f"step size underflow at t = {t:.4g}")
+
+
+def initial_meridian(basis: MeridianBasis, size_ratio: float, bounded: bool) -> Meridian:
+    """The stress-free sphere, or, when it does not fit with a gap of 10 % of R, the prolate spheroid of
+    the same volume with equatorial radius 0.9 R (as :meth:`capsulekit.Simulation.initial_mesh`)."""
+    sphere = sphere_nodes(basis.theta, size_ratio)
+    room = 0.9
+    if not bounded or size_ratio <= room:
+        return Meridian(basis, sphere)
+    axial = size_ratio**3 / room**2
+    return Meridian(basis, sphere * [axial / size_ratio, room / size_ratio])
+
+
+@dataclass(frozen=True, eq=False)
+class AxisymmetricResult:
+    """A finished axisymmetric run: final meridian, history and the summary observables."""
+
+    flow: AxisymmetricFlow
+    initial: Meridian
+    run: RunResult
+    size_ratio: float
+    solver: str
+
+    @property
+    def meridian(self) -> Meridian:
+        """Final meridian (capsule frame)."""
+        return self.initial.with_nodes(self.run.points)
+
+    def description(self) -> dict:
+        f = self.flow
+        return {"law": type(f.law).__name__, "law_parameters": f.law.parameters(),
+                "geometry": "CircularChannel" if f.wall is not None else "UnboundedPoiseuille",
+                "method": "axisymmetric", "size_ratio": self.size_ratio,
+                "capillary_number": f.capillary_number, "nodes": self.initial.basis.n, "solver": self.solver,
+                "wrinkling": f.wrinkling, "bending_modulus": f.bending_modulus}
+
+    def summary(self) -> dict:
+        """The keys of :meth:`capsulekit.SimulationResult.summary` (lengths over ℓ = R, v_o over V,
+        ΔP over μV/ℓ), JSON-ready; ``area`` is the capsule area over 4πa²; ``compressed_fraction`` the
+        fraction of nodes where the law's tensions are compressive (the tension field acts there)."""
+        m, f = self.meridian, self.flow
+        obs = profile_observables(m, length_scale=1.0, radius=self.size_ratio)
+        u = f.lab_velocity(m.nodes)
+        out: dict = {
+            "steady": bool(self.run.steady), "reason": self.run.reason, **self.description(), **obs.as_dict(),
+            "vo_over_V": m.centroid_velocity(u),
+            "max_node_speed_capsule_frame": float(np.linalg.norm(f(m.nodes), axis=1).max()),
+            "volume_drift": m.volume / self.initial.volume - 1.0,
+            "area": m.area / (4.0 * np.pi * self.size_ratio**2),
+            "time": self.run.time, "steps": self.run.steps,
+            "velocity_evaluations": self.run.velocity_evaluations,
+            "wall_time_s": self.run.wall_time_s,
+            "compressed_fraction": float(np.mean(membrane_state(f.law, f.reference, m).compressed)),
+        }
+        if f.wall is not None:
+            out["delta_p"] = f.pressure_drop(m.nodes)
+        return out
+
+
+def run_axisymmetric(law: MembraneLaw, size_ratio: float, capillary_number: float, *,
+                     nodes: int = DEFAULT_NODES, wall: bool | TubeWall = True,
+                     criteria: StopCriteria | None = None, solver: AxisymmetricRKC | None = None,
+                     start: Array | None = None, volume_correction: bool = True, wrinkling: bool = True,
+                     bending_modulus: float = 0.0, progress: Progress | None = None) -> AxisymmetricResult:
+    """Run an axisymmetric capsule on the axis of a circular tube (R = 1, V = 1) to its steady state.
+
+    Parameters
+    ----------
+    law
+        Any registered membrane law (``capsulekit.get_law``), G_s = 1.
+    size_ratio
+        a/R, radius of the stress-free sphere over the tube radius.
+    capillary_number
+        Ca = μV/G_s.
+    nodes
+        Meridian nodes from pole to pole.
+    wall
+        True for the default :class:`~capsulekit.axisym.wall.TubeWall`, a TubeWall, or False for the
+        unbounded Poiseuille profile 2(1 − r²) without a wall.
+    criteria
+        Stop criteria (default: those of the 3D channel runs).
+    solver
+        Time integrator (default :class:`AxisymmetricRKC`).
+    start
+        Nodes ``(nodes, 2)`` to start from instead of :func:`initial_meridian` (capsule frame).
+    volume_correction
+        Cancel the discrete volume flux (:class:`~capsulekit.axisym.flow.AxisymmetricFlow`).
+    wrinkling
+        Cut compressive tensions off at zero (tension-field approximation,
+        :mod:`capsulekit.axisym.membrane`); without it a compressed rear blows up.
+    bending_modulus
+        Helfrich bending modulus k_b over G_s R² (0: the bending-free model of the paper).
+    progress
+        Called as ``progress(t, meridian)`` after every accepted step.
+
+    Examples
+    --------
+    A neo-Hookean capsule with a shallow parachute (about 4 s):
+
+    >>> import capsulekit as ck
+    >>> r = run_axisymmetric(ck.get_law("nh"), 0.9, 0.05)  # doctest: +SKIP
+    >>> s = r.summary()  # doctest: +SKIP
+    >>> s["steady"], round(s["vo_over_V"], 3), round(s["L"], 3), round(s["Lp"], 3)  # doctest: +SKIP
+    (True, 1.228, 1.902, 0.151)
+    """
+    if not (math.isfinite(capillary_number) and capillary_number > 0):
+        raise ParameterError(f"capillary number must be positive, got {capillary_number!r}")
+    if not (math.isfinite(size_ratio) and 0 < size_ratio < 1.6):
+        raise ParameterError(f"size ratio a/R must be in (0, 1.6), got {size_ratio!r}")
+    basis = MeridianBasis(uniform_theta(nodes))
+    tube = TubeWall() if wall is True else (wall or None)
+    reference = Meridian(basis, sphere_nodes(basis.theta, size_ratio))
+    flow = AxisymmetricFlow(law=law, reference=reference, capillary_number=capillary_number, wall=tube,
+                            volume_correction=volume_correction, wrinkling=wrinkling,
+                            bending_modulus=bending_modulus)
+    first = initial_meridian(basis, size_ratio, tube is not None) if start is None else Meridian(basis, start)
+    if tube is not None and np.any(first.sample(4)[:, 1] >= tube.radius):
+        raise ParameterError("the start shape crosses the tube wall")
+    integrator = solver or AxisymmetricRKC()
+    result = integrator.run(flow, first, criteria or StopCriteria(), progress=progress,
+                            radius=None if tube is None else tube.radius)
+    return AxisymmetricResult(flow, first, result, size_ratio, type(integrator).__name__)
