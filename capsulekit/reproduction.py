@@ -161,7 +161,8 @@ def fig3_high_ca(nodes: int = 642, store: Path | str | None = None) -> Iterator[
 
 
 def bracket_ca_max(size_ratio: float, geometry: str, *, nodes: int = 642, guess: float = 0.1,
-                   precision: float = 0.1, store: Path | str | None = None) -> tuple[float, float, list[Outcome]]:
+                   precision: float = 0.1, wall_element_size: float = MESH_DEFAULTS["element_size"],
+                   store: Path | str | None = None) -> tuple[float, float, list[Outcome]]:
     """Bracket Ca_max, the largest Ca with an NH steady state, between a steady Ca and a larger one
     without steady state, to a relative width ``precision``.
 
@@ -171,7 +172,7 @@ def bracket_ca_max(size_ratio: float, geometry: str, *, nodes: int = 642, guess:
     runs, outcomes = RunStore(store), []
 
     def steady(ca: float) -> bool:
-        outcomes.append(runs.get(Case("nh", size_ratio, round(ca, 5), geometry, nodes)))
+        outcomes.append(runs.get(Case("nh", size_ratio, round(ca, 5), geometry, nodes, wall_element_size)))
         return outcomes[-1].steady
 
     lower = upper = None
@@ -194,17 +195,20 @@ CA_MAX_GUESS = {0.9: 0.15, 1.0: 0.12, 1.1: 0.08, 1.2: 0.06}
 
 
 def ca_max(size_ratios: tuple[float, ...] = (0.9, 1.0, 1.1, 1.2), nodes: int = 642, precision: float = 0.1,
+           wall_element_size: float = MESH_DEFAULTS["element_size"],
            store: Path | str | None = None) -> Iterator[Row]:
     """Paper Fig. 4: Ca_max(a/ℓ) of NH capsules, square channel against a tube of radius ℓ."""
     for a in size_ratios:
         brackets = {}
         for geometry in ("square", "circular"):
             lo, hi, outcomes = bracket_ca_max(a, geometry, nodes=nodes, guess=CA_MAX_GUESS.get(a, 0.1),
-                                              precision=precision, store=store)
+                                              precision=precision, wall_element_size=wall_element_size,
+                                              store=store)
             brackets[geometry] = (lo, hi)
             runs = ", ".join(f"{o.case.capillary_number:g}{'s' if o.steady else 'x'}" for o in outcomes)
             yield _row("ca-max", f"Ca_max {geometry} at a/ℓ={a}, bracket midpoint", 0.5 * (lo + hi), None,
-                       f"[{lo:.4g}, {hi:.4g}] from runs {runs} (s steady, x not), {nodes} nodes")
+                       f"[{lo:.4g}, {hi:.4g}] from runs {runs} (s steady, x not), {nodes} nodes, "
+                       f"wall {wall_element_size:g}ℓ")
         (slo, shi), (clo, chi) = brackets["square"], brackets["circular"]
         yield _row("ca-max", f"square minus circular Ca_max at a/ℓ={a}", 0.5 * (slo + shi - clo - chi), None,
                    "paper: > 0 (corners)" + ("; brackets overlap" if slo < chi and clo < shi else ""))
