@@ -164,6 +164,8 @@ def validate(
     json_out: Path = typer.Option(None, "--json", help="Also write the rows to this JSON file."),
     store: Path = typer.Option(None, help="Keep the runs of the paper-reproduction cases here and reuse "
                                           "them (an interrupted sweep resumes)."),
+    figures: Path = typer.Option(None, help="With --store: draw the paper's overlays and Ca_max chart "
+                                            "from the stored runs into this folder."),
 ) -> None:
     """Run named validation cases at production resolution; print measured, reference, error."""
     import inspect
@@ -191,3 +193,8 @@ def validate(
             if json_out is not None:
                 write_json_atomic(json_out, {"rows": rows})
     console.print(table)
+    if figures is not None and store is not None:
+        from capsulekit.reproduction import paper_figures
+
+        for path in paper_figures(store, figures):
+            console.print(f"wrote {path}")

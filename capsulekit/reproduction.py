@@ -232,13 +232,16 @@ def apparent_radius(nodes: int = 2562, store: Path | str | None = None) -> Itera
 
 
 def overlay_figure(first: Outcome, second: Outcome, path: Path | str) -> Path:
-    """The paper-style overlay of two stored runs (profile and xy section, walls drawn) as a PNG."""
+    """The paper-style overlay of two stored runs (profile and xy section, walls drawn) as a PNG;
+    both must be in the same channel with the same wall mesh."""
     from capsulekit.output.figures import profile_figure, save_figure
     from capsulekit.output.snapshot import take_snapshot
 
+    wall = first.case.simulation().capsule_flow().wall  # both runs share the channel and its mesh
+
     def snapshot(o: Outcome):
         sim = o.case.simulation()
-        return take_snapshot(sim.capsule_flow(), o.summary["time"], o.mesh, size_ratio=o.case.size_ratio,
+        return take_snapshot(sim.capsule_flow(wall), o.summary["time"], o.mesh, size_ratio=o.case.size_ratio,
                              initial_volume=sim.initial_mesh().volume)
 
     def label(o: Outcome) -> str:
@@ -247,3 +250,60 @@ def overlay_figure(first: Outcome, second: Outcome, path: Path | str) -> Path:
     fig = profile_figure(snapshot(first), first.case.simulation().description(), label=label(first),
                          compare=[(label(second), snapshot(second))])
     return save_figure(fig, path)
+
+
+def paper_figures(store: Path | str, folder: Path | str, *, nodes: int = 2562,
+                  ca_max_wall: float = 0.2) -> list[Path]:
+    """Overlay PNGs of the stored Fig. 3 and Fig. 9 runs (only those already in ``store``), and the
+    Ca_max chart of the stored 642-node brackets on the ``ca_max_wall`` wall, into ``folder``;
+    returns the files written."""
+    from capsulekit.output.figures import save_figure
+
+    runs, folder = RunStore(store), Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+
+    def stored(case: Case) -> bool:
+        return (Path(store) / f"{case.key}.json").exists()
+
+    pairs = {f"fig3_ca{ca:g}": (Case("nh", 1.1, ca, nodes=nodes), Case("sk", 1.1, ca, nodes=nodes))
+             for ca in (0.01, 0.05)}
+    pairs["fig9a"] = (Case("nh", 0.90, 0.08, nodes=nodes), Case("sk", 0.90, 0.17, nodes=nodes))
+    pairs["fig9b"] = (Case("nh", 1.10, 0.03, nodes=nodes), Case("sk", 1.09, 0.05, nodes=nodes))
+    written = [overlay_figure(runs.get(a), runs.get(b), folder / f"{name}.png")
+               for name, (a, b) in pairs.items() if stored(a) and stored(b)]
+    chart = _ca_max_chart(Path(store), ca_max_wall)
+    if chart is not None:
+        written.append(save_figure(chart, folder / "fig4_ca_max.png"))
+    return written
+
+
+def _ca_max_chart(store: Path, wall_element_size: float):
+    """Ca_max brackets (steady and not steady NH runs against a/ℓ) of the store, square and tube."""
+    from matplotlib.figure import Figure
+
+    points: dict[str, list[tuple[float, float, bool]]] = {"square": [], "circular": []}
+    for path in sorted(store.glob(f"*-nh-*-n642-h{wall_element_size:.3f}.json")):
+        summary = json.loads(path.read_text())
+        case = summary.get("case", {})
+        if case.get("geometry") in points:
+            points[case["geometry"]].append((case["size_ratio"], case["capillary_number"], summary["steady"]))
+    if not any(points.values()):
+        return None
+    fig = Figure(figsize=(6.0, 4.0), layout="constrained")
+    ax = fig.subplots()
+    for i, (geometry, pts) in enumerate(points.items()):
+        by_size: dict[float, tuple[list[float], list[float]]] = {}
+        for a, ca, steady in pts:
+            by_size.setdefault(a, ([], []))[0 if steady else 1].append(ca)
+        sizes = sorted(a for a, (lo, hi) in by_size.items() if lo and hi)
+        mids = [0.5 * (max(by_size[a][0]) + min(c for c in by_size[a][1] if c > max(by_size[a][0])))
+                for a in sizes]
+        ax.plot(sizes, mids, "o-", color=f"C{i}", label=f"{geometry}: Ca_max (bracket midpoint)")
+        for a in sizes:
+            lo = max(by_size[a][0])
+            hi = min(c for c in by_size[a][1] if c > lo)
+            ax.plot([a, a], [lo, hi], color=f"C{i}", linewidth=3, alpha=0.4)
+    ax.set(xlabel=r"$a/\ell$", ylabel=r"$Ca_{max}$", title="NH: largest Ca with a steady state (paper Fig. 4)")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize="small")
+    return fig

@@ -16,7 +16,7 @@ from typing import cast
 
 import numpy as np
 
-from capsulekit.bem.wall import wall_solver
+from capsulekit.bem.wall import WallSolver, wall_solver
 from capsulekit.dynamics import RunResult, Solver, StopCriteria
 from capsulekit.errors import ParameterError
 from capsulekit.fem import reference_configuration
@@ -148,11 +148,11 @@ class Simulation:
             raise ParameterError("the start shape crosses the channel wall")
         return start
 
-    def capsule_flow(self) -> CapsuleFlow:
-        """The velocity callable (assembles or loads the wall factorisation for channels)."""
+    def capsule_flow(self, wall: WallSolver | None = None) -> CapsuleFlow:
+        """The velocity callable (assembles or loads the wall factorisation for channels, unless
+        ``wall``, one already factored for this channel and wall mesh, is given)."""
         unit = _UNIT_FLOW[type(self.flow)](self.flow)
-        wall = None
-        if self.bounded:
+        if self.bounded and wall is None:
             boundary = unit.boundary_mesh(element_size=self.wall_element_size, half_length=self.wall_half_length)
             wall = wall_solver(boundary, cache_dir=self.cache_dir)
         mesh = self.reference_mesh()
