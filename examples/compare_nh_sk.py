@@ -14,10 +14,10 @@ What it shows
     v_o/V = 1.056 here).
 
 How long
-    About 3.5 minutes at the defaults (two 2562-node runs) on a 2-core machine — estimated, not
-    measured: a 2562-node square-channel run to the steady state takes about 95 s (the wall matrix
-    is factored once, a few seconds, and then loaded from the cache). ``--nodes 642``
-    takes about a minute, with L_p about 10 % off.
+    About 6–12 minutes at the defaults (two 2562-node runs, 0.1ℓ wall) on a 2-core machine —
+    estimated from the same runs in docs/validation.md (NH 344 s, SK 307 s on a shared machine);
+    the wall matrix is factored once (about 3 minutes, cached). ``--nodes 642`` takes a few
+    minutes, with L_p about 10 % off.
 
 How to run
     python examples/compare_nh_sk.py --out nh-vs-sk

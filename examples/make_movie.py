@@ -21,10 +21,10 @@ What it shows
     interval, one is saved per step.
 
 How long
-    About 40 seconds at the defaults (642 nodes, snapshots every 0.1 ℓ/V or more up to the steady
-    state, reached at tV/ℓ ≈ 3 with 22 frames): measured once, 40 s on a 2-core machine shared with
-    another job, factoring the channel wall matrix included (about 3 s; it is cached, about 200 MB,
-    under ~/.cache/capsulekit).
+    About 1–2 minutes at the defaults (642 nodes, 0.1ℓ wall, snapshots every 0.1 ℓ/V or more up
+    to the steady state, reached at tV/ℓ ≈ 3) — estimated: measured once at 40 s on the earlier
+    0.2ℓ default wall; the 642-node runs on the 0.1ℓ wall take 2–2.5× longer (docs/validation.md).
+    The first run factors the channel wall matrix (about 3 minutes; cached, 2.4 GB).
 
 How to run
     python examples/make_movie.py --out movie

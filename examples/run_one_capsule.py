@@ -18,11 +18,11 @@ What it shows
     additional pressure drop ΔP ℓ/(μV), and whether and why the run stopped.
 
 How long
-    About 2 minutes at the defaults (2562 nodes) on a 2-core machine — estimated, not measured:
-    a 2562-node square-channel run to the steady state takes about 95 s, plus the snapshots
-    (one velocity evaluation and three files every 0.25 ℓ/V). The first run in a new channel also
-    factors the wall matrix (a few seconds; cached, about 200 MB, under ~/.cache/capsulekit).
-    ``--nodes 642`` takes under a minute.
+    About 3–6 minutes at the defaults (2562 nodes, 0.1ℓ wall) on a 2-core machine — estimated,
+    not measured: the 2562-node square-channel runs of docs/validation.md took 285–345 s on a
+    machine shared with another run, plus the snapshots (one velocity evaluation and three files
+    every 0.25 ℓ/V). The first run in a new channel also factors the wall matrix (about 3 minutes;
+    cached, 2.4 GB, under ~/.cache/capsulekit). ``--nodes 642`` takes 1–2 minutes.
 
 How to run
     python examples/run_one_capsule.py --out one-capsule

@@ -34,10 +34,9 @@ What it shows
     to copy (``pyproject.toml``, the law, its tests).
 
 How long
-    About 45 seconds at the defaults (642 nodes, to the steady state, reached at tV/ℓ ≈ 5.4):
-    measured once, 45 s on a 2-core machine shared with another job, with the channel wall matrix
-    loaded from the cache (factoring it the first time adds about 3 s). The contract checks take
-    milliseconds.
+    About 1.5–2 minutes at the defaults (642 nodes, 0.1ℓ wall, steady at tV/ℓ ≈ 5.4) — estimated:
+    measured once at 45 s on the earlier 0.2ℓ default wall; the 642-node runs on the 0.1ℓ wall
+    take 2–2.5× longer (docs/validation.md). The contract checks take milliseconds.
 
 How to run
     python examples/write_a_law_plugin.py --out mooney-rivlin --psi 0.5
