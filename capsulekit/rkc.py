@@ -10,18 +10,20 @@ evaluations instead of O(ρΔt): it is explicit, needs no linear solve, and is t
 long, parabolic approach to the steady state of a confined capsule. The step size is chosen for
 accuracy by the scheme's embedded error estimate; the number of stages for stability from a power
 estimate of ρ (nonlinear power iteration on the velocity itself, refreshed every ``refresh_rho``
-steps). Unbounded shear, with its rotation (imaginary eigenvalues), is better served by
-:class:`capsulekit.dynamics.AdaptiveRK23`.
+steps). In unbounded shear the rotation adds only small imaginary parts to that spectrum: RKC2
+gives RK23's D12 and angle there too, 3.8× faster (docs/benchmarks.md).
 """
 
 from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 
+from capsulekit._typing import Array
 from capsulekit.dynamics import History, RunResult, StopCriteria, accept_step, finish_run
 from capsulekit.errors import ConvergenceError
 
@@ -115,14 +117,32 @@ class RKC2:
 
     def run(self, velocity, mesh, criteria: StopCriteria, *, progress=None) -> RunResult:
         start = time.perf_counter()
-        x, t, dt = mesh.points.copy(), 0.0, self.first_step
-        h = float(mesh.edge_lengths.mean())
         history = History()
+
+        def accept(x: Array, f: Array, t: float, dt: float) -> tuple[bool, str] | None:
+            return accept_step(history, mesh, x, f, t, dt, criteria, progress)
+
+        x, verdict, t, steps, evals = self.integrate(
+            velocity, mesh.points.copy(), h=float(mesh.edge_lengths.mean()), max_time=criteria.max_time,
+            accept=accept, first=lambda f: history.append(0.0, mesh, f, 0.0))
+        return finish_run(x, verdict, t, steps, evals, history, start)
+
+    def integrate(self, velocity: Callable[[Array], Array], x: Array, *, h: float, max_time: float,
+                  accept: Callable[[Array, Array, float, float], tuple[bool, str] | None],
+                  first: Callable[[Array], None] | None = None) -> tuple[Array, tuple[bool, str], float, int, int]:
+        """The RKC2 loop on any node array ``x`` (3D mesh nodes, axisymmetric meridian nodes).
+
+        ``first(u0)`` sees the initial velocity; ``accept(x, u, t, dt)`` is called after every
+        accepted step and returns the stop verdict ``(steady, reason)`` or None to go on; ``h`` is
+        the length the error tolerance is relative to. Returns (x, verdict, t, steps, evaluations).
+        """
+        t, dt = 0.0, self.first_step
         f0 = velocity(x)
+        if first is not None:
+            first(f0)
         rho, vec, evals = spectral_radius(velocity, x, f0)
         evals += 1
         steps = 0
-        history.append(t, mesh, f0, 0.0)
         while True:
             s = stages_for(rho * dt)
             if s > self.max_stages:
@@ -143,13 +163,13 @@ class RKC2:
             if err <= 1.0:
                 x, f0, t = y, f1, t + dt
                 steps += 1
-                verdict = accept_step(history, mesh, x, f0, t, dt, criteria, progress)
+                verdict = accept(x, f0, t, dt)
                 if verdict is not None:
-                    return finish_run(x, verdict, t, steps, evals, history, start)
+                    return x, verdict, t, steps, evals
                 if steps % self.refresh_rho == 0:
                     rho, vec, used = spectral_radius(velocity, x, f0, vec, iterations=3)
                     evals += used
             factor = 0.8 * err ** (-1.0 / 3.0) if err > 0 else 10.0
-            dt = float(min(dt * min(max(factor, 0.1), 10.0), self.max_step, criteria.max_time - t + 1e-12))
+            dt = float(min(dt * min(max(factor, 0.1), 10.0), self.max_step, max_time - t + 1e-12))
             if dt < 1e-10:
                 raise ConvergenceError(f"step size underflow at t = {t:.4g}")

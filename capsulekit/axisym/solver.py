@@ -35,7 +35,7 @@ from capsulekit.axisym.wall import TubeWall
 from capsulekit.dynamics import History, RunResult, StopCriteria, finish_run, stop_reason
 from capsulekit.errors import ConvergenceError, ParameterError
 from capsulekit.laws.base import MembraneLaw
-from capsulekit.rkc import rkc_coefficients, spectral_radius, stability_bound, stages_for
+from capsulekit.rkc import RKC2
 
 Velocity = Callable[[Array], Array]
 Progress = Callable[[float, Meridian], None]
@@ -85,75 +85,29 @@ def record(history: History, t: float, meridian: Meridian, u: Array, dt: float) 
 
 
 @dataclass(frozen=True)
-class AxisymmetricRKC:
-    """RKC2 (Sommeijer, Shampine & Verwer 1997) on the meridian nodes; see :class:`capsulekit.rkc.RKC2`.
+class AxisymmetricRKC(RKC2):
+    """RKC2 (Sommeijer, Shampine & Verwer 1997) on the meridian nodes: the loop of
+    :meth:`capsulekit.rkc.RKC2.integrate`, with the tolerance relative to the mean node spacing and
+    the meridian checked for resolution (and for touching the tube) after every accepted step."""
 
-    Parameters
-    ----------
-    tolerance
-        Local error per step relative to the mean node spacing.
-    first_step, max_step
-        Initial and largest step [ℓ/V].
-    max_stages
-        Upper bound on the number of stages (the step is cut instead).
-    refresh_rho
-        Re-estimate the spectral radius every this many accepted steps.
-    """
-
-    tolerance: float = 1e-3
-    first_step: float = 1e-3
-    max_step: float = 0.2
-    max_stages: int = 60
-    refresh_rho: int = 25
-
-    def run(self, velocity: Velocity, start: Meridian, criteria: StopCriteria, *,
+    def run(self, velocity: Velocity, start: Meridian, criteria: StopCriteria, *,  # type: ignore[override]
             progress: Progress | None = None, radius: float | None = None) -> RunResult:
         """Integrate from ``start`` until ``criteria`` stop the run (``radius``: the tube's, checked)."""
         t0 = time.perf_counter()
-        x, t, dt = start.nodes.copy(), 0.0, self.first_step
-        h = start.arc_length / (start.basis.n - 1)
-        reference_area = start.area
         history = History()
-        f0 = velocity(x)
-        rho, vec, evals = spectral_radius(velocity, x, f0)
-        evals += 1
-        steps = 0
-        record(history, t, start, f0, 0.0)
-        while True:
-            s = stages_for(rho * dt)
-            if s > self.max_stages:
-                s = self.max_stages
-                dt = stability_bound(s) / (1.2 * rho)
-            c = rkc_coefficients(s)
-            y_prev, y = x, x + c["mut"][1] * dt * f0
-            for j in range(2, s + 1):
-                y_new = ((1 - c["mu"][j] - c["nu"][j]) * x + c["mu"][j] * y + c["nu"][j] * y_prev
-                         + c["mut"][j] * dt * velocity(y) + c["gt"][j] * dt * f0)
-                y_prev, y = y, y_new
-            f1 = velocity(y)
-            evals += s
-            est = (12.0 * (x - y) + 6.0 * dt * (f0 + f1)) / 15.0
-            err = float(np.abs(est).max() / (self.tolerance * h))
-            if not math.isfinite(err):
-                raise ConvergenceError(f"non-finite velocity at t = {t:.4g}: the membrane blew up")
-            if err <= 1.0:
-                x, f0, t = y, f1, t + dt
-                steps += 1
-                current = start.with_nodes(x)
-                check_resolved(current, radius)
-                record(history, t, current, f0, dt)
-                if progress is not None:
-                    progress(t, current)
-                verdict = stop_reason(history, criteria, reference_area)
-                if verdict is not None:
-                    return finish_run(x, verdict, t, steps, evals, history, t0)
-                if steps % self.refresh_rho == 0:
-                    rho, vec, used = spectral_radius(velocity, x, f0, vec, iterations=3)
-                    evals += used
-            factor = 0.8 * err ** (-1.0 / 3.0) if err > 0 else 10.0
-            dt = float(min(dt * min(max(factor, 0.1), 10.0), self.max_step, criteria.max_time - t + 1e-12))
-            if dt < 1e-10:
-                raise ConvergenceError(f"step size underflow at t = {t:.4g}")
+
+        def accept(x: Array, f: Array, t: float, dt: float) -> tuple[bool, str] | None:
+            current = start.with_nodes(x)
+            check_resolved(current, radius)
+            record(history, t, current, f, dt)
+            if progress is not None:
+                progress(t, current)
+            return stop_reason(history, criteria, start.area)
+
+        x, verdict, t, steps, evals = self.integrate(
+            velocity, start.nodes.copy(), h=start.arc_length / (start.basis.n - 1), max_time=criteria.max_time,
+            accept=accept, first=lambda f: record(history, 0.0, start, f, 0.0))
+        return finish_run(x, verdict, t, steps, evals, history, t0)
 
 
 def initial_meridian(basis: MeridianBasis, size_ratio: float, bounded: bool) -> Meridian:
