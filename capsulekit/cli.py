@@ -87,6 +87,7 @@ def simulate(
     depth: float = typer.Option(2.0, help="Rectangular channel depth h (along x)."),
     max_time: float = typer.Option(40.0, help="Stop at this time (ℓ/V) if not steady."),
     wall_element_size: float = typer.Option(None, help="Channel wall element size over ℓ [default: 0.1]."),
+    solver: str = typer.Option("3d", help="3d, or axisymmetric (circular tube only; summary.json only)."),
     save_interval: float = typer.Option(0.25, help="Time between saved snapshots (ℓ/V; 1/γ̇ in shear)."),
     vtk: bool = typer.Option(True, help="Write the ParaView series DIR/vtk/capsule.pvd."),
     rerun: bool = typer.Option(True, help="Write the rerun recording DIR/capsule.rrd."),
@@ -106,6 +107,11 @@ def simulate(
                                  param_hint="--geometry")
     if size_ratio is None:
         size_ratio = 1.0 if geometry == "shear" else 1.05
+    if solver not in ("3d", "axisymmetric"):
+        raise typer.BadParameter(f"unknown solver {solver!r}; choose 3d or axisymmetric", param_hint="--solver")
+    if solver == "axisymmetric":
+        _simulate_axisymmetric(geometry, law, law_param, size_ratio, ca, max_time, out)
+        return
     if not save_interval > 0:
         raise typer.BadParameter(f"must be positive, got {save_interval}", param_hint="--save-interval")
     try:
@@ -137,6 +143,30 @@ def simulate(
     console.print("where to look:")
     for path, what in [(out / "summary.json", "every observable, JSON"), *((p, w) for _, p, w in outputs)]:
         console.print(f"  {path}  ({what})")
+
+
+def _simulate_axisymmetric(geometry: str, law: str, law_param: list[str], size_ratio: float, ca: float,
+                           max_time: float, out: Path) -> None:
+    """``simulate --solver axisymmetric``: the meridian solver of :mod:`capsulekit.axisym`."""
+    from capsulekit.axisym import run_axisymmetric
+    from capsulekit.dynamics import StopCriteria
+
+    if geometry != "circular":
+        raise typer.BadParameter("the axisymmetric solver needs --geometry circular", param_hint="--solver")
+    try:
+        membrane = ck.get_law(law, **_parse_law_params(law_param))
+        criteria = StopCriteria(max_time=max_time)
+        with console.status(f"axisymmetric {law} a/ℓ={size_ratio:g} Ca={ca:g}"):
+            result = run_axisymmetric(membrane, size_ratio, ca, criteria=criteria)
+    except ValueError as err:
+        console.print(f"[red]error:[/red] {err}")
+        raise typer.Exit(2) from None
+    out.mkdir(parents=True, exist_ok=True)
+    summary = result.summary()
+    write_json_atomic(out / "summary.json", summary)
+    _print_summary(summary)
+    console.print(f"wrote {out / 'summary.json'} (VTK, rerun and figures are not written by the "
+                  "axisymmetric solver yet)")
 
 
 def write_json_atomic(path: Path, data: dict) -> None:

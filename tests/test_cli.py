@@ -66,3 +66,14 @@ def test_simulate_rejects_bad_input_clearly(tmp_path):
     assert result.exit_code == 2 and "capillary number must be positive" in result.output
     result = runner.invoke(app, ["simulate", "--save-interval", "0", "--out", str(tmp_path)])
     assert result.exit_code != 0 and "must be positive" in result.output
+
+
+def test_simulate_with_the_axisymmetric_solver(tmp_path):
+    out = tmp_path / "axi"
+    result = runner.invoke(app, ["simulate", "--geometry", "circular", "--solver", "axisymmetric",
+                                 "--size-ratio", "0.7", "--ca", "0.1", "--max-time", "0.5", "--out", str(out)])
+    assert result.exit_code == 0, result.output
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["method"] == "axisymmetric" and 1.0 < summary["vo_over_V"] < 2.0
+    result = runner.invoke(app, ["simulate", "--geometry", "square", "--solver", "axisymmetric", "--out", str(out)])
+    assert result.exit_code != 0 and "circular" in result.output
