@@ -5,6 +5,7 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.capsulekit-installed
 DEMO_OUT ?= demo-output
+DEMO_ARGS ?=
 
 .PHONY: setup demo test validate clean
 
@@ -17,7 +18,7 @@ $(STAMP): pyproject.toml plugins/capsulekit-yeoh/pyproject.toml
 setup: $(STAMP)
 
 demo: $(STAMP)
-	$(VENV)/bin/capsulekit simulate --out $(DEMO_OUT)
+	$(VENV)/bin/capsulekit simulate --out $(DEMO_OUT) $(DEMO_ARGS)
 
 test: $(STAMP)
 	$(VENV)/bin/ruff check capsulekit tests examples benchmarks plugins

@@ -77,3 +77,36 @@ def test_simulate_with_the_axisymmetric_solver(tmp_path):
     assert summary["method"] == "axisymmetric" and 1.0 < summary["vo_over_V"] < 2.0
     result = runner.invoke(app, ["simulate", "--geometry", "square", "--solver", "axisymmetric", "--out", str(out)])
     assert result.exit_code != 0 and "circular" in result.output
+
+
+def test_make_demo_runs_from_a_clean_copy_of_the_repository(tmp_path):
+    """`make demo` on the tracked files only, with this test run's environment as the venv and a
+    coarse case (DEMO_ARGS) so that it takes seconds; the default case is the same command."""
+    import os
+    import shutil
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1]
+    files = subprocess.run(["git", "-C", str(root), "ls-files"], capture_output=True, text=True, check=True)
+    clone = tmp_path / "clone"
+    for name in files.stdout.splitlines():
+        if (root / name).is_file():
+            (clone / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(root / name, clone / name)
+    venv = Path(sys.prefix)
+    assert (venv / "bin" / "capsulekit").exists()
+    stamp = tmp_path / "installed"  # newer than the copied pyproject files: make installs nothing
+    stamp.touch()
+    env = {**os.environ, "HOME": str(tmp_path / "home"), "CAPSULEKIT_CACHE": str(tmp_path / "cache"),
+           "MESA_SHADER_CACHE_DIR": str(tmp_path / "mesa")}
+    args = "--nodes 162 --max-time 0.1 --save-interval 0.05 --wall-element-size 0.5"
+    run = subprocess.run(["make", "demo", f"VENV={venv}", f"STAMP={stamp}", f"DEMO_ARGS={args}"], cwd=clone, env=env,
+                         check=False,
+                         capture_output=True, text=True, timeout=600)
+    assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-2000:]
+    out = clone / "demo-output"
+    for path in ("summary.json", "vtk/capsule.pvd", "vtk/channel.vtp", "capsule.rrd", "figures/profile.png"):
+        assert (out / path).exists(), path
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["geometry"] == "SquareChannel" and summary["size_ratio"] == 1.05 and summary["law"] == "NeoHookean"
+    assert "where to look" in run.stdout
