@@ -18,9 +18,10 @@ import numpy as np
 
 from capsulekit.bem.wall import WallSolver, wall_solver
 from capsulekit.dynamics import RunResult, Solver, StopCriteria
-from capsulekit.errors import ParameterError
+from capsulekit.errors import ConvergenceError, ParameterError
 from capsulekit.fem import reference_configuration
 from capsulekit.flow import CapsuleFlow, centroid_velocity, pressure_drop
+from capsulekit.geometry.channel_mesh import MESH_DEFAULTS
 from capsulekit.geometry.channels import (
     CircularChannel,
     RectangularChannel,
@@ -139,6 +140,16 @@ class Simulation:
         axial = a**3 / room**2
         return sphere.with_points(sphere.points * [room / a, room / a, axial / a])
 
+    def _inside_the_channel(self, t: float, mesh: SurfaceMesh) -> None:
+        """Stop a run whose capsule crossed the wall: the lubrication film was not resolved (the
+        wall or capsule mesh is too coarse for this confinement), and nothing after it is valid."""
+        gap = float(_UNIT_FLOW[type(self.flow)](self.flow).wall_distance(mesh.points).min())
+        if gap < 0.0:
+            raise ConvergenceError(
+                f"the capsule crossed the channel wall at t = {t:.3g} (by {-gap:.3g}ℓ): the lubrication film "
+                f"is not resolved; refine the wall (wall_element_size, now "
+                f"{self.wall_element_size or MESH_DEFAULTS['element_size']:g}ℓ) or the capsule (nodes={self.nodes})")
+
     def _checked_start(self, start: SurfaceMesh) -> SurfaceMesh:
         reference = self.reference_mesh()
         if start.n_points != reference.n_points or not np.array_equal(start.triangles, reference.triangles):
@@ -188,8 +199,10 @@ class Simulation:
             recorder = SnapshotRecorder(flow, outputs, save_interval, size_ratio=self.size_ratio,
                                         initial_volume=mesh.volume)
             recorder.start(self.description(), flow.wall.mesh if flow.wall is not None else None, mesh)
+        guard = self._inside_the_channel if self.bounded else None
         try:
-            result = solver.run(flow, mesh, criteria, progress=chain(progress, recorder.progress if recorder else None))
+            result = solver.run(flow, mesh, criteria,
+                                progress=chain(guard, progress, recorder.progress if recorder else None))
         except BaseException:
             if recorder is not None:  # keep what was saved: the outputs up to the failure are the diagnosis
                 recorder.close()

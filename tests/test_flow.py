@@ -1,6 +1,8 @@
 """The coupled velocity: kinematic identities of the centroid velocity and volume flux, the
 undisturbed limit, the volume correction, and a short end-to-end run in shear and in a channel."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -110,3 +112,22 @@ def test_a_capsule_larger_than_the_channel_starts_as_a_spheroid_inside_it():
     assert start.volume == pytest.approx(sphere.volume, rel=1e-12)
     small = Simulation(law=ck.get_law("nh"), flow=ck.SquareChannel(), size_ratio=0.85, capillary_number=0.05)
     assert np.array_equal(small.initial_mesh().points, small.reference_mesh().points)
+
+
+def test_a_capsule_crossing_the_wall_stops_the_run_with_a_clear_error(monkeypatch):
+    """A run whose capsule leaves the channel (an unresolved lubrication film) is never reported:
+    the solver's progress callback raises ConvergenceError at the first step outside."""
+    from capsulekit.dynamics import RunResult
+
+    sim = Simulation(law=ck.get_law("nh"), flow=ck.CircularChannel(), size_ratio=0.5, capillary_number=0.1,
+                     nodes=162, wall_element_size=0.5, wall_half_length=2.0)
+
+    class Escaping:
+        def run(self, velocity, mesh, criteria, *, progress=None):
+            progress(0.1, mesh)  # inside: fine
+            progress(0.2, mesh.scaled(2.5))  # radius 1.25 > R = 1
+            return RunResult(mesh.points, True, "steady", 0.2, 2, 2, None, 0.0)
+
+    sim = dataclasses.replace(sim, solver=Escaping())
+    with pytest.raises(ck.ConvergenceError, match="crossed the channel wall at t = 0.2"):
+        sim.run()
