@@ -253,7 +253,7 @@ def overlay_figure(first: Outcome, second: Outcome, path: Path | str) -> Path:
 
 
 def paper_figures(store: Path | str, folder: Path | str, *, nodes: int = 2562,
-                  ca_max_wall: float = 0.2) -> list[Path]:
+                  ca_max_wall: float = 0.2, ca_max_sizes: tuple[float, ...] = (0.9, 1.0, 1.1)) -> list[Path]:
     """Overlay PNGs of the stored Fig. 3 and Fig. 9 runs (only those already in ``store``), and the
     Ca_max chart of the stored 642-node brackets on the ``ca_max_wall`` wall, into ``folder``;
     returns the files written."""
@@ -271,21 +271,25 @@ def paper_figures(store: Path | str, folder: Path | str, *, nodes: int = 2562,
     pairs["fig9b"] = (Case("nh", 1.10, 0.03, nodes=nodes), Case("sk", 1.09, 0.05, nodes=nodes))
     written = [overlay_figure(runs.get(a), runs.get(b), folder / f"{name}.png")
                for name, (a, b) in pairs.items() if stored(a) and stored(b)]
-    chart = _ca_max_chart(Path(store), ca_max_wall)
+    chart = _ca_max_chart(Path(store), ca_max_wall, ca_max_sizes)
     if chart is not None:
         written.append(save_figure(chart, folder / "fig4_ca_max.png"))
     return written
 
 
-def _ca_max_chart(store: Path, wall_element_size: float):
-    """Ca_max brackets (steady and not steady NH runs against a/ℓ) of the store, square and tube."""
+def _ca_max_chart(store: Path, wall_element_size: float, sizes: tuple[float, ...]):
+    """Ca_max brackets (steady and not steady NH runs against a/ℓ) of the store, square and tube;
+    runs whose capsule ended outside the channel (stored before the wall check existed) are left out."""
     from matplotlib.figure import Figure
 
     points: dict[str, list[tuple[float, float, bool]]] = {"square": [], "circular": []}
     for path in sorted(store.glob(f"*-nh-*-n642-h{wall_element_size:.3f}.json")):
         summary = json.loads(path.read_text())
         case = summary.get("case", {})
-        if case.get("geometry") in points:
+        if case.get("geometry") in points and case.get("size_ratio") in sizes:
+            nodes = np.load(path.with_suffix(".npy"))
+            if _CHANNELS[case["geometry"]]().wall_distance(nodes).min() < 0.0:
+                continue
             points[case["geometry"]].append((case["size_ratio"], case["capillary_number"], summary["steady"]))
     if not any(points.values()):
         return None
@@ -295,11 +299,11 @@ def _ca_max_chart(store: Path, wall_element_size: float):
         by_size: dict[float, tuple[list[float], list[float]]] = {}
         for a, ca, steady in pts:
             by_size.setdefault(a, ([], []))[0 if steady else 1].append(ca)
-        sizes = sorted(a for a, (lo, hi) in by_size.items() if lo and hi)
+        bracketed = sorted(a for a, (lo, hi) in by_size.items() if lo and hi)
         mids = [0.5 * (max(by_size[a][0]) + min(c for c in by_size[a][1] if c > max(by_size[a][0])))
-                for a in sizes]
-        ax.plot(sizes, mids, "o-", color=f"C{i}", label=f"{geometry}: Ca_max (bracket midpoint)")
-        for a in sizes:
+                for a in bracketed]
+        ax.plot(bracketed, mids, "o-", color=f"C{i}", label=f"{geometry}: Ca_max (bracket midpoint)")
+        for a in bracketed:
             lo = max(by_size[a][0])
             hi = min(c for c in by_size[a][1] if c > lo)
             ax.plot([a, a], [lo, hi], color=f"C{i}", linewidth=3, alpha=0.4)
