@@ -159,6 +159,7 @@ def test_failed_run_keeps_the_snapshots_saved_so_far(tmp_path: Path) -> None:
         sim.run(fail, outputs=[RerunRecording(path)], save_interval=0.1)
     assert [p.name for p in tmp_path.iterdir()] == ["failed.rrd"]
     assert column(read(path)["observables/L"], "time") == [0]
+    assert path.stat().st_mode & 0o777 == 0o644  # readable like the other outputs, not mkstemp's 0600
 
 
 def test_context_manager_cleans_up_on_error(tmp_path: Path, snapshots: list[Snapshot]) -> None:

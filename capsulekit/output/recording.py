@@ -203,6 +203,7 @@ class RerunRecording:
             return
         stream.flush()
         stream.disconnect()  # closes the file sink
+        partial.chmod(0o644)  # mkstemp made it private; the recording is a result like the others
         partial.replace(self.path)
         log.info("wrote %d snapshots to %s", self._steps, self.path)
 
