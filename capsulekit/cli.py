@@ -82,12 +82,13 @@ def simulate(
     law_param: list[str] = typer.Option([], help="Law parameter NAME=VALUE, repeatable (e.g. C=1)."),
     size_ratio: float = typer.Option(None, help="a/ℓ [default: 1.05; 1 for shear, where lengths are over a]."),
     ca: float = typer.Option(0.05, help="Capillary number Ca = μV/G_s (μγ̇a/G_s for shear)."),
-    nodes: int = typer.Option(2562, help="Capsule mesh nodes: 162, 642, 2562 or 10242."),
+    nodes: int = typer.Option(None, help="Capsule nodes: 162, 642, 2562 (default) or 10242 for the 3d solver; "
+                                         "meridian nodes for the axisymmetric one (default 33)."),
     width: float = typer.Option(2.0, help="Rectangular channel width W (along y)."),
     depth: float = typer.Option(2.0, help="Rectangular channel depth h (along x)."),
     max_time: float = typer.Option(40.0, help="Stop at this time (ℓ/V) if not steady."),
     wall_element_size: float = typer.Option(None, help="Channel wall element size over ℓ [default: 0.1]."),
-    solver: str = typer.Option("3d", help="3d, or axisymmetric (circular tube only; summary.json only)."),
+    solver: str = typer.Option("3d", help="3d, or axisymmetric (circular tube only: the meridian solver)."),
     save_interval: float = typer.Option(0.25, help="Time between saved snapshots (ℓ/V; 1/γ̇ in shear)."),
     vtk: bool = typer.Option(True, help="Write the ParaView series DIR/vtk/capsule.pvd."),
     rerun: bool = typer.Option(True, help="Write the rerun recording DIR/capsule.rrd."),
@@ -98,6 +99,7 @@ def simulate(
 
     The defaults are the demo case: NH capsule, square channel, a/ℓ = 1.05, Ca = 0.05, 2562 nodes.
     """
+    from capsulekit.axisym import AxisymmetricSolver
     from capsulekit.dynamics import StopCriteria
     from capsulekit.output import FigureSet, RerunRecording, SnapshotSink, VTKSeries
     from capsulekit.simulation import Simulation
@@ -109,15 +111,15 @@ def simulate(
         size_ratio = 1.0 if geometry == "shear" else 1.05
     if solver not in ("3d", "axisymmetric"):
         raise typer.BadParameter(f"unknown solver {solver!r}; choose 3d or axisymmetric", param_hint="--solver")
-    if solver == "axisymmetric":
-        _simulate_axisymmetric(geometry, law, law_param, size_ratio, ca, max_time, out)
-        return
+    if solver == "axisymmetric" and geometry != "circular":
+        raise typer.BadParameter("the axisymmetric solver needs --geometry circular", param_hint="--solver")
     if not save_interval > 0:
         raise typer.BadParameter(f"must be positive, got {save_interval}", param_hint="--save-interval")
     try:
         sim = Simulation(law=ck.get_law(law, **_parse_law_params(law_param)),
                          flow=GEOMETRIES[geometry](width, depth), size_ratio=size_ratio,
-                         capillary_number=ca, nodes=nodes, wall_element_size=wall_element_size)
+                         capillary_number=ca, nodes=nodes, wall_element_size=wall_element_size,
+                         solver=AxisymmetricSolver() if solver == "axisymmetric" else None)
         sim = replace(sim, criteria=replace(cast(StopCriteria, sim.criteria), max_time=max_time))
     except ValueError as err:
         console.print(f"[red]error:[/red] {err}")
@@ -143,30 +145,6 @@ def simulate(
     console.print("where to look:")
     for path, what in [(out / "summary.json", "every observable, JSON"), *((p, w) for _, p, w in outputs)]:
         console.print(f"  {path}  ({what})")
-
-
-def _simulate_axisymmetric(geometry: str, law: str, law_param: list[str], size_ratio: float, ca: float,
-                           max_time: float, out: Path) -> None:
-    """``simulate --solver axisymmetric``: the meridian solver of :mod:`capsulekit.axisym`."""
-    from capsulekit.axisym import run_axisymmetric
-    from capsulekit.dynamics import StopCriteria
-
-    if geometry != "circular":
-        raise typer.BadParameter("the axisymmetric solver needs --geometry circular", param_hint="--solver")
-    try:
-        membrane = ck.get_law(law, **_parse_law_params(law_param))
-        criteria = StopCriteria(max_time=max_time)
-        with console.status(f"axisymmetric {law} a/ℓ={size_ratio:g} Ca={ca:g}"):
-            result = run_axisymmetric(membrane, size_ratio, ca, criteria=criteria)
-    except ValueError as err:
-        console.print(f"[red]error:[/red] {err}")
-        raise typer.Exit(2) from None
-    out.mkdir(parents=True, exist_ok=True)
-    summary = result.summary()
-    write_json_atomic(out / "summary.json", summary)
-    _print_summary(summary)
-    console.print(f"wrote {out / 'summary.json'} (VTK, rerun and figures are not written by the "
-                  "axisymmetric solver yet)")
 
 
 def write_json_atomic(path: Path, data: dict) -> None:

@@ -11,11 +11,15 @@ import logging
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import partial
 from pathlib import Path
-from typing import cast
+from typing import Any, cast
 
 import numpy as np
 
+from capsulekit._typing import Array
+from capsulekit.axisym.solver import DEFAULT_NODES as AXISYMMETRIC_NODES
+from capsulekit.axisym.solver import AxisymmetricResult, AxisymmetricSolver
 from capsulekit.bem.wall import WallSolver, wall_solver
 from capsulekit.dynamics import RunResult, Solver, StopCriteria
 from capsulekit.errors import ConvergenceError, ParameterError
@@ -73,12 +77,16 @@ class Simulation:
     capillary_number
         Ca = μV/G_s (μγ̇a/G_s for shear).
     nodes
-        Capsule mesh nodes: 162, 642, 2562 (default) or 10242 (icosahedral subdivision).
+        Capsule nodes: for the 3D solver 162, 642, 2562 (default) or 10242 (icosahedral
+        subdivision); for :class:`~capsulekit.axisym.AxisymmetricSolver` meridian nodes pole to pole
+        (default 33).
     solver
-        Time integrator; None picks :class:`capsulekit.rkc.RKC2` (the membrane stiffness gives a
-        large negative-real spectrum; in shear the rotation adds only small imaginary parts: on
-        the 642-node NH case at Ca = 0.075 it gives the D12 and angle of RK23 to 2e-4 and 0.04°
-        with 2.8× fewer evaluations, 3.8× faster).
+        Time integrator of the 3D boundary-element solver; None picks :class:`capsulekit.rkc.RKC2`
+        (the membrane stiffness gives a large negative-real spectrum; in shear the rotation adds only
+        small imaginary parts: on the 642-node NH case at Ca = 0.075 it gives the D12 and angle of
+        RK23 to 2e-4 and 0.04° with 2.8× fewer evaluations, 3.8× faster). Or
+        :class:`~capsulekit.axisym.AxisymmetricSolver` in a :class:`CircularChannel`: the meridian
+        solver, same observables and outputs (the revolved surface).
     criteria
         Steady-state and stop criteria; None gives the defaults in channels and
         :data:`SHEAR_CRITERIA` in shear.
@@ -92,8 +100,8 @@ class Simulation:
     flow: Flow
     size_ratio: float
     capillary_number: float
-    nodes: int = DEFAULT_NODES
-    solver: Solver | None = None
+    nodes: int | None = None
+    solver: Solver | AxisymmetricSolver | None = None
     criteria: StopCriteria | None = None
     wall_element_size: float | None = None
     wall_half_length: float | None = None
@@ -111,7 +119,17 @@ class Simulation:
             raise ParameterError("in simple shear lengths are over a: size_ratio must be 1")
         if not isinstance(self.flow, SimpleShear) and self.size_ratio >= 1.6:
             raise ParameterError(f"a/ℓ = {self.size_ratio} leaves no lubrication film; use a/ℓ < 1.6")
-        icosphere_level(self.nodes)
+        if self.axisymmetric:
+            if type(self.flow) is not CircularChannel:
+                raise ParameterError(f"the axisymmetric solver needs a CircularChannel, got {type(self.flow).__name__}")
+            if self.nodes is None:
+                object.__setattr__(self, "nodes", AXISYMMETRIC_NODES)
+            if not (isinstance(self.nodes, int) and self.nodes >= 9):
+                raise ParameterError(f"the meridian needs at least 9 nodes, got {self.nodes!r}")
+        else:
+            if self.nodes is None:
+                object.__setattr__(self, "nodes", DEFAULT_NODES)
+            icosphere_level(cast(int, self.nodes))
         if self.solver is None:
             object.__setattr__(self, "solver", RKC2())
         if self.criteria is None:
@@ -121,9 +139,16 @@ class Simulation:
     def bounded(self) -> bool:
         return not isinstance(self.flow, SimpleShear)
 
+    @property
+    def axisymmetric(self) -> bool:
+        """Run by the meridian solver (:class:`~capsulekit.axisym.AxisymmetricSolver`)."""
+        return isinstance(self.solver, AxisymmetricSolver)
+
     def reference_mesh(self) -> SurfaceMesh:
-        """The stress-free sphere of radius a/ℓ, centred at the origin."""
-        return icosphere(icosphere_level(self.nodes), radius=self.size_ratio)
+        """The stress-free sphere of radius a/ℓ, centred at the origin (3D solver)."""
+        if self.axisymmetric:
+            raise ParameterError("the axisymmetric solver has a meridian, not a surface mesh")
+        return icosphere(icosphere_level(cast(int, self.nodes)), radius=self.size_ratio)
 
     def initial_mesh(self) -> SurfaceMesh:
         """The shape the run starts from: the stress-free sphere when it fits in the channel with a
@@ -171,9 +196,9 @@ class Simulation:
                            undisturbed=unit, capillary_number=self.capillary_number, wall=wall,
                            comoving=self.bounded)
 
-    def run(self, progress: Callable[[float, SurfaceMesh], None] | None = None, *,
-            start: SurfaceMesh | None = None, outputs: Sequence[SnapshotSink] = (),
-            save_interval: float = 0.25) -> SimulationResult:
+    def run(self, progress: Callable[[float, Any], None] | None = None, *,
+            start: SurfaceMesh | Array | None = None, outputs: Sequence[SnapshotSink] = (),
+            save_interval: float = 0.25) -> SimulationResult | AxisymmetricResult:
         """Run to the steady state (or until the criteria say there is none).
 
         Parameters
@@ -183,7 +208,8 @@ class Simulation:
         start
             Shape to start from instead of :meth:`initial_mesh`, with the reference mesh's
             connectivity, lengths over ℓ in the capsule frame: e.g. ``coarse.mesh.refined()`` to
-            continue a 2562-node steady state on 10242 nodes.
+            continue a 2562-node steady state on 10242 nodes; for the axisymmetric solver the
+            meridian nodes ``(nodes, 2)`` as (z, r) (e.g. ``result.meridian.nodes``).
         outputs
             Sinks fed with snapshots (``capsulekit.output``: VTK series, rerun recording, figures).
             If the run fails (blow-up, interrupt), they are closed with the snapshots saved so far
@@ -191,13 +217,20 @@ class Simulation:
         save_interval
             Time between snapshots [ℓ/V] (1/γ̇ in shear); the start and final states are always saved.
         """
+        if isinstance(self.solver, AxisymmetricSolver):
+            return self.solver.simulate(self.law, self.size_ratio, self.capillary_number, nodes=cast(int, self.nodes),
+                                        criteria=cast(StopCriteria, self.criteria), progress=progress,
+                                        start=None if start is None else np.asarray(start), outputs=outputs,
+                                        save_interval=save_interval)
+        if start is not None and not isinstance(start, SurfaceMesh):
+            raise ParameterError("the 3D solver starts from a SurfaceMesh")
         mesh = self.initial_mesh() if start is None else self._checked_start(start)
         flow = self.capsule_flow()
         solver, criteria = cast(Solver, self.solver), cast(StopCriteria, self.criteria)  # set in __post_init__
         recorder = None
         if outputs:
-            recorder = SnapshotRecorder(flow, outputs, save_interval, size_ratio=self.size_ratio,
-                                        initial_volume=mesh.volume)
+            recorder = SnapshotRecorder(partial(take_snapshot, flow, size_ratio=self.size_ratio,
+                                                initial_volume=mesh.volume), outputs, save_interval)
             recorder.start(self.description(), flow.wall.mesh if flow.wall is not None else None, mesh)
         guard = self._inside_the_channel if self.bounded else None
         try:
@@ -216,7 +249,8 @@ class Simulation:
         out: dict = {"law": type(self.law).__name__, "law_parameters": self.law.parameters(),
                      "geometry": type(self.flow).__name__, "size_ratio": self.size_ratio,
                      "capillary_number": self.capillary_number, "nodes": self.nodes,
-                     "solver": type(self.solver).__name__}
+                     "solver": type(self.solver).__name__,
+                     "method": "axisymmetric" if self.axisymmetric else "3d"}
         if isinstance(self.flow, RectangularChannel):
             out["width_over_depth"] = self.flow.width / self.flow.depth
         return out

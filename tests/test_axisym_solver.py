@@ -63,9 +63,9 @@ def test_steady_state_and_its_observables():
     r = run_axisymmetric(ck.get_law("nh"), 0.9, 0.05, volume_correction=False)
     s = r.summary()
     assert s["steady"], s["reason"]
-    # 65 nodes give L = 1.9018, v_o/V = 1.2283; 33 nodes are within 1e-4 (solver.DEFAULT_NODES)
-    assert abs(s["L"] / 1.902 - 1) < 0.01 and abs(s["vo_over_V"] / 1.2284 - 1) < 0.005
-    assert 0.1 < s["Lp"] < 0.2 and s["a_app"] > 0.9 and s["Lambda"] > 1.0 and s["delta_p"] > 0
+    # 129 nodes give L = 1.8948, v_o/V = 1.2184; 33 nodes are within 4e-4 (solver.DEFAULT_NODES)
+    assert abs(s["L"] / 1.8948 - 1) < 0.002 and abs(s["vo_over_V"] / 1.2184 - 1) < 0.002
+    assert abs(s["Lp"] - 0.177) < 0.002 and s["a_app"] > 0.9 and s["Lambda"] > 1.0 and s["delta_p"] > 0
     assert abs(s["volume_drift"]) < VOLUME_TOLERANCE  # without the volume correction: measured 2.5e-4
     assert s["max_node_speed_capsule_frame"] < 0.02
     assert s["wall_time_s"] < 30.0  # about 3–4 s on one core
@@ -85,7 +85,7 @@ def test_continuous_elongation_is_detected():
 def test_unresolved_meridian_and_bad_parameters_are_reported():
     m = spheroid(1.0, 1.0, 17)
     zigzag = m.nodes.copy()
-    zigzag[8, 1] -= 0.3
+    zigzag[8, 1] -= 0.9  # a spike: the meridian turns by ~160° there
     with pytest.raises(ConvergenceError, match="no longer resolved"):
         check_resolved(m.with_nodes(zigzag), None)
     with pytest.raises(ConvergenceError, match="wall"):
@@ -96,6 +96,8 @@ def test_unresolved_meridian_and_bad_parameters_are_reported():
         run_axisymmetric(ck.get_law("nh"), 2.0, 0.1)
 
 
-def test_compressed_rear_blows_up_without_the_tension_field():
-    with pytest.raises(ConvergenceError):
-        run_axisymmetric(ck.get_law("nh"), 0.9, 0.05, wrinkling=False, criteria=ck.StopCriteria(max_time=0.6))
+def test_tension_field_is_a_model_option_that_removes_the_compression():
+    raw = run_axisymmetric(ck.get_law("nh"), 0.9, 0.05).summary()  # the paper's model: compression carried
+    relaxed = run_axisymmetric(ck.get_law("nh"), 0.9, 0.05, wrinkling=True).summary()
+    assert raw["steady"] and relaxed["steady"] and raw["compressed_fraction"] > 0.1
+    assert relaxed["Lp"] < raw["Lp"] - 0.01  # measured 0.152 against 0.178: a different model, not an error

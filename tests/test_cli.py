@@ -68,13 +68,18 @@ def test_simulate_rejects_bad_input_clearly(tmp_path):
     assert result.exit_code != 0 and "must be positive" in result.output
 
 
-def test_simulate_with_the_axisymmetric_solver(tmp_path):
+def test_simulate_with_the_axisymmetric_solver(tmp_path, monkeypatch):
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    monkeypatch.setenv("MESA_SHADER_CACHE_DIR", str(tmp_path / "mesa"))
     out = tmp_path / "axi"
-    result = runner.invoke(app, ["simulate", "--geometry", "circular", "--solver", "axisymmetric",
-                                 "--size-ratio", "0.7", "--ca", "0.1", "--max-time", "0.5", "--out", str(out)])
+    result = runner.invoke(app, ["simulate", "--geometry", "circular", "--solver", "axisymmetric", "--nodes", "17",
+                                 "--size-ratio", "0.7", "--ca", "0.1", "--max-time", "0.5", "--out", str(out)],
+                           env={"COLUMNS": "200"})
     assert result.exit_code == 0, result.output
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["method"] == "axisymmetric" and 1.0 < summary["vo_over_V"] < 2.0
+    assert summary["method"] == "axisymmetric" and summary["nodes"] == 17 and 1.0 < summary["vo_over_V"] < 2.0
+    for path in ("vtk/capsule.pvd", "vtk/channel.vtp", "capsule.rrd", "figures/profile.png", "figures/profile.gif"):
+        assert (out / path).exists(), path
     result = runner.invoke(app, ["simulate", "--geometry", "square", "--solver", "axisymmetric", "--out", str(out)])
     assert result.exit_code != 0 and "circular" in result.output
 

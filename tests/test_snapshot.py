@@ -75,4 +75,4 @@ def test_recorder_saves_at_the_interval_plus_start_and_final_states():
     assert np.array_equal(sink.snapshots[-1].mesh.points, result.mesh.points)
     assert sink.snapshots[-1].observables["D12"] == pytest.approx(result.summary()["D12"], rel=1e-12)
     with pytest.raises(ck.ParameterError, match="save interval"):
-        SnapshotRecorder(flow=None, sinks=[], interval=0.0, size_ratio=1.0, initial_volume=1.0)
+        SnapshotRecorder(take=lambda t, shape: None, sinks=[], interval=0.0)

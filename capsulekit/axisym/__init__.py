@@ -19,8 +19,10 @@ Layers, each its own module:
 - :mod:`~capsulekit.axisym.membrane`, :mod:`~capsulekit.axisym.wrinkling`: stretches, tensions and the load
   for any registered law, with the tension-field treatment of compression;
 - :mod:`~capsulekit.axisym.flow`, :mod:`~capsulekit.axisym.solver`: node velocities and time steps to the
-  steady state; :mod:`~capsulekit.axisym.observables`, :mod:`~capsulekit.axisym.rigid`: the summary
-  observables and the rigid-sphere limit.
+  steady state, and :class:`~capsulekit.axisym.solver.AxisymmetricSolver`, the solver behind
+  :class:`capsulekit.Simulation`; :mod:`~capsulekit.axisym.observables`, :mod:`~capsulekit.axisym.rigid`:
+  the summary observables and the rigid-sphere limit; :mod:`~capsulekit.axisym.surface`: the revolved
+  surface and snapshots for the outputs (VTK, rerun, figures).
 
 Examples
 --------
@@ -42,9 +44,11 @@ from capsulekit.axisym.solver import (
     DEFAULT_NODES,
     AxisymmetricResult,
     AxisymmetricRKC,
+    AxisymmetricSolver,
     initial_meridian,
     run_axisymmetric,
 )
+from capsulekit.axisym.surface import axisymmetric_snapshot, revolve
 from capsulekit.axisym.wall import TubeWall
 from capsulekit.axisym.wrinkling import relaxed_tensions
 
@@ -54,9 +58,11 @@ __all__ = [
     "AxisymmetricMembraneState",
     "AxisymmetricRKC",
     "AxisymmetricResult",
+    "AxisymmetricSolver",
     "Meridian",
     "MeridianBasis",
     "TubeWall",
+    "axisymmetric_snapshot",
     "initial_meridian",
     "membrane_load",
     "membrane_state",
@@ -64,6 +70,7 @@ __all__ = [
     "profile",
     "profile_observables",
     "relaxed_tensions",
+    "revolve",
     "rigid_sphere_velocity",
     "ring_log_coefficient",
     "ring_stokeslet",

@@ -68,7 +68,7 @@ class AxisymmetricFlow:
     wall: TubeWall | None = None
     comoving: bool = True
     volume_correction: bool = True
-    wrinkling: bool = True
+    wrinkling: bool = False
     bending_modulus: float = 0.0
 
     @property

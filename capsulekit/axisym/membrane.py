@@ -16,24 +16,31 @@ Force balance on the element (s, s + ds) × (φ, φ + dφ) of a membrane without
 on the outward normal n = (r', −z')/|X'| and the tangent t = X'/|X'| (from the front pole to the rear),
 κ_s = (z' r'' − r' z'')/|X'|³ the meridional and κ_φ = −z'/(r|X'|) the azimuthal curvature (both 1/a on
 a sphere; Lefebvre & Barthès-Biesel 2007, eqs. 2.6–2.8, in this notation). At the poles q_t = 0,
-κ_φ = κ_s and τ_φ = τ_s by symmetry. Derivatives come from the periodic splines of the meridian and
-of τ_s (:class:`capsulekit.axisym.meridian.MeridianBasis`): q converges as O(h²) (second derivatives),
-which the tests measure. Nothing here depends on the law beyond ``law.tensions``.
+κ_φ = κ_s and τ_φ = τ_s by symmetry. The curvatures and the nodal stretches of the state come from the
+periodic splines of the meridian (:class:`capsulekit.axisym.meridian.MeridianBasis`); the load itself is
+the virtual work of straight conical elements (:func:`virtual_work_load`), the axisymmetric counterpart
+of the 3D P1 elements: collocating −∇_s·T with spline derivatives instead leaves the node spacing free
+at the grid scale (the nodal spline derivative of an alternating pattern is zero), and the weakly
+stretched rear of a parachute bunched its nodes into a kink (NH, a/R = 1.1, Ca = 0.055 stopped at
+t = 3.6 with 33 and with 65 nodes; with the element load it is steady). q converges as O(h²) away from
+the axis and O(h) at the nodes next to the poles, which the tests measure. Nothing here depends on the
+law beyond ``law.tensions``.
 
-Compression: a membrane without bending stiffness cannot carry a compressive tension; in 3D it wrinkles
-(paper §III C). An axisymmetric meridian cannot wrinkle at a finite wavelength, and a negative tension
-makes its equations ill-posed (ripples at the node spacing grow at a rate ∝ |τ|/(μ h): a sphere started
-at a/R = 0.9, Ca = 0.05 blows up at t ≈ 0.25 from its compressed rear). With ``wrinkling=True`` the
-tension-field (relaxed) tensions of :mod:`capsulekit.axisym.wrinkling` are used instead, law-agnostic.
-The law's tensions stay in the state (:attr:`AxisymmetricMembraneState.compressed` marks where the
-relaxation acts).
+Compression: like the 3D elements of the paper's model, the default carries compressive tensions (the
+rear of a parachute is compressed azimuthally; in 3D it wrinkles at the mesh scale, paper §III C). With
+the spline collocation of −∇_s·T a compressed rear blew up at the grid scale; the element load is
+stable there (NH, a/R = 0.9, Ca = 0.05: steady, L within 2e-4 between 33 and 65 nodes). With
+``wrinkling=True`` the tension-field (relaxed) tensions of :mod:`capsulekit.axisym.wrinkling` replace
+compressive ones, law-agnostic: another model of a bending-free membrane (wrinkles of vanishing
+wavelength), not a refinement of this one. :attr:`AxisymmetricMembraneState.compressed` marks where
+the law's tensions are compressive.
 
 Bending (optional, physics.md §7): a Helfrich energy E_b = 2 k_b ∮ H² dA with H = (κ_s + κ_φ)/2 and no
 spontaneous curvature (every sphere is bending-free, so the reference stays stress-free) adds the normal
 load q_n^b = δE_b/δζ = −2 k_b [Δ_s H + 2H (H² − K)], K = κ_s κ_φ, Δ_s H = (1/r) d(r dH/ds)/ds
 (2 d²H/ds² at the poles), and no tangential load (Zhong-can & Helfrich 1989, in this sign convention:
-q·δx = δE, as for the tensions). Without it, a wrinkled (tension-free) parachute rim folds into a corner
-that no spline resolves; a small k_b rounds it at the scale √(k_b/τ).
+q·δx = δE, as for the tensions); a small k_b rounds a weakly stretched parachute rim at the scale
+√(k_b/τ).
 """
 
 from __future__ import annotations
@@ -112,6 +119,46 @@ def bending_load(current: Meridian, curvatures: tuple[Array, Array], bending_mod
     return -2.0 * bending_modulus * (_laplacian(current, H, speed) + 2.0 * H * (H**2 - K))
 
 
+def virtual_work_load(law: MembraneLaw, reference: Meridian, current: Meridian, *,
+                      wrinkling: bool = False) -> Array:
+    """The load q ``(n, 2)`` as (q_z, q_r) [G_s/length] from the virtual work of straight elements.
+
+    Element e joins nodes i and i + 1 (a conical band); its stretches are λ_s = |ΔX|/|ΔX0| and
+    λ_φ = r̄/r̄0 at the mid-chord, its energy 2π r̄0 |ΔX0| W(λ_s, λ_φ). With ∂W/∂λ_s = τ_s λ_φ and
+    ∂W/∂λ_φ = τ_φ λ_s (Cauchy tensions, physics.md §2) its variation is, on node i + 1 (i),
+
+        ∂E_e/∂X = 2π (± r̄ τ_s t_e + ½ |ΔX| τ_φ e_r),
+
+    t_e the unit chord: only current lengths and the law's tensions. The load is q_i = ∂E/∂X_i / A_i
+    over the dual area A_i = Σ_e π |ΔX| (3 r_i + r_j)/4 (the bands from the node to the adjacent mid-
+    chords), the sign of :func:`capsulekit.fem.membrane_load`. Unlike the spline collocation of
+    −∇_s·T, every grid-scale change of the node spacing changes element lengths, so the discrete
+    membrane resists it: the spline derivative at the nodes of an alternating node pattern vanishes,
+    which left the spacing of a weakly stretched parachute rear free to bunch into a kink. Laplace's
+    law holds to O(h²) on smooth meshes (tests).
+    """
+    x0, x = reference.nodes, current.nodes
+    chord0, chord = np.diff(x0, axis=0), np.diff(x, axis=0)
+    length0, length = np.hypot(*chord0.T), np.hypot(*chord.T)
+    rbar0, rbar = 0.5 * (x0[1:, 1] + x0[:-1, 1]), 0.5 * (x[1:, 1] + x[:-1, 1])
+    ls, lp = length / length0, rbar / rbar0
+    ts, tp = relaxed_tensions(law, ls, lp) if wrinkling else \
+        (np.broadcast_to(t, ls.shape).astype(float) for t in law.tensions(ls, lp))
+    along = (2.0 * np.pi * rbar * ts / length)[:, None] * chord
+    hoop = np.pi * length * tp
+    grad = np.zeros_like(x)
+    grad[1:] += along
+    grad[:-1] -= along
+    grad[1:, 1] += hoop
+    grad[:-1, 1] += hoop
+    area = np.zeros(len(x))
+    area[:-1] += np.pi * length * (3.0 * x[:-1, 1] + x[1:, 1]) / 4.0
+    area[1:] += np.pi * length * (3.0 * x[1:, 1] + x[:-1, 1]) / 4.0
+    q = grad / area[:, None]
+    q[[0, -1], 1] = 0.0
+    return q
+
+
 def membrane_state(law: MembraneLaw, reference: Meridian, current: Meridian, *,
                    wrinkling: bool = False, bending_modulus: float = 0.0) -> AxisymmetricMembraneState:
     """Stretches, tensions and the load q (module docstring) at the nodes of ``current``.
@@ -141,11 +188,7 @@ def membrane_state(law: MembraneLaw, reference: Meridian, current: Meridian, *,
     True
     """
     ls, lp = stretches(reference, current)
-    ts, tp = law.tensions(ls, lp)
-    ts, tp = np.broadcast_to(ts, ls.shape).astype(float), np.broadcast_to(tp, ls.shape).astype(float)
-    raw = ts, tp
-    if wrinkling:
-        ts, tp = relaxed_tensions(law, ls, lp)
+    ts, tp = (np.broadcast_to(t, ls.shape).astype(float) for t in law.tensions(ls, lp))
     d1, d2 = current.derivatives
     zp, rp, zpp, rpp = d1[:, 0], d1[:, 1], d2[:, 0], d2[:, 1]
     speed = np.hypot(zp, rp)
@@ -154,22 +197,20 @@ def membrane_state(law: MembraneLaw, reference: Meridian, current: Meridian, *,
     kp = np.empty_like(ks)
     kp[1:-1] = -zp[1:-1] / (r[1:-1] * speed[1:-1])
     kp[[0, -1]] = _pole_values(current.basis.theta, kp)
-    dts = current.basis.at_nodes["e1"] @ ts / speed  # dτ_s/ds, τ_s even about the poles
-    qt = -dts
-    qt[1:-1] += (tp[1:-1] - ts[1:-1]) * rp[1:-1] / (speed[1:-1] * r[1:-1])
-    qt[[0, -1]] = 0.0
-    qn = ts * ks + tp * kp
-    if bending_modulus:
-        qn = qn + bending_load(current, (ks, kp), bending_modulus)
+    q = virtual_work_load(law, reference, current, wrinkling=wrinkling)
     t = d1 / speed[:, None]
     n = np.stack([t[:, 1], -t[:, 0]], axis=1)
-    q = qt[:, None] * t + qn[:, None] * n
-    q[[0, -1], 1] = 0.0
-    return AxisymmetricMembraneState(ls, lp, raw[0], raw[1], ks, kp, qn, qt, q)
+    if bending_modulus:
+        q = q + bending_load(current, (ks, kp), bending_modulus)[:, None] * n
+        q[[0, -1], 1] = 0.0
+    qn, qt = np.einsum("ij,ij->i", q, n), np.einsum("ij,ij->i", q, t)
+    return AxisymmetricMembraneState(ls, lp, ts, tp, ks, kp, qn, qt, q)
 
 
 def membrane_load(law: MembraneLaw, reference: Meridian, current: Meridian, *, wrinkling: bool = False,
                   bending_modulus: float = 0.0) -> Array:
     """The load q ``(n, 2)`` as (q_z, q_r) the fluid exerts on the membrane [G_s/length] (see
     :func:`membrane_state`)."""
+    if not bending_modulus:
+        return virtual_work_load(law, reference, current, wrinkling=wrinkling)
     return membrane_state(law, reference, current, wrinkling=wrinkling, bending_modulus=bending_modulus).load

@@ -21,8 +21,9 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from functools import partial
 
 import numpy as np
 
@@ -31,10 +32,14 @@ from capsulekit.axisym.flow import AxisymmetricFlow
 from capsulekit.axisym.membrane import membrane_state
 from capsulekit.axisym.meridian import Meridian, MeridianBasis, sphere_nodes, uniform_theta
 from capsulekit.axisym.observables import axial_extent, profile_observables
+from capsulekit.axisym.surface import axisymmetric_snapshot, revolve
 from capsulekit.axisym.wall import TubeWall
 from capsulekit.dynamics import History, RunResult, StopCriteria, finish_run, stop_reason
 from capsulekit.errors import ConvergenceError, ParameterError
+from capsulekit.geometry.channels import CircularChannel
+from capsulekit.geometry.mesh import SurfaceMesh
 from capsulekit.laws.base import MembraneLaw
+from capsulekit.output.snapshot import Snapshot, SnapshotRecorder, SnapshotSink, chain
 from capsulekit.rkc import RKC2
 
 Velocity = Callable[[Array], Array]
@@ -45,29 +50,33 @@ DEFAULT_NODES = 33
 and ΔP within 7e-5, 1.5e-3, 6e-5 and 4e-3 of 65 nodes (1.9019, 0.1510, 1.2284, 12.41 against 1.9018,
 0.1513, 1.2283, 12.47), in 3.4 s against 13.6 s on one core (measured by hand, 2026-12-14)."""
 
-MAX_TURNING_DEG = 60.0
-"""A meridian that turns by more than this between consecutive chords is no longer resolved."""
+MAX_TURNING_DEG = 150.0
+"""A meridian that turns by more than this between consecutive chords has folded (a cusp): the run
+stops. Short of it a sharp parachute rim is carried (NH, a/R = 1.1, Ca = 0.06 turns by 96°, 67°, 37°
+with 33, 65, 129 nodes, steady each time with L within 0.9 % and 0.13 % of 129 nodes); the summary
+reports the largest turning angle (``max_turning_deg``) as the resolution diagnostic."""
 
 
-def check_resolved(meridian: Meridian, radius: float | None) -> None:
-    """Raise :class:`ConvergenceError` when the meridian has a kink (turning angle between consecutive
-    chords above :data:`MAX_TURNING_DEG`) or crosses the wall r = ``radius``.
-
-    A kink is either a grid-scale instability (compression without the tension field) or a fold: in
-    the tension-field model a meridionally wrinkled zone has no meridional tension, and a deep
-    parachute rim sharpens there into a corner (NH at a/R = 0.9 from Ca ≈ 0.07, 33 and 65 nodes alike),
-    which no spline represents. Either way the run cannot go on to a trustworthy shape."""
+def turning_angles(meridian: Meridian) -> Array:
+    """Angle [degrees] between consecutive chords at each node, ``(n,)`` (poles: with the mirror image)."""
     x = meridian.nodes
     loop = np.vstack([x[1:2] * [1.0, -1.0], x, x[-2:-1] * [1.0, -1.0]])
     chord = np.diff(loop, axis=0)
     cross = chord[:-1, 0] * chord[1:, 1] - chord[:-1, 1] * chord[1:, 0]
     dot = np.einsum("ij,ij->i", chord[:-1], chord[1:])
-    turning = np.degrees(np.abs(np.arctan2(cross, dot)))
+    return np.degrees(np.abs(np.arctan2(cross, dot)))
+
+
+def check_resolved(meridian: Meridian, radius: float | None) -> None:
+    """Raise :class:`ConvergenceError` when the meridian folds (turning angle between consecutive
+    chords above :data:`MAX_TURNING_DEG`: a grid-scale instability or a cusp) or crosses the wall
+    r = ``radius``; either way the run cannot go on to a trustworthy shape."""
+    turning = turning_angles(meridian)
     if turning.max() > MAX_TURNING_DEG:
         raise ConvergenceError(f"the meridian is no longer resolved: it turns by {turning.max():.0f}° at node "
-                               f"{int(turning.argmax())} (a fold of a wrinkled parachute rim, or a grid-scale "
-                               "instability); bending_modulus > 0 or more nodes may carry the run further")
-    if radius is not None and x[:, 1].max() >= radius:
+                               f"{int(turning.argmax())} (a fold, or a grid-scale instability); more nodes or "
+                               "bending_modulus > 0 may carry the run further")
+    if radius is not None and meridian.nodes[:, 1].max() >= radius:
         raise ConvergenceError("the capsule reached the tube wall")
 
 
@@ -121,6 +130,15 @@ def initial_meridian(basis: MeridianBasis, size_ratio: float, bounded: bool) -> 
     return Meridian(basis, sphere * [axial / size_ratio, room / size_ratio])
 
 
+def describe(flow: AxisymmetricFlow, size_ratio: float, solver: str) -> dict:
+    """The run's parameters, JSON-ready (the keys of :meth:`capsulekit.Simulation.description`)."""
+    return {"law": type(flow.law).__name__, "law_parameters": flow.law.parameters(),
+            "geometry": "CircularChannel" if flow.wall is not None else "UnboundedPoiseuille",
+            "method": "axisymmetric", "size_ratio": size_ratio, "capillary_number": flow.capillary_number,
+            "nodes": flow.reference.basis.n, "solver": solver, "wrinkling": flow.wrinkling,
+            "bending_modulus": flow.bending_modulus}
+
+
 @dataclass(frozen=True, eq=False)
 class AxisymmetricResult:
     """A finished axisymmetric run: final meridian, history and the summary observables."""
@@ -136,13 +154,18 @@ class AxisymmetricResult:
         """Final meridian (capsule frame)."""
         return self.initial.with_nodes(self.run.points)
 
+    @property
+    def mesh(self) -> SurfaceMesh:
+        """Final shape as the revolved surface (:func:`capsulekit.axisym.surface.revolve`)."""
+        return revolve(self.meridian)
+
     def description(self) -> dict:
-        f = self.flow
-        return {"law": type(f.law).__name__, "law_parameters": f.law.parameters(),
-                "geometry": "CircularChannel" if f.wall is not None else "UnboundedPoiseuille",
-                "method": "axisymmetric", "size_ratio": self.size_ratio,
-                "capillary_number": f.capillary_number, "nodes": self.initial.basis.n, "solver": self.solver,
-                "wrinkling": f.wrinkling, "bending_modulus": f.bending_modulus}
+        return describe(self.flow, self.size_ratio, self.solver)
+
+    def snapshot(self) -> Snapshot:
+        """The final state as an output :class:`~capsulekit.output.Snapshot` (revolved surface)."""
+        return axisymmetric_snapshot(self.flow, self.run.time, self.meridian, size_ratio=self.size_ratio,
+                                     initial_volume=self.initial.volume)
 
     def summary(self) -> dict:
         """The keys of :meth:`capsulekit.SimulationResult.summary` (lengths over ℓ = R, v_o over V,
@@ -161,6 +184,7 @@ class AxisymmetricResult:
             "velocity_evaluations": self.run.velocity_evaluations,
             "wall_time_s": self.run.wall_time_s,
             "compressed_fraction": float(np.mean(membrane_state(f.law, f.reference, m).compressed)),
+            "max_turning_deg": float(turning_angles(m).max()),
         }
         if f.wall is not None:
             out["delta_p"] = f.pressure_drop(m.nodes)
@@ -170,8 +194,9 @@ class AxisymmetricResult:
 def run_axisymmetric(law: MembraneLaw, size_ratio: float, capillary_number: float, *,
                      nodes: int = DEFAULT_NODES, wall: bool | TubeWall = True,
                      criteria: StopCriteria | None = None, solver: AxisymmetricRKC | None = None,
-                     start: Array | None = None, volume_correction: bool = True, wrinkling: bool = True,
-                     bending_modulus: float = 0.0, progress: Progress | None = None) -> AxisymmetricResult:
+                     start: Array | None = None, volume_correction: bool = True, wrinkling: bool = False,
+                     bending_modulus: float = 0.0, progress: Progress | None = None,
+                     outputs: Sequence[SnapshotSink] = (), save_interval: float = 0.25) -> AxisymmetricResult:
     """Run an axisymmetric capsule on the axis of a circular tube (R = 1, V = 1) to its steady state.
 
     Parameters
@@ -196,12 +221,18 @@ def run_axisymmetric(law: MembraneLaw, size_ratio: float, capillary_number: floa
     volume_correction
         Cancel the discrete volume flux (:class:`~capsulekit.axisym.flow.AxisymmetricFlow`).
     wrinkling
-        Cut compressive tensions off at zero (tension-field approximation,
-        :mod:`capsulekit.axisym.membrane`); without it a compressed rear blows up.
+        Replace compressive tensions by the tension-field (relaxed) ones
+        (:mod:`capsulekit.axisym.wrinkling`): a different membrane model. The default (False) is the
+        paper's and the 3D solver's, which carry the compression (NH, a/R = 0.9, Ca = 0.05: L_p/R =
+        0.178 carried against 0.152 relaxed).
     bending_modulus
         Helfrich bending modulus k_b over G_s R² (0: the bending-free model of the paper).
     progress
         Called as ``progress(t, meridian)`` after every accepted step.
+    outputs, save_interval
+        Sinks fed with snapshots of the revolved surface (:mod:`capsulekit.output`) every
+        ``save_interval`` [ℓ/V], with the start and final states; closed with what was saved if the
+        run fails (as :meth:`capsulekit.Simulation.run`).
 
     Examples
     --------
@@ -227,6 +258,51 @@ def run_axisymmetric(law: MembraneLaw, size_ratio: float, capillary_number: floa
     if tube is not None and np.any(first.sample(4)[:, 1] >= tube.radius):
         raise ParameterError("the start shape crosses the tube wall")
     integrator = solver or AxisymmetricRKC()
-    result = integrator.run(flow, first, criteria or StopCriteria(), progress=progress,
-                            radius=None if tube is None else tube.radius)
+    recorder = None
+    if outputs:
+        recorder = SnapshotRecorder(partial(axisymmetric_snapshot, flow, size_ratio=size_ratio,
+                                            initial_volume=first.volume), outputs, save_interval)
+        boundary = None if tube is None else CircularChannel().boundary_mesh(half_length=tube.half_length)
+        recorder.start(describe(flow, size_ratio, type(integrator).__name__), boundary, first)
+    try:
+        result = integrator.run(flow, first, criteria or StopCriteria(),
+                                progress=chain(progress, recorder.progress if recorder else None),
+                                radius=None if tube is None else tube.radius)
+    except BaseException:
+        if recorder is not None:  # what was saved up to the failure is the diagnosis
+            recorder.close()
+        raise
+    if recorder is not None:
+        recorder.finish(result.time, first.with_nodes(result.points))
     return AxisymmetricResult(flow, first, result, size_ratio, type(integrator).__name__)
+
+
+@dataclass(frozen=True)
+class AxisymmetricSolver:
+    """The meridian solver behind :class:`capsulekit.Simulation` (a capsule on the axis of a circular
+    tube): ``Simulation(law, CircularChannel(), a, Ca, solver=AxisymmetricSolver())``; its ``nodes`` are
+    meridian nodes pole to pole (default :data:`DEFAULT_NODES`).
+
+    Parameters
+    ----------
+    integrator
+        Time integrator (:class:`AxisymmetricRKC`).
+    wrinkling
+        Tension-field tensions instead of compressive ones (a different membrane model, see
+        :func:`run_axisymmetric`).
+    bending_modulus
+        Helfrich k_b over G_s ℓ² (0: the paper's bending-free membrane).
+    """
+
+    integrator: AxisymmetricRKC = AxisymmetricRKC()
+    wrinkling: bool = False
+    bending_modulus: float = 0.0
+
+    def simulate(self, law: MembraneLaw, size_ratio: float, capillary_number: float, *, nodes: int,
+                 criteria: StopCriteria, progress: Progress | None = None, start: Array | None = None,
+                 outputs: Sequence[SnapshotSink] = (), save_interval: float = 0.25) -> AxisymmetricResult:
+        """One run (:func:`run_axisymmetric` with this solver's options)."""
+        return run_axisymmetric(law, size_ratio, capillary_number, nodes=nodes, criteria=criteria,
+                                solver=self.integrator, start=start, wrinkling=self.wrinkling,
+                                bending_modulus=self.bending_modulus, progress=progress, outputs=outputs,
+                                save_interval=save_interval)

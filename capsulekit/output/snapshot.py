@@ -17,7 +17,7 @@ from __future__ import annotations
 import logging
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -145,23 +145,20 @@ class SnapshotRecorder:
 
     Parameters
     ----------
-    flow
-        The run's velocity callable.
+    take
+        ``take(t, shape) -> Snapshot`` for the run's shape type: e.g.
+        ``functools.partial(take_snapshot, flow, size_ratio=a, initial_volume=v)`` for a
+        :class:`SurfaceMesh`, :func:`capsulekit.axisym.surface.axisymmetric_snapshot` likewise for a
+        meridian.
     sinks
         Outputs to feed.
     interval
         Save interval [ℓ/V] (1/γ̇ in shear), > 0.
-    size_ratio
-        a/ℓ (1 in shear).
-    initial_volume
-        Volume of the start shape.
     """
 
-    flow: CapsuleFlow
+    take: Callable[[float, Any], Snapshot]
     sinks: Sequence[SnapshotSink]
     interval: float
-    size_ratio: float
-    initial_volume: float
     saved: int = 0
     _next: float = 0.0
     _last_time: float = -np.inf
@@ -170,29 +167,29 @@ class SnapshotRecorder:
         if not (np.isfinite(self.interval) and self.interval > 0):
             raise ParameterError(f"save interval must be positive, got {self.interval!r}")
 
-    def _save(self, t: float, mesh: SurfaceMesh) -> None:
-        snap = take_snapshot(self.flow, t, mesh, size_ratio=self.size_ratio, initial_volume=self.initial_volume)
+    def _save(self, t: float, shape: Any) -> None:
+        snap = self.take(t, shape)
         for sink in self.sinks:
             sink.write(snap)
         self.saved += 1
         self._last_time = t
         self._next = t + self.interval
 
-    def start(self, description: dict, boundary: SurfaceMesh | None, mesh: SurfaceMesh) -> None:
+    def start(self, description: dict, boundary: SurfaceMesh | None, shape: Any) -> None:
         """Open every sink and save the start shape (t = 0)."""
         for sink in self.sinks:
             sink.start(description, boundary)
-        self._save(0.0, mesh)
+        self._save(0.0, shape)
 
-    def progress(self, t: float, mesh: SurfaceMesh) -> None:
+    def progress(self, t: float, shape: Any) -> None:
         """Progress callback: saves when ``interval`` has passed since the last snapshot."""
         if t >= self._next - 1e-12:
-            self._save(t, mesh)
+            self._save(t, shape)
 
-    def finish(self, t: float, mesh: SurfaceMesh) -> None:
+    def finish(self, t: float, shape: Any) -> None:
         """Save the final state (unless just saved) and close every sink."""
         if t > self._last_time:
-            self._save(t, mesh)
+            self._save(t, shape)
         self.close()
 
     def close(self) -> None:
@@ -202,12 +199,12 @@ class SnapshotRecorder:
         log.info("saved %d snapshots", self.saved)
 
 
-def chain(*callbacks: Callable[[float, SurfaceMesh], None] | None) -> Callable[[float, SurfaceMesh], None]:
+def chain(*callbacks: Callable[[float, Any], None] | None) -> Callable[[float, Any], None]:
     """One progress callback calling each given one (None entries skipped)."""
     active = [c for c in callbacks if c is not None]
 
-    def progress(t: float, mesh: SurfaceMesh) -> None:
+    def progress(t: float, shape: Any) -> None:
         for c in active:
-            c(t, mesh)
+            c(t, shape)
 
     return progress
