@@ -22,12 +22,17 @@ from __future__ import annotations
 
 import json
 import logging
+import time
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
+from capsulekit.axisym.meridian import Meridian, MeridianBasis, uniform_theta
+from capsulekit.axisym.solver import AxisymmetricSolver, initial_meridian
+from capsulekit.axisym.surface import revolve
+from capsulekit.errors import ConvergenceError, ParameterError
 from capsulekit.geometry.channel_mesh import MESH_DEFAULTS
 from capsulekit.geometry.channels import CircularChannel, SquareChannel
 from capsulekit.geometry.mesh import SurfaceMesh
@@ -48,7 +53,8 @@ _CHANNELS: dict[str, type[SquareChannel | CircularChannel]] = {"square": SquareC
 @dataclass(frozen=True)
 class Case:
     """One steady run: law ("nh" or "sk", SK with C = 1), channel ("square", "circular"), a/ℓ, Ca,
-    capsule nodes and wall element size over ℓ."""
+    capsule nodes, wall element size over ℓ, and the solver ("3d", or "axisymmetric" in the tube,
+    where ``nodes`` are meridian nodes and the wall is the tube's own generating line)."""
 
     law: str
     size_ratio: float
@@ -56,25 +62,44 @@ class Case:
     geometry: str = "square"
     nodes: int = 2562
     wall_element_size: float = MESH_DEFAULTS["element_size"]
+    solver: str = "3d"
+
+    def __post_init__(self) -> None:
+        if self.solver not in ("3d", "axisymmetric"):
+            raise ParameterError(f"unknown solver {self.solver!r}; choose 3d or axisymmetric")
 
     @property
     def key(self) -> str:
-        return (f"{self.geometry}-{self.law}-a{self.size_ratio:.4f}-ca{self.capillary_number:.5f}"
-                f"-n{self.nodes}-h{self.wall_element_size:.3f}")
+        case = f"{self.geometry}-{self.law}-a{self.size_ratio:.4f}-ca{self.capillary_number:.5f}-n{self.nodes}"
+        return f"{case}-axi" if self.solver == "axisymmetric" else f"{case}-h{self.wall_element_size:.3f}"
 
     def simulation(self) -> Simulation:
+        axisymmetric = self.solver == "axisymmetric"
         return Simulation(law=get_law(self.law), flow=_CHANNELS[self.geometry](), size_ratio=self.size_ratio,
                           capillary_number=self.capillary_number, nodes=self.nodes,
-                          wall_element_size=self.wall_element_size)
+                          wall_element_size=None if axisymmetric else self.wall_element_size,
+                          solver=AxisymmetricSolver() if axisymmetric else None)
+
+    def shape(self, points: np.ndarray) -> SurfaceMesh:
+        """The capsule surface from stored node positions (a meridian's are revolved)."""
+        if self.solver == "axisymmetric":
+            return revolve(Meridian(MeridianBasis(uniform_theta(self.nodes)), points))
+        return icosphere(icosphere_level(self.nodes)).with_points(points)
 
 
 @dataclass(frozen=True)
 class Outcome:
-    """A finished case: its summary (physics.md §5 observables) and final shape."""
+    """A finished case: its summary (physics.md §5 observables) and final shape (``points``: the
+    solver's nodes, a surface's ``(n, 3)`` or a meridian's ``(n, 2)``)."""
 
     case: Case
     summary: dict
     mesh: SurfaceMesh
+    points: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if self.points is None:
+            object.__setattr__(self, "points", self.mesh.points)
 
     @property
     def steady(self) -> bool:
@@ -88,24 +113,44 @@ class RunStore:
     def __init__(self, folder: Path | str | None = None):
         self.folder = None if folder is None else Path(folder)
 
-    def get(self, case: Case) -> Outcome:
-        """The stored outcome of ``case``, running it (and storing it) if absent."""
+    def get(self, case: Case, start: Outcome | None = None) -> Outcome:
+        """The stored outcome of ``case``, running it (and storing it) if absent; a run starts from
+        the final shape of ``start`` (a steady state of the same capsule at another Ca: continuation),
+        which the summary records as ``start``."""
         if self.folder is not None:
             summary_path, points_path = self.folder / f"{case.key}.json", self.folder / f"{case.key}.npy"
             if summary_path.exists() and points_path.exists():
                 summary = json.loads(summary_path.read_text())
-                if summary.get("case") == asdict(case):
-                    mesh = icosphere(icosphere_level(case.nodes)).with_points(np.load(points_path))
-                    return Outcome(case, summary, mesh)
+                stored = asdict(Case(**{"solver": "3d", **summary["case"]})) if "case" in summary else None
+                if stored == asdict(case):
+                    points = np.load(points_path)
+                    return Outcome(case, summary, case.shape(points), points)
                 log.warning("stored run %s does not match its case; running it again", summary_path)
-        log.info("running %s", case.key)
-        result = case.simulation().run()
-        summary = {**result.summary(), "case": asdict(case)}
-        outcome = Outcome(case, summary, result.mesh)
+        log.info("running %s%s", case.key, "" if start is None else f" from {start.case.key}")
+        if start is not None and (start.case.solver, start.case.nodes) != (case.solver, case.nodes):
+            raise ParameterError("a continuation starts from a run of the same solver and nodes")
+        sim, t0 = case.simulation(), time.perf_counter()
+        try:
+            result = sim.run(start=None if start is None else start.points)
+            summary, points = result.summary(), result.run.points
+        except ConvergenceError as err:  # no steady state that this resolution can carry: say so, keep going
+            log.warning("%s failed: %s", case.key, err)
+            summary = {**sim.description(), "steady": False, "failed": True, "reason": f"run failed: {err}",
+                       "time": float("nan"), "wall_time_s": time.perf_counter() - t0}
+            points = start.points if start is not None else self._initial_points(case, sim)
+        summary = {**summary, "case": asdict(case), "start": None if start is None else start.case.key}
+        outcome = Outcome(case, summary, case.shape(points), points)
         if self.folder is not None:
-            atomic_write(self.folder / f"{case.key}.npy", lambda tmp: np.save(tmp, result.mesh.points))
+            atomic_write(self.folder / f"{case.key}.npy", lambda tmp: np.save(tmp, points))
             atomic_write(self.folder / f"{case.key}.json", _json_writer(summary))
         return outcome
+
+    @staticmethod
+    def _initial_points(case: Case, sim: Simulation) -> np.ndarray:
+        """Node positions a failed run started from (its stored shape: the run itself left none)."""
+        if case.solver == "axisymmetric":
+            return initial_meridian(MeridianBasis(uniform_theta(case.nodes)), case.size_ratio, True).nodes
+        return sim.initial_mesh().points
 
 
 def _json_writer(data: dict):
@@ -162,17 +207,19 @@ def fig3_high_ca(nodes: int = 642, store: Path | str | None = None) -> Iterator[
 
 def bracket_ca_max(size_ratio: float, geometry: str, *, nodes: int = 642, guess: float = 0.1,
                    precision: float = 0.1, wall_element_size: float = MESH_DEFAULTS["element_size"],
-                   store: Path | str | None = None) -> tuple[float, float, list[Outcome]]:
+                   solver: str = "3d", store: Path | str | None = None) -> tuple[float, float, list[Outcome]]:
     """Bracket Ca_max, the largest Ca with an NH steady state, between a steady Ca and a larger one
     without steady state, to a relative width ``precision``.
 
     From ``guess``, Ca is multiplied (steady) or divided (not) by 1.5 until both kinds are found,
-    then the bracket is bisected. Returns (lower, upper, the runs made).
+    then the bracket is bisected; every run starts from rest, as the paper's. ``solver``
+    "axisymmetric" (circular tube only) brackets with the meridian solver (``nodes`` meridian nodes).
+    Returns (lower, upper, the runs made).
     """
     runs, outcomes = RunStore(store), []
 
     def steady(ca: float) -> bool:
-        outcomes.append(runs.get(Case("nh", size_ratio, round(ca, 5), geometry, nodes, wall_element_size)))
+        outcomes.append(runs.get(Case("nh", size_ratio, round(ca, 5), geometry, nodes, wall_element_size, solver)))
         return outcomes[-1].steady
 
     lower = upper = None
@@ -195,20 +242,24 @@ CA_MAX_GUESS = {0.9: 0.15, 1.0: 0.12, 1.1: 0.08, 1.2: 0.06}
 
 
 def ca_max(size_ratios: tuple[float, ...] = (0.9, 1.0, 1.1, 1.2), nodes: int = 642, precision: float = 0.1,
-           wall_element_size: float = MESH_DEFAULTS["element_size"],
-           store: Path | str | None = None) -> Iterator[Row]:
-    """Paper Fig. 4: Ca_max(a/ℓ) of NH capsules, square channel against a tube of radius ℓ."""
+           wall_element_size: float = MESH_DEFAULTS["element_size"], tube_solver: str = "3d",
+           tube_nodes: int | None = None, store: Path | str | None = None) -> Iterator[Row]:
+    """Paper Fig. 4: Ca_max(a/ℓ) of NH capsules, square channel against a tube of radius ℓ; the tube
+    with ``tube_solver`` ("axisymmetric": the meridian solver with ``tube_nodes`` nodes)."""
     for a in size_ratios:
         brackets = {}
         for geometry in ("square", "circular"):
-            lo, hi, outcomes = bracket_ca_max(a, geometry, nodes=nodes, guess=CA_MAX_GUESS.get(a, 0.1),
+            solver = tube_solver if geometry == "circular" else "3d"
+            n = (tube_nodes or nodes) if geometry == "circular" else nodes
+            lo, hi, outcomes = bracket_ca_max(a, geometry, nodes=n, guess=CA_MAX_GUESS.get(a, 0.1),
                                               precision=precision, wall_element_size=wall_element_size,
-                                              store=store)
+                                              solver=solver, store=store)
             brackets[geometry] = (lo, hi)
             runs = ", ".join(f"{o.case.capillary_number:g}{'s' if o.steady else 'x'}" for o in outcomes)
+            resolution = f"{n} meridian nodes (axisymmetric)" if solver == "axisymmetric" else \
+                f"{n} nodes, wall {wall_element_size:g}ℓ"
             yield _row("ca-max", f"Ca_max {geometry} at a/ℓ={a}, bracket midpoint", 0.5 * (lo + hi), None,
-                       f"[{lo:.4g}, {hi:.4g}] from runs {runs} (s steady, x not), {nodes} nodes, "
-                       f"wall {wall_element_size:g}ℓ")
+                       f"[{lo:.4g}, {hi:.4g}] from runs {runs} (s steady, x not), {resolution}")
         (slo, shi), (clo, chi) = brackets["square"], brackets["circular"]
         yield _row("ca-max", f"square minus circular Ca_max at a/ℓ={a}", 0.5 * (slo + shi - clo - chi), None,
                    "paper: > 0 (corners)" + ("; brackets overlap" if slo < chi and clo < shi else ""))

@@ -14,7 +14,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from capsulekit import reproduction
+from capsulekit import crosscheck, reproduction
 from capsulekit.bem.kernels import stokeslet_sum
 from capsulekit.bem.operators import single_layer_apply
 from capsulekit.bem.wall import wall_solver
@@ -189,7 +189,9 @@ CASES: dict[str, Callable[..., Iterator[Row]]] = {
     "ca-max": reproduction.ca_max,
     "fig9-pairs": reproduction.fig9_pairs,
     "apparent-radius": reproduction.apparent_radius,
+    "axisym-crosscheck": crosscheck.solver_crosscheck,
+    "tube-ca-max": crosscheck.tube_ca_max,
 }
-"""Every case by name. The paper-reproduction cases (:mod:`capsulekit.reproduction`) also take
-``store=DIR`` to keep and reuse their runs."""
+"""Every case by name. The paper-reproduction cases (:mod:`capsulekit.reproduction`) and the solver
+cross-check (:mod:`capsulekit.crosscheck`) also take ``store=DIR`` to keep and reuse their runs."""
 

@@ -1,10 +1,12 @@
 """Paper-reproduction machinery: the run store resumes, Ca_max bracketing brackets, profiles compare."""
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
 import capsulekit as ck
-from capsulekit import reproduction
+from capsulekit import crosscheck, reproduction
 from capsulekit.reproduction import Case, Outcome, RunStore, bracket_ca_max, compare_profiles
 
 
@@ -15,7 +17,7 @@ def _fake_outcome(case, ca_max=0.1234):
 
 
 def test_bracketing_finds_a_bracket_of_the_asked_width_around_ca_max(monkeypatch):
-    monkeypatch.setattr(RunStore, "get", lambda self, case: _fake_outcome(case))
+    monkeypatch.setattr(RunStore, "get", lambda self, case, start=None: _fake_outcome(case))
     for guess in (0.02, 0.1, 0.5):
         lo, hi, runs = bracket_ca_max(1.0, "square", guess=guess, precision=0.05)
         assert lo <= 0.1234 < hi and (hi - lo) / lo <= 0.05
@@ -28,6 +30,7 @@ def test_run_store_keeps_and_reuses_finished_runs(tmp_path, monkeypatch):
 
     class Result:
         mesh = ck.icosphere(2, 0.8).scaled(1.01)
+        run = SimpleNamespace(points=mesh.points)
 
         def summary(self):
             return {"steady": True, "L": 1.7, "time": 2.0}
@@ -55,5 +58,36 @@ def test_every_reproduction_case_is_registered():
 
     for name, func in (("fig3-profiles", reproduction.fig3_profiles), ("fig3-high-ca", reproduction.fig3_high_ca),
                        ("ca-max", reproduction.ca_max), ("fig9-pairs", reproduction.fig9_pairs),
-                       ("apparent-radius", reproduction.apparent_radius)):
+                       ("apparent-radius", reproduction.apparent_radius),
+                       ("axisym-crosscheck", crosscheck.solver_crosscheck), ("tube-ca-max", crosscheck.tube_ca_max)):
         assert CASES[name] is func
+
+
+def test_axisymmetric_cases_are_stored_as_meridians_and_continue(tmp_path):
+    store = RunStore(tmp_path)
+    first = store.get(Case("nh", 0.7, 0.05, "circular", 17, solver="axisymmetric"))
+    assert first.steady and first.points.shape == (17, 2) and first.case.key.endswith("-n17-axi")
+    assert first.summary["method"] == "axisymmetric" and first.summary["start"] is None
+    again = store.get(first.case)
+    assert np.array_equal(again.points, first.points) and again.summary == first.summary
+    assert again.mesh.volume == pytest.approx(4 * np.pi * 0.7**3 / 3, rel=0.03)  # the revolved surface
+    nxt = store.get(Case("nh", 0.7, 0.08, "circular", 17, solver="axisymmetric"), start=first)
+    cold = RunStore(None).get(Case("nh", 0.7, 0.08, "circular", 17, solver="axisymmetric"))
+    assert nxt.summary["start"] == first.case.key and nxt.steady
+    assert nxt.summary["L"] == pytest.approx(cold.summary["L"], rel=2e-3)  # the same steady state, from rest
+    assert nxt.summary["time"] < cold.summary["time"]  # reached sooner
+    with pytest.raises(ck.ParameterError, match="same solver"):
+        store.get(Case("nh", 0.7, 0.09, "circular", 33, solver="axisymmetric"), start=first)
+    with pytest.raises(ck.ParameterError, match="unknown solver"):
+        Case("nh", 0.7, 0.05, solver="2d")
+
+
+def test_a_failed_run_is_stored_as_not_steady_with_its_reason(tmp_path, monkeypatch):
+    def fail(self, *args, **kwargs):
+        raise ck.ConvergenceError("the capsule crossed the channel wall")
+
+    monkeypatch.setattr(ck.Simulation, "run", fail)
+    case = Case("nh", 1.2, 0.1, "circular", 17, solver="axisymmetric")
+    o = RunStore(tmp_path).get(case)
+    assert not o.steady and o.summary["failed"] and "crossed the channel wall" in o.summary["reason"]
+    assert RunStore(tmp_path).get(case).summary["reason"] == o.summary["reason"]  # kept, not rerun

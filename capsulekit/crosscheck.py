@@ -1,0 +1,65 @@
+"""The 3D solver against the axisymmetric one: the same capsules in a tube of radius ℓ.
+
+The two solvers share no discretisation (triangulated surface with P1 elements and a meshed tube
+against a spline meridian with conical elements and the tube's generating line), so their agreement
+on L/ℓ, L_p/ℓ and v_o/V checks both. Cases: NH and SK (C = 1) at a/ℓ = 0.9, 1.0, 1.1 and three Ca
+each, below the NH tube's Ca_max. Each 3D run starts from the steady state of the same capsule at the
+next smaller Ca (continuation, recorded as ``start`` in the stored summary): the same steady state,
+reached sooner. ``capsulekit validate axisym-crosscheck --store DIR`` keeps the runs (resumable).
+
+``tube-ca-max`` brackets the NH tube's Ca_max with the axisymmetric solver (runs from rest, as
+:func:`capsulekit.reproduction.bracket_ca_max`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterator
+from pathlib import Path
+
+from capsulekit.reproduction import CA_MAX_GUESS, Case, Outcome, Row, RunStore, _row, bracket_ca_max
+
+CROSSCHECK_CA: dict[float, tuple[float, ...]] = {0.9: (0.02, 0.05, 0.1), 1.0: (0.02, 0.04, 0.07),
+                                                 1.1: (0.01, 0.03, 0.05)}
+"""Capillary numbers per a/ℓ: from a nearly spherical capsule to a parachute, below the NH tube's
+Ca_max (about 0.19, 0.10, 0.06 at a/ℓ = 0.9, 1.0, 1.1)."""
+
+
+def _describe(o: Outcome) -> str:
+    s = o.summary
+    return f"{o.case.nodes} nodes: steady={s['steady']} t={s['time']:.1f} {s['wall_time_s']:.0f} s"
+
+
+def solver_crosscheck(nodes: int = 2562, wall_element_size: float = 0.1, meridian_nodes: tuple[int, ...] = (33, 65),
+                      laws: tuple[str, ...] = ("nh", "sk"), size_ratios: tuple[float, ...] = (0.9, 1.0, 1.1),
+                      store: Path | str | None = None) -> Iterator[Row]:
+    """Rows: L, L_p, v_o/V of the 3D run (measured) against the finest axisymmetric run (reference),
+    with the coarser meridian's value, both run times and the steady verdicts in the note."""
+    runs = RunStore(store)
+    for law in laws:
+        for a in size_ratios:
+            previous: Outcome | None = None
+            for ca in CROSSCHECK_CA[a]:
+                three_d = runs.get(Case(law, a, ca, "circular", nodes, wall_element_size), start=previous)
+                previous = three_d if three_d.steady else None
+                axi = [runs.get(Case(law, a, ca, "circular", n, solver="axisymmetric")) for n in meridian_nodes]
+                for key in ("L", "Lp", "vo_over_V"):
+                    value = [o.summary.get(key, math.nan) for o in (three_d, *axi)]  # nan: the run failed
+                    coarse = ", ".join(f"{v:.4f} ({o.case.nodes})" for v, o in zip(value[1:], axi, strict=True))
+                    yield _row("axisym-crosscheck", f"{key} {law.upper()} a/ℓ={a} Ca={ca}: 3D vs axisymmetric",
+                               value[0], value[-1],
+                               f"3D {_describe(three_d)}, wall {wall_element_size:g}ℓ; axisymmetric {coarse}, "
+                               f"{_describe(axi[-1])}; difference {value[0] - value[-1]:+.4f}")
+
+
+def tube_ca_max(size_ratios: tuple[float, ...] = (0.9, 1.0, 1.1, 1.2), nodes: int = 65, precision: float = 0.05,
+                store: Path | str | None = None) -> Iterator[Row]:
+    """Ca_max of NH capsules in the tube of radius ℓ by the axisymmetric solver (paper Fig. 4's tube)."""
+    for a in size_ratios:
+        lo, hi, outcomes = bracket_ca_max(a, "circular", nodes=nodes, guess=CA_MAX_GUESS.get(a, 0.1),
+                                          precision=precision, solver="axisymmetric", store=store)
+        runs = ", ".join(f"{o.case.capillary_number:g}{'s' if o.steady else 'x'}" for o in outcomes)
+        seconds = sum(o.summary["wall_time_s"] for o in outcomes)
+        yield _row("tube-ca-max", f"Ca_max tube at a/ℓ={a}, bracket midpoint", 0.5 * (lo + hi), None,
+                   f"[{lo:.4g}, {hi:.4g}] from runs {runs} (s steady, x not), {nodes} meridian nodes, "
+                   f"{seconds:.0f} s of runs")
