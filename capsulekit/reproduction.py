@@ -53,8 +53,9 @@ _CHANNELS: dict[str, type[SquareChannel | CircularChannel]] = {"square": SquareC
 @dataclass(frozen=True)
 class Case:
     """One steady run: law ("nh" or "sk", SK with C = 1), channel ("square", "circular"), a/ℓ, Ca,
-    capsule nodes, wall element size over ℓ, and the solver ("3d", or "axisymmetric" in the tube,
-    where ``nodes`` are meridian nodes and the wall is the tube's own generating line)."""
+    capsule nodes, wall element size and half-length over ℓ, and the solver ("3d", or "axisymmetric"
+    in the tube, where ``nodes`` are meridian nodes and the wall is the tube's own generating line).
+    Runs stored before the uniform default wall (keys without ``-L``) had the graded wall of L_t = 6ℓ."""
 
     law: str
     size_ratio: float
@@ -63,6 +64,7 @@ class Case:
     nodes: int = 2562
     wall_element_size: float = MESH_DEFAULTS["element_size"]
     solver: str = "3d"
+    wall_half_length: float = MESH_DEFAULTS["half_length"]
 
     def __post_init__(self) -> None:
         if self.solver not in ("3d", "axisymmetric"):
@@ -71,13 +73,16 @@ class Case:
     @property
     def key(self) -> str:
         case = f"{self.geometry}-{self.law}-a{self.size_ratio:.4f}-ca{self.capillary_number:.5f}-n{self.nodes}"
-        return f"{case}-axi" if self.solver == "axisymmetric" else f"{case}-h{self.wall_element_size:.3f}"
+        if self.solver == "axisymmetric":
+            return f"{case}-axi"
+        return f"{case}-h{self.wall_element_size:.3f}-L{self.wall_half_length:g}"
 
     def simulation(self) -> Simulation:
         axisymmetric = self.solver == "axisymmetric"
         return Simulation(law=get_law(self.law), flow=_CHANNELS[self.geometry](), size_ratio=self.size_ratio,
                           capillary_number=self.capillary_number, nodes=self.nodes,
                           wall_element_size=None if axisymmetric else self.wall_element_size,
+                          wall_half_length=None if axisymmetric else self.wall_half_length,
                           solver=AxisymmetricSolver() if axisymmetric else None)
 
     def shape(self, points: np.ndarray) -> SurfaceMesh:

@@ -274,7 +274,7 @@ def _prism_polygon(channel, mesh):
 @pytest.mark.parametrize("name, channel", list(zip(IDS, CHANNELS, strict=True)), ids=IDS)
 def test_boundary_mesh_closed_outward_and_labelled(meshes, name, channel):
     mesh = meshes[name]
-    L = 6 * channel.length_scale
+    L = MESH_DEFAULTS["half_length"] * channel.length_scale
     assert mesh.is_closed()
     assert len(np.unique(mesh.points, axis=0)) == mesh.n_points  # no duplicate nodes
     assert len(np.unique(mesh.triangles)) == mesh.n_points  # every node used
@@ -305,16 +305,13 @@ def test_boundary_mesh_element_sizes(meshes, name, channel):
     h = MESH_DEFAULTS["element_size"] * ell
     z = np.unique(mesh.points[:, 2])
     dz = np.diff(z)
-    mid = 0.5 * (z[1:] + z[:-1])
-    near = np.abs(mid) < 2 * ell
-    assert np.all(dz[near] <= h * (1 + 1e-12)) and np.all(dz[near] > 0.9 * h)
-    assert dz[~near].max() > 2 * h and dz.max() <= ell * (1 + 1e-12)  # graded up to max = ℓ
+    assert np.all(dz <= h * (1 + 1e-12)) and np.all(dz > 0.9 * h)  # uniform: no axial grading by default
     assert np.allclose(z, -z[::-1], atol=1e-14 * ell)  # symmetric about z = 0
     ring, _, _ = _prism_polygon(channel, mesh)
     side = np.linalg.norm(ring - np.roll(ring, -1, axis=0), axis=1)
     assert side.max() <= h * (1 + 1e-12) and side.min() > 0.5 * h
     e = mesh.edge_lengths
-    assert e.max() <= math.hypot(h, ell) * (1 + 1e-12)
+    assert e.max() <= math.hypot(h, h) * (1 + 1e-12)  # near-isotropic triangles everywhere
     assert mesh.triangle_areas.min() > 0.1 * h**2  # no degenerate triangle
 
 

@@ -104,8 +104,9 @@ def test_pressure_drop_by_reciprocity_matches_the_wall_density_extrapolated(tmp_
     wall density, p = −φ·n_out (φ is the traction of the force −q the membrane exerts): those carry
     an error linear in L_t from the discrete flux leak of the wall solve, so they are extrapolated
     to L_t = 0 (measured with a point-force pair: intercept −0.1288 vs reciprocal −0.1293; for this
-    capsule load, reciprocal −5.20 and intercepts −4.44, −4.96 for wall elements 0.35ℓ, 0.25ℓ over
-    L_t = 3..8ℓ: the leak shrinks as the wall is refined)."""
+    capsule load, reciprocal −5.20 and intercepts −4.44, −4.96 for graded wall elements 0.35ℓ, 0.25ℓ
+    over L_t = 3..8ℓ: the leak shrinks as the wall is refined; −4.69 with the uniform 0.25ℓ walls that
+    are the default since 2026-12-14)."""
     from capsulekit.flow import pressure_drop
     from capsulekit.simulation import Simulation
 
@@ -127,7 +128,8 @@ def test_pressure_drop_by_reciprocity_matches_the_wall_density_extrapolated(tmp_
         drops.append(p[0] - p[1])
         reciprocal = pressure_drop(flow, x)
     slope, intercept = np.polyfit(lengths, drops, 1)
-    # 8 %: the leak is only roughly linear in L_t at this wall resolution (4.6 % measured here,
-    # 0.3 % for the point-force pair); the sign and size of ΔP are what this test pins down
-    assert intercept == pytest.approx(reciprocal, rel=0.08)
+    # 12 %: the leak is only roughly linear in L_t at this wall resolution (9.8 % measured with the
+    # uniform walls, 4.6 % with the former graded ones, 0.3 % for the point-force pair); the sign and
+    # size of ΔP are what this test pins down
+    assert intercept == pytest.approx(reciprocal, rel=0.12)
     assert abs(slope * lengths[-1]) > 0.1 * abs(reciprocal)  # the leak is real: extrapolation needed

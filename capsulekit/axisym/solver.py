@@ -46,9 +46,11 @@ Velocity = Callable[[Array], Array]
 Progress = Callable[[float, Meridian], None]
 
 DEFAULT_NODES = 33
-"""Meridian nodes pole to pole (h = πa/32). NH, a/R = 0.9, Ca = 0.05 at the steady state: L, L_p, v_o/V
-and ΔP within 7e-5, 1.5e-3, 6e-5 and 4e-3 of 65 nodes (1.9019, 0.1510, 1.2284, 12.41 against 1.9018,
-0.1513, 1.2283, 12.47), in 3.4 s against 13.6 s on one core (measured by hand, 2026-12-14)."""
+"""Meridian nodes pole to pole (h = πa/32). NH, a/R = 0.9, Ca = 0.05 at the steady state: L, L_p and
+v_o/V within 4e-4, 0.3 % and 7e-4 of 129 nodes (1.8955, 0.1776, 1.2192 against 1.8948, 0.1770, 1.2184)
+in 2.8 s. A deep compressed parachute converges more slowly: NH, a/R = 1.1, Ca = 0.06, with 33, 65 and
+129 nodes, L = 3.248, 3.270, 3.252, L_p = 0.346, 0.353, 0.345, v_o/V = 1.1998, 1.2016, 1.2008 (the
+compressed rim sharpens with the nodes; measured by hand, 2026-12-14)."""
 
 MAX_TURNING_DEG = 150.0
 """A meridian that turns by more than this between consecutive chords has folded (a cusp): the run

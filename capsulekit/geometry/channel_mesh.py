@@ -31,12 +31,22 @@ from capsulekit.geometry.mesh import Array, IntArray, SurfaceMesh
 
 WALL, INLET, OUTLET = 0, 1, 2
 
-MESH_DEFAULTS = {"element_size": 0.1, "half_length": 6.0, "refined_half_length": 2.0, "max_element_size": 1.0}
-"""Default mesh lengths of :func:`channel_levels`, in units of the length scale ℓ (growth: 1.2).
+MESH_DEFAULTS = {"element_size": 0.1, "half_length": 3.0, "max_element_size": 1.0}
+"""Default mesh lengths of :func:`channel_levels`, in units of the length scale ℓ: a uniform wall, 0.1 ℓ
+elements over L_t = 3 ℓ, no axial grading (the refined half-length defaults to L_t, whatever L_t is).
 
-The element size 0.1 ℓ is the coarsest of 0.2, 0.14, 0.1 ℓ under 1 % error on L/ℓ and v_o/V of a
-confined capsule (NH and SK, a/ℓ = 1.1, Ca = 0.05; the wall density must resolve the lubrication
-film): 0.2 ℓ, near the paper's 1905-node wall, is 5 % low on v_o/V (docs/validation.md)."""
+Graded far fields (elements growing by 1.2 to ℓ beyond |z| = 2 ℓ, the default until 2026-12-14) are
+wrong by far more than their near field suggests: the wall-induced velocity of a force-free P2 load on
+a sphere on the axis of the tube, against the axisymmetric solver (converged to 1e-5), was 14 % low at
+the pole for a/ℓ = 0.9 and 23 % for a/ℓ = 0.5 with 0.1 ℓ graded, 1.2 % and 1.7 % with 0.1 ℓ uniform
+over L_t = 3 ℓ (elongated far elements spoil the whole first-kind solve, and the refinement studies
+had varied only the near size). The element size 0.1 ℓ resolves the lubrication film of a confined
+capsule (a/ℓ = 1.1, Ca = 0.05: 0.2 ℓ, near the paper's 1905-node wall, was 5 % low on v_o/V).
+L_t = 3 ℓ: the same load's wall velocity moves by 1.4 % of itself (0.1 % of the total) from L_t = 6 ℓ
+(a/ℓ = 0.5, 0.2 ℓ uniform), and the square wall over L_t = 4 ℓ (21 606 unknowns) crashed the LU
+factorisation here (OpenBLAS segfault), where 3 ℓ gives about 5600 nodes (the former default's
+size). Capsules longer than about 3 ℓ (NH near Ca_max) want ``wall_half_length=4`` and more memory
+(docs/validation.md)."""
 
 
 def _n_intervals(length: float, size: float, multiple: int = 1) -> int:
@@ -123,14 +133,14 @@ def channel_levels(
     """Validate a channel's mesh options and return (element size h, :func:`axial_levels`).
 
     ``None`` takes the default of :data:`MESH_DEFAULTS` times ``length_scale`` (element size 0.1 ℓ,
-    L_t = 6 ℓ, refined half-length 2 ℓ, largest axial size ℓ but at least h). Raises
+    L_t = 3 ℓ, refined half-length L_t (uniform), largest axial size ℓ but at least h). Raises
     :class:`~capsulekit.errors.ParameterError` for non-finite, non-positive sizes, a negative
     refined half-length, growth < 1 or a largest size below h.
     """
     d = {k: v * length_scale for k, v in MESH_DEFAULTS.items()}
     h = _length("element_size", d["element_size"] if element_size is None else element_size)
     L = _length("half_length", d["half_length"] if half_length is None else half_length)
-    zr = _length("refined_half_length", d["refined_half_length"] if refined_half_length is None
+    zr = _length("refined_half_length", L if refined_half_length is None  # default: uniform throughout
                  else refined_half_length, strict=False)  # fmt: skip
     g = _length("growth", growth, minimum=1.0, strict=False)
     hmax = max(d["max_element_size"], h) if max_element_size is None else max_element_size

@@ -17,8 +17,8 @@ Examples
 >>> duct = ck.SquareChannel()
 >>> round(duct.max_velocity / duct.mean_velocity, 5)
 2.09626
->>> mesh = duct.boundary_mesh()  # element size 0.1 ℓ, ends at z = ±6 ℓ
->>> mesh.is_closed(), round(mesh.volume / (duct.cross_section_area * 12.0), 12)
+>>> mesh = duct.boundary_mesh()  # element size 0.1 ℓ, ends at z = ±3 ℓ
+>>> mesh.is_closed(), round(mesh.volume / (duct.cross_section_area * 6.0), 12)
 (True, 1.0)
 """
 
@@ -132,8 +132,9 @@ class Channel(UndisturbedFlow, Protocol):
     single layer's null vector is n up to sign, so the BEM deflation does not care; the paper's n
     on B points into the suspending fluid, i.e. it is −(mesh normal), which matters wherever the
     sign does (fluxes through S1, S2; the pressure drop, paper eq. 7). Lengths are in the caller's units (the same as ℓ); the defaults are
-    element size 0.1 ℓ (perimeter, and axially for |z| ≤ ``refined_half_length`` = 2 ℓ), axial
-    growth 1.2 per element up to ``max_element_size`` = ℓ, ``half_length`` L_t = 6 ℓ.
+    element size 0.1 ℓ, uniform over ``half_length`` L_t = 3 ℓ (``refined_half_length`` = L_t: no axial
+    growth; a shorter refined part grows by ``growth`` per element up to ``max_element_size``, which
+    costs accuracy, see :data:`~capsulekit.geometry.channel_mesh.MESH_DEFAULTS`).
     """
 
     @property
