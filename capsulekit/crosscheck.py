@@ -5,7 +5,9 @@ against a spline meridian with conical elements and the tube's generating line),
 on L/ℓ, L_p/ℓ and v_o/V checks both. Cases: NH and SK (C = 1) at a/ℓ = 0.9, 1.0, 1.1 and three Ca
 each, below the NH tube's Ca_max. Each 3D run starts from the steady state of the same capsule at the
 next smaller Ca (continuation, recorded as ``start`` in the stored summary): the same steady state,
-reached sooner. ``capsulekit validate axisym-crosscheck --store DIR`` keeps the runs (resumable).
+reached sooner. The reference is the axisymmetric tension-field membrane (the solver's default, the
+wrinkled limit of the bending-free 3D elements); the carried-compression model is reported beside it.
+``capsulekit validate axisym-crosscheck --store DIR`` keeps the runs (resumable).
 
 ``tube-ca-max`` brackets the NH tube's Ca_max with the axisymmetric solver (runs from rest, as
 :func:`capsulekit.reproduction.bracket_ca_max`).
@@ -33,8 +35,9 @@ def _describe(o: Outcome) -> str:
 def solver_crosscheck(nodes: int = 2562, wall_element_size: float = 0.1, meridian_nodes: tuple[int, ...] = (33, 65),
                       laws: tuple[str, ...] = ("nh", "sk"), size_ratios: tuple[float, ...] = (0.9, 1.0, 1.1),
                       store: Path | str | None = None) -> Iterator[Row]:
-    """Rows: L, L_p, v_o/V of the 3D run (measured) against the finest axisymmetric run (reference),
-    with the coarser meridian's value, both run times and the steady verdicts in the note."""
+    """Rows: L, L_p, v_o/V of the 3D run (measured) against the finest axisymmetric run of the relaxed
+    (tension-field) membrane (reference), with the coarser meridian's value, the carried-compression
+    model's value, both run times and the steady verdicts in the note."""
     runs = RunStore(store)
     for law in laws:
         for a in size_ratios:
@@ -43,13 +46,16 @@ def solver_crosscheck(nodes: int = 2562, wall_element_size: float = 0.1, meridia
                 three_d = runs.get(Case(law, a, ca, "circular", nodes, wall_element_size), start=previous)
                 previous = three_d if three_d.steady else None
                 axi = [runs.get(Case(law, a, ca, "circular", n, solver="axisymmetric")) for n in meridian_nodes]
+                carried = runs.get(Case(law, a, ca, "circular", meridian_nodes[-1], solver="axisymmetric",
+                                        relaxed=False))
                 for key in ("L", "Lp", "vo_over_V"):
-                    value = [o.summary.get(key, math.nan) for o in (three_d, *axi)]  # nan: the run failed
-                    coarse = ", ".join(f"{v:.4f} ({o.case.nodes})" for v, o in zip(value[1:], axi, strict=True))
+                    value = [o.summary.get(key, math.nan) for o in (three_d, *axi, carried)]  # nan: failed
+                    coarse = ", ".join(f"{v:.4f} ({o.case.nodes})" for v, o in zip(value[1:-1], axi, strict=True))
                     yield _row("axisym-crosscheck", f"{key} {law.upper()} a/ℓ={a} Ca={ca}: 3D vs axisymmetric",
-                               value[0], value[-1],
-                               f"3D {_describe(three_d)}, wall {wall_element_size:g}ℓ; axisymmetric {coarse}, "
-                               f"{_describe(axi[-1])}; difference {value[0] - value[-1]:+.4f}")
+                               value[0], value[-2],
+                               f"3D {_describe(three_d)}, wall {wall_element_size:g}ℓ; axisymmetric (relaxed) "
+                               f"{coarse}, {_describe(axi[-1])}; carried compression {value[-1]:.4f}; "
+                               f"3D − relaxed {value[0] - value[-2]:+.4f}")
 
 
 def tube_ca_max(size_ratios: tuple[float, ...] = (0.9, 1.0, 1.1, 1.2), nodes: int = 65, precision: float = 0.05,

@@ -54,8 +54,9 @@ _CHANNELS: dict[str, type[SquareChannel | CircularChannel]] = {"square": SquareC
 class Case:
     """One steady run: law ("nh" or "sk", SK with C = 1), channel ("square", "circular"), a/ℓ, Ca,
     capsule nodes, wall element size and half-length over ℓ, and the solver ("3d", or "axisymmetric"
-    in the tube, where ``nodes`` are meridian nodes and the wall is the tube's own generating line).
-    Runs stored before the uniform default wall (keys without ``-L``) had the graded wall of L_t = 6ℓ."""
+    in the tube, where ``nodes`` are meridian nodes and the wall is the tube's own generating line;
+    ``relaxed``: its tension-field membrane, or False to carry the compression). Runs stored before
+    the uniform default wall (keys without ``-L``) had the graded wall of L_t = 6ℓ."""
 
     law: str
     size_ratio: float
@@ -65,6 +66,7 @@ class Case:
     wall_element_size: float = MESH_DEFAULTS["element_size"]
     solver: str = "3d"
     wall_half_length: float = MESH_DEFAULTS["half_length"]
+    relaxed: bool = True
 
     def __post_init__(self) -> None:
         if self.solver not in ("3d", "axisymmetric"):
@@ -74,7 +76,7 @@ class Case:
     def key(self) -> str:
         case = f"{self.geometry}-{self.law}-a{self.size_ratio:.4f}-ca{self.capillary_number:.5f}-n{self.nodes}"
         if self.solver == "axisymmetric":
-            return f"{case}-axi"
+            return f"{case}-axi-{'tf' if self.relaxed else 'carried'}"
         return f"{case}-h{self.wall_element_size:.3f}-L{self.wall_half_length:g}"
 
     def simulation(self) -> Simulation:
@@ -83,7 +85,7 @@ class Case:
                           capillary_number=self.capillary_number, nodes=self.nodes,
                           wall_element_size=None if axisymmetric else self.wall_element_size,
                           wall_half_length=None if axisymmetric else self.wall_half_length,
-                          solver=AxisymmetricSolver() if axisymmetric else None)
+                          solver=AxisymmetricSolver(wrinkling=self.relaxed) if axisymmetric else None)
 
     def shape(self, points: np.ndarray) -> SurfaceMesh:
         """The capsule surface from stored node positions (a meridian's are revolved)."""
@@ -126,7 +128,8 @@ class RunStore:
             summary_path, points_path = self.folder / f"{case.key}.json", self.folder / f"{case.key}.npy"
             if summary_path.exists() and points_path.exists():
                 summary = json.loads(summary_path.read_text())
-                stored = asdict(Case(**{"solver": "3d", **summary["case"]})) if "case" in summary else None
+                stored = asdict(Case(**{"solver": "3d", "relaxed": True, **summary["case"]})) \
+                    if "case" in summary else None
                 if stored == asdict(case):
                     points = np.load(points_path)
                     return Outcome(case, summary, case.shape(points), points)

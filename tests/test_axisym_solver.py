@@ -63,9 +63,9 @@ def test_steady_state_and_its_observables():
     r = run_axisymmetric(ck.get_law("nh"), 0.9, 0.05, volume_correction=False)
     s = r.summary()
     assert s["steady"], s["reason"]
-    # 129 nodes give L = 1.8948, v_o/V = 1.2184; 33 nodes are within 4e-4 (solver.DEFAULT_NODES)
-    assert abs(s["L"] / 1.8948 - 1) < 0.002 and abs(s["vo_over_V"] / 1.2184 - 1) < 0.002
-    assert abs(s["Lp"] - 0.177) < 0.002 and s["a_app"] > 0.9 and s["Lambda"] > 1.0 and s["delta_p"] > 0
+    # 129 nodes give L = 1.9017, v_o/V = 1.2284; 33 nodes are within 5e-4 (solver.DEFAULT_NODES)
+    assert abs(s["L"] / 1.9017 - 1) < 0.002 and abs(s["vo_over_V"] / 1.2284 - 1) < 0.002
+    assert abs(s["Lp"] - 0.1514) < 0.002 and s["a_app"] > 0.9 and s["Lambda"] > 1.0 and s["delta_p"] > 0
     assert abs(s["volume_drift"]) < VOLUME_TOLERANCE  # without the volume correction: measured 2.5e-4
     assert s["max_node_speed_capsule_frame"] < 0.02
     assert s["wall_time_s"] < 30.0  # about 3–4 s on one core
@@ -96,8 +96,9 @@ def test_unresolved_meridian_and_bad_parameters_are_reported():
         run_axisymmetric(ck.get_law("nh"), 2.0, 0.1)
 
 
-def test_tension_field_is_a_model_option_that_removes_the_compression():
-    raw = run_axisymmetric(ck.get_law("nh"), 0.9, 0.05).summary()  # the paper's model: compression carried
-    relaxed = run_axisymmetric(ck.get_law("nh"), 0.9, 0.05, wrinkling=True).summary()
-    assert raw["steady"] and relaxed["steady"] and raw["compressed_fraction"] > 0.1
-    assert relaxed["Lp"] < raw["Lp"] - 0.01  # measured 0.152 against 0.178: a different model, not an error
+def test_carried_compression_is_a_stiffer_model_option():
+    relaxed = run_axisymmetric(ck.get_law("nh"), 0.9, 0.05).summary()  # tension field, the default
+    carried = run_axisymmetric(ck.get_law("nh"), 0.9, 0.05, wrinkling=False).summary()
+    assert carried["steady"] and relaxed["steady"] and carried["compressed_fraction"] > 0.1
+    assert carried["wrinkling"] is False and relaxed["wrinkling"] is True
+    assert relaxed["Lp"] < carried["Lp"] - 0.01  # measured 0.152 against 0.178: a different model

@@ -66,7 +66,7 @@ def test_every_reproduction_case_is_registered():
 def test_axisymmetric_cases_are_stored_as_meridians_and_continue(tmp_path):
     store = RunStore(tmp_path)
     first = store.get(Case("nh", 0.7, 0.05, "circular", 17, solver="axisymmetric"))
-    assert first.steady and first.points.shape == (17, 2) and first.case.key.endswith("-n17-axi")
+    assert first.steady and first.points.shape == (17, 2) and first.case.key.endswith("-n17-axi-tf")
     assert first.summary["method"] == "axisymmetric" and first.summary["start"] is None
     again = store.get(first.case)
     assert np.array_equal(again.points, first.points) and again.summary == first.summary

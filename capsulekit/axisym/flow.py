@@ -68,7 +68,7 @@ class AxisymmetricFlow:
     wall: TubeWall | None = None
     comoving: bool = True
     volume_correction: bool = True
-    wrinkling: bool = False
+    wrinkling: bool = True
     bending_modulus: float = 0.0
 
     @property

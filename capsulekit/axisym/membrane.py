@@ -26,14 +26,13 @@ t = 3.6 with 33 and with 65 nodes; with the element load it is steady). q conver
 the axis and O(h) at the nodes next to the poles, which the tests measure. Nothing here depends on the
 law beyond ``law.tensions``.
 
-Compression: like the 3D elements of the paper's model, the default carries compressive tensions (the
-rear of a parachute is compressed azimuthally; in 3D it wrinkles at the mesh scale, paper §III C). With
-the spline collocation of −∇_s·T a compressed rear blew up at the grid scale; the element load is
-stable there (NH, a/R = 0.9, Ca = 0.05: steady, L within 2e-4 between 33 and 65 nodes). With
-``wrinkling=True`` the tension-field (relaxed) tensions of :mod:`capsulekit.axisym.wrinkling` replace
-compressive ones, law-agnostic: another model of a bending-free membrane (wrinkles of vanishing
-wavelength), not a refinement of this one. :attr:`AxisymmetricMembraneState.compressed` marks where
-the law's tensions are compressive.
+Compression: a membrane without bending stiffness cannot carry a compressive tension; in 3D it wrinkles
+(paper §III C). With ``wrinkling=True`` (the solver's default) the tension-field (relaxed) tensions of
+:mod:`capsulekit.axisym.wrinkling` replace compressive ones, law-agnostic: those of the wrinkled mean
+surface, the limit of the 3D P1 elements, whose mesh-scale wrinkles relax part of the compression.
+``wrinkling=False`` carries the compression in the axisymmetric shape (a stiffer model; with the
+spline collocation of −∇_s·T a compressed rear blew up at the grid scale, the element load is stable
+there). :attr:`AxisymmetricMembraneState.compressed` marks where the law's tensions are compressive.
 
 Bending (optional, physics.md §7): a Helfrich energy E_b = 2 k_b ∮ H² dA with H = (κ_s + κ_φ)/2 and no
 spontaneous curvature (every sphere is bending-free, so the reference stays stress-free) adds the normal

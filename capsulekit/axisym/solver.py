@@ -46,11 +46,11 @@ Velocity = Callable[[Array], Array]
 Progress = Callable[[float, Meridian], None]
 
 DEFAULT_NODES = 33
-"""Meridian nodes pole to pole (h = πa/32). NH, a/R = 0.9, Ca = 0.05 at the steady state: L, L_p and
-v_o/V within 4e-4, 0.3 % and 7e-4 of 129 nodes (1.8955, 0.1776, 1.2192 against 1.8948, 0.1770, 1.2184)
-in 2.8 s. A deep compressed parachute converges more slowly: NH, a/R = 1.1, Ca = 0.06, with 33, 65 and
-129 nodes, L = 3.248, 3.270, 3.252, L_p = 0.346, 0.353, 0.345, v_o/V = 1.1998, 1.2016, 1.2008 (the
-compressed rim sharpens with the nodes; measured by hand, 2026-12-14)."""
+"""Meridian nodes pole to pole (h = πa/32). NH at the steady state (relaxed compression, the default),
+33 / 65 / 129 nodes: a/R = 0.9, Ca = 0.05: L 1.9025 / 1.9020 / 1.9017, L_p 0.1523 / 0.1515 / 0.1514,
+v_o/V 1.2290 / 1.2286 / 1.2284, in 4 s / 19 s / 83 s; a deep parachute, a/R = 1.1, Ca = 0.06: L 3.180 /
+3.155 / 3.151, L_p 0.268 / 0.258 / 0.257, v_o/V 1.2007 / 1.1994 / 1.1991 (33 nodes: 0.9 %, 4 %, 0.13 %
+from 129; measured by hand, 2026-12-14, machine shared with a 3D run)."""
 
 MAX_TURNING_DEG = 150.0
 """A meridian that turns by more than this between consecutive chords has folded (a cusp): the run
@@ -196,7 +196,7 @@ class AxisymmetricResult:
 def run_axisymmetric(law: MembraneLaw, size_ratio: float, capillary_number: float, *,
                      nodes: int = DEFAULT_NODES, wall: bool | TubeWall = True,
                      criteria: StopCriteria | None = None, solver: AxisymmetricRKC | None = None,
-                     start: Array | None = None, volume_correction: bool = True, wrinkling: bool = False,
+                     start: Array | None = None, volume_correction: bool = True, wrinkling: bool = True,
                      bending_modulus: float = 0.0, progress: Progress | None = None,
                      outputs: Sequence[SnapshotSink] = (), save_interval: float = 0.25) -> AxisymmetricResult:
     """Run an axisymmetric capsule on the axis of a circular tube (R = 1, V = 1) to its steady state.
@@ -224,9 +224,12 @@ def run_axisymmetric(law: MembraneLaw, size_ratio: float, capillary_number: floa
         Cancel the discrete volume flux (:class:`~capsulekit.axisym.flow.AxisymmetricFlow`).
     wrinkling
         Replace compressive tensions by the tension-field (relaxed) ones
-        (:mod:`capsulekit.axisym.wrinkling`): a different membrane model. The default (False) is the
-        paper's and the 3D solver's, which carry the compression (NH, a/R = 0.9, Ca = 0.05: L_p/R =
-        0.178 carried against 0.152 relaxed).
+        (:mod:`capsulekit.axisym.wrinkling`), the default: a bending-free membrane wrinkles where it is
+        compressed, and the relaxed tensions are those of its wrinkled mean surface, the limit the 3D
+        elements tend to as they refine (their mesh-scale wrinkles relax part of the compression; NH,
+        a/ℓ = 0.9, Ca = 0.02: 3D L_p/ℓ 0.093 between relaxed 0.086 and carried 0.129,
+        docs/validation.md). False carries the compression in the axisymmetric shape (the element load
+        is stable under it), a stiffer model.
     bending_modulus
         Helfrich bending modulus k_b over G_s R² (0: the bending-free model of the paper).
     progress
@@ -290,14 +293,14 @@ class AxisymmetricSolver:
     integrator
         Time integrator (:class:`AxisymmetricRKC`).
     wrinkling
-        Tension-field tensions instead of compressive ones (a different membrane model, see
-        :func:`run_axisymmetric`).
+        Tension-field (relaxed) tensions where the law's are compressive (default), or False to carry
+        the compression (see :func:`run_axisymmetric`).
     bending_modulus
         Helfrich k_b over G_s ℓ² (0: the paper's bending-free membrane).
     """
 
     integrator: AxisymmetricRKC = AxisymmetricRKC()
-    wrinkling: bool = False
+    wrinkling: bool = True
     bending_modulus: float = 0.0
 
     def simulate(self, law: MembraneLaw, size_ratio: float, capillary_number: float, *, nodes: int,
