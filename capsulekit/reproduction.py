@@ -139,7 +139,8 @@ class RunStore:
             raise ParameterError("a continuation starts from a run of the same solver and nodes")
         sim, t0 = case.simulation(), time.perf_counter()
         try:
-            result = sim.run(start=None if start is None else start.points)
+            result = sim.run(start=None if start is None else  # a meridian's nodes, or the surface
+                             start.points if case.solver == "axisymmetric" else start.mesh)
             summary, points = result.summary(), result.run.points
         except ConvergenceError as err:  # no steady state that this resolution can carry: say so, keep going
             log.warning("%s failed: %s", case.key, err)

@@ -82,6 +82,24 @@ def test_axisymmetric_cases_are_stored_as_meridians_and_continue(tmp_path):
         Case("nh", 0.7, 0.05, solver="2d")
 
 
+def test_a_3d_continuation_starts_from_the_stored_surface(tmp_path, monkeypatch):
+    starts = []
+
+    class Result:
+        mesh = ck.icosphere(2, 0.8)
+        run = SimpleNamespace(points=mesh.points)
+
+        def summary(self):
+            return {"steady": True, "L": 1.6, "time": 1.0}
+
+    monkeypatch.setattr(ck.Simulation, "run", lambda self, *a, start=None, **k: starts.append(start) or Result())
+    store = RunStore(tmp_path)
+    first = store.get(Case("nh", 0.8, 0.05, "circular", 162))
+    store.get(Case("nh", 0.8, 0.08, "circular", 162), start=first)
+    assert starts[0] is None and isinstance(starts[1], ck.SurfaceMesh)
+    assert np.array_equal(starts[1].points, first.mesh.points)
+
+
 def test_a_failed_run_is_stored_as_not_steady_with_its_reason(tmp_path, monkeypatch):
     def fail(self, *args, **kwargs):
         raise ck.ConvergenceError("the capsule crossed the channel wall")
