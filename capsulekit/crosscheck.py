@@ -9,7 +9,8 @@ reached sooner. The reference is the axisymmetric tension-field membrane (the so
 wrinkled limit of the bending-free 3D elements); the carried-compression model is reported beside it.
 ``capsulekit validate axisym-crosscheck --store DIR`` keeps the runs (resumable).
 
-``tube-ca-max`` brackets the NH tube's Ca_max with the axisymmetric solver (runs from rest, as
+``axisym-limits`` measures the axisymmetric solver against its analytic limits; ``tube-ca-max``
+brackets the NH tube's Ca_max with the axisymmetric solver (runs from rest, as
 :func:`capsulekit.reproduction.bracket_ca_max`).
 """
 
@@ -19,6 +20,12 @@ import math
 from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
+
+from capsulekit.axisym.capsule_layer import capsule_self_weights
+from capsulekit.axisym.meridian import Meridian, MeridianBasis, sphere_nodes, uniform_theta
+from capsulekit.axisym.rigid import rigid_sphere_velocity
+from capsulekit.axisym.wall import TubeWall
 from capsulekit.reproduction import CA_MAX_GUESS, Case, Outcome, Row, RunStore, _row, bracket_ca_max
 
 CROSSCHECK_CA: dict[float, tuple[float, ...]] = {0.9: (0.02, 0.05, 0.1), 1.0: (0.02, 0.04, 0.07),
@@ -69,3 +76,28 @@ def tube_ca_max(size_ratios: tuple[float, ...] = (0.9, 1.0, 1.1, 1.2), nodes: in
         yield _row("tube-ca-max", f"Ca_max tube at a/ℓ={a}, bracket midpoint", 0.5 * (lo + hi), None,
                    f"[{lo:.4g}, {hi:.4g}] from runs {runs} (s steady, x not), {nodes} meridian nodes, "
                    f"{seconds:.0f} s of runs")
+
+
+def axisymmetric_limits(nodes: tuple[int, ...] = (9, 17, 33, 65)) -> Iterator[Row]:
+    """Stokes' law on the meridian (a uniform density 3μU/2a translates the sphere at U) against the
+    meridian nodes, with the observed order; the rigid sphere on the tube axis under refinement of the
+    meridian and of the tube (a/ℓ = 0.5, 0.7, 0.9), Haberman–Sayre as the reference at 0.5."""
+    errors = []
+    for n in nodes:
+        b = MeridianBasis(uniform_theta(n))
+        f = np.zeros((n, 2))
+        f[:, 0] = 1.5
+        u = capsule_self_weights(Meridian(b, sphere_nodes(b.theta, 1.0))).apply(f)
+        errors.append(float(np.abs(u - [1.0, 0.0]).max()))
+        yield _row("axisym-limits", f"Stokes' law, largest velocity error at {n} nodes", errors[-1], None,
+                   "uniform density 3μU/2a on the unit sphere, U = 1")
+    order = -np.polyfit(np.log([n - 1 for n in nodes]), np.log(errors), 1)[0]
+    yield _row("axisym-limits", "Stokes' law, observed order in h", float(order), 4.0, "spline meridian")
+    from capsulekit.validation import haberman_sayre
+
+    for a in (0.5, 0.7, 0.9):
+        coarse = rigid_sphere_velocity(a, nodes=33)
+        fine = rigid_sphere_velocity(a, nodes=65, wall=TubeWall(element_size=0.05))
+        yield _row("axisym-limits", f"rigid sphere v_o/V at a/ℓ={a}, 65 nodes, tube elements 0.05ℓ", fine,
+                   haberman_sayre(a) if a == 0.5 else None,
+                   f"33 nodes, 0.1ℓ: {coarse:.6f} (change {abs(fine - coarse):.1e}); Haberman–Sayre valid at 0.5 only")

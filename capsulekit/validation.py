@@ -189,6 +189,7 @@ CASES: dict[str, Callable[..., Iterator[Row]]] = {
     "ca-max": reproduction.ca_max,
     "fig9-pairs": reproduction.fig9_pairs,
     "apparent-radius": reproduction.apparent_radius,
+    "axisym-limits": crosscheck.axisymmetric_limits,
     "axisym-crosscheck": crosscheck.solver_crosscheck,
     "tube-ca-max": crosscheck.tube_ca_max,
 }

@@ -59,7 +59,8 @@ def test_every_reproduction_case_is_registered():
     for name, func in (("fig3-profiles", reproduction.fig3_profiles), ("fig3-high-ca", reproduction.fig3_high_ca),
                        ("ca-max", reproduction.ca_max), ("fig9-pairs", reproduction.fig9_pairs),
                        ("apparent-radius", reproduction.apparent_radius),
-                       ("axisym-crosscheck", crosscheck.solver_crosscheck), ("tube-ca-max", crosscheck.tube_ca_max)):
+                       ("axisym-crosscheck", crosscheck.solver_crosscheck), ("tube-ca-max", crosscheck.tube_ca_max),
+                       ("axisym-limits", crosscheck.axisymmetric_limits)):
         assert CASES[name] is func
 
 
