@@ -126,6 +126,9 @@ class Simulation:
                 object.__setattr__(self, "nodes", AXISYMMETRIC_NODES)
             if not (isinstance(self.nodes, int) and self.nodes >= 9):
                 raise ParameterError(f"the meridian needs at least 9 nodes, got {self.nodes!r}")
+            if self.wall_element_size is not None or self.wall_half_length is not None:
+                raise ParameterError("wall_element_size and wall_half_length set the 3D wall mesh; the axisymmetric "
+                                     "solver's tube is capsulekit.axisym.TubeWall (run_axisymmetric(wall=...))")
         else:
             if self.nodes is None:
                 object.__setattr__(self, "nodes", DEFAULT_NODES)

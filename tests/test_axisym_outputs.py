@@ -54,6 +54,8 @@ def test_axisymmetric_solver_rejects_what_it_cannot_do():
         ck.Simulation(law, ck.SquareChannel(), 0.9, 0.05, solver=AxisymmetricSolver())
     with pytest.raises(ck.ParameterError, match="9 nodes"):
         ck.Simulation(law, ck.CircularChannel(), 0.9, 0.05, nodes=5, solver=AxisymmetricSolver())
+    with pytest.raises(ck.ParameterError, match="TubeWall"):
+        ck.Simulation(law, ck.CircularChannel(), 0.9, 0.05, wall_element_size=0.2, solver=AxisymmetricSolver())
     with pytest.raises(ck.ParameterError, match="meridian"):
         ck.Simulation(law, ck.CircularChannel(), 0.9, 0.05, solver=AxisymmetricSolver()).reference_mesh()
 
