@@ -338,12 +338,13 @@ def paper_figures(store: Path | str, folder: Path | str, *, nodes: int = 2562,
 
 
 def _ca_max_chart(store: Path, wall_element_size: float, sizes: tuple[float, ...]):
-    """Ca_max brackets (steady and not steady NH runs against a/ℓ) of the store, square and tube;
-    runs whose capsule ended outside the channel (stored before the wall check existed) are left out."""
+    """Ca_max brackets (steady and not steady NH runs against a/ℓ) of the store, square and tube, from
+    runs on uniform walls only (keys with ``-L``; the graded-wall runs of before 2026-12-14 are stale);
+    runs whose capsule ended outside the channel are left out."""
     from matplotlib.figure import Figure
 
     points: dict[str, list[tuple[float, float, bool]]] = {"square": [], "circular": []}
-    for path in sorted(store.glob(f"*-nh-*-n642-h{wall_element_size:.3f}.json")):
+    for path in sorted(store.glob(f"*-nh-*-n642-h{wall_element_size:.3f}-L*.json")):  # uniform walls only
         summary = json.loads(path.read_text())
         case = summary.get("case", {})
         if case.get("geometry") in points and case.get("size_ratio") in sizes:
