@@ -93,7 +93,7 @@ def axisymmetric_limits(nodes: tuple[int, ...] = (9, 17, 33, 65)) -> Iterator[Ro
                    "uniform density 3μU/2a on the unit sphere, U = 1")
     order = -np.polyfit(np.log([n - 1 for n in nodes]), np.log(errors), 1)[0]
     yield _row("axisym-limits", "Stokes' law, observed order in h", float(order), 4.0, "spline meridian")
-    from capsulekit.validation import haberman_sayre
+    from capsulekit.validation import haberman_sayre  # here: validation imports this module
 
     for a in (0.5, 0.7, 0.9):
         coarse = rigid_sphere_velocity(a, nodes=33)
