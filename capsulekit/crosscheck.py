@@ -26,7 +26,16 @@ from capsulekit.axisym.capsule_layer import capsule_self_weights
 from capsulekit.axisym.meridian import Meridian, MeridianBasis, sphere_nodes, uniform_theta
 from capsulekit.axisym.rigid import rigid_sphere_velocity
 from capsulekit.axisym.wall import TubeWall
-from capsulekit.reproduction import CA_MAX_GUESS, Case, Outcome, Row, RunStore, _row, bracket_ca_max
+from capsulekit.reproduction import (
+    CA_MAX_GUESS,
+    TUBE_CA_MAX_NODES,
+    Case,
+    Outcome,
+    Row,
+    RunStore,
+    _row,
+    bracket_ca_max,
+)
 
 CROSSCHECK_CA: dict[float, tuple[float, ...]] = {0.9: (0.02, 0.05, 0.1), 1.0: (0.02, 0.04, 0.07),
                                                  1.1: (0.01, 0.03, 0.05)}
@@ -65,7 +74,8 @@ def solver_crosscheck(nodes: int = 2562, wall_element_size: float = 0.1, meridia
                                f"3D − relaxed {value[0] - value[-2]:+.4f}")
 
 
-def tube_ca_max(size_ratios: tuple[float, ...] = (0.9, 1.0, 1.1, 1.2), nodes: int = 65, precision: float = 0.05,
+def tube_ca_max(size_ratios: tuple[float, ...] = (0.9, 1.0, 1.1, 1.2), nodes: int = TUBE_CA_MAX_NODES,
+                precision: float = 0.05,
                 store: Path | str | None = None) -> Iterator[Row]:
     """Ca_max of NH capsules in the tube of radius ℓ by the axisymmetric solver (paper Fig. 4's tube)."""
     for a in size_ratios:

@@ -247,28 +247,42 @@ def bracket_ca_max(size_ratio: float, geometry: str, *, nodes: int = 642, guess:
     return lower, upper, outcomes
 
 
-CA_MAX_GUESS = {0.9: 0.15, 1.0: 0.12, 1.1: 0.08, 1.2: 0.06}
+CA_MAX_GUESS = {0.9: 0.24, 1.0: 0.15, 1.1: 0.07, 1.2: 0.05}
+"""First Ca of each bracket, near the expected Ca_max so that a bracket takes few runs (any guess
+gives a valid bracket). The tube's and the square's brackets start from the same guess."""
+
+SQUARE_CA_MAX_NODES = {0.9: 642, 1.0: 642, 1.1: 642, 1.2: 2562}
+"""Capsule nodes of the square-channel brackets: 642 carries the films up to a/ℓ = 1.1, not at 1.2."""
+
+TUBE_CA_MAX_NODES = 65
+"""Meridian nodes of the tube brackets (axisymmetric solver; 0.13 % on L at a/ℓ = 1.1 against 129)."""
 
 
-def ca_max(size_ratios: tuple[float, ...] = (0.9, 1.0, 1.1, 1.2), nodes: int = 642, precision: float = 0.1,
-           wall_element_size: float = MESH_DEFAULTS["element_size"], tube_solver: str = "3d",
-           tube_nodes: int | None = None, store: Path | str | None = None) -> Iterator[Row]:
-    """Paper Fig. 4: Ca_max(a/ℓ) of NH capsules, square channel against a tube of radius ℓ; the tube
-    with ``tube_solver`` ("axisymmetric": the meridian solver with ``tube_nodes`` nodes)."""
+def ca_max_case(size_ratio: float, geometry: str) -> Case:
+    """The NH case, at Ca = 0, that the Fig. 4 brackets of one size and channel vary in Ca: the square
+    by the 3D solver (:data:`SQUARE_CA_MAX_NODES`), the tube by the axisymmetric one."""
+    if geometry == "circular":
+        return Case("nh", size_ratio, 0.0, "circular", TUBE_CA_MAX_NODES, solver="axisymmetric")
+    return Case("nh", size_ratio, 0.0, "square", SQUARE_CA_MAX_NODES.get(size_ratio, 642))
+
+
+def ca_max(size_ratios: tuple[float, ...] = (0.9, 1.0, 1.1, 1.2), precision: float = 0.05,
+           store: Path | str | None = None) -> Iterator[Row]:
+    """Paper Fig. 4: Ca_max(a/ℓ) of NH capsules, square channel (3D solver) against a tube of radius ℓ
+    (axisymmetric solver), each bracketed to a relative width ``precision`` (:func:`bracket_ca_max`)."""
     for a in size_ratios:
         brackets = {}
         for geometry in ("square", "circular"):
-            solver = tube_solver if geometry == "circular" else "3d"
-            n = (tube_nodes or nodes) if geometry == "circular" else nodes
-            lo, hi, outcomes = bracket_ca_max(a, geometry, nodes=n, guess=CA_MAX_GUESS.get(a, 0.1),
-                                              precision=precision, wall_element_size=wall_element_size,
-                                              solver=solver, store=store)
+            template = ca_max_case(a, geometry)
+            lo, hi, outcomes = bracket_ca_max(a, geometry, nodes=template.nodes, guess=CA_MAX_GUESS.get(a, 0.1),
+                                              precision=precision, solver=template.solver, store=store)
             brackets[geometry] = (lo, hi)
             runs = ", ".join(f"{o.case.capillary_number:g}{'s' if o.steady else 'x'}" for o in outcomes)
-            resolution = f"{n} meridian nodes (axisymmetric)" if solver == "axisymmetric" else \
-                f"{n} nodes, wall {wall_element_size:g}ℓ"
+            resolution = f"{template.nodes} meridian nodes (axisymmetric)" if template.solver == "axisymmetric" \
+                else f"{template.nodes} nodes, wall {template.wall_element_size:g}ℓ over L_t = {template.wall_half_length:g}ℓ"
+            seconds = sum(o.summary["wall_time_s"] for o in outcomes)
             yield _row("ca-max", f"Ca_max {geometry} at a/ℓ={a}, bracket midpoint", 0.5 * (lo + hi), None,
-                       f"[{lo:.4g}, {hi:.4g}] from runs {runs} (s steady, x not), {resolution}")
+                       f"[{lo:.4g}, {hi:.4g}] from runs {runs} (s steady, x not), {resolution}, {seconds:.0f} s")
         (slo, shi), (clo, chi) = brackets["square"], brackets["circular"]
         yield _row("ca-max", f"square minus circular Ca_max at a/ℓ={a}", 0.5 * (slo + shi - clo - chi), None,
                    "paper: > 0 (corners)" + ("; brackets overlap" if slo < chi and clo < shi else ""))
@@ -305,7 +319,8 @@ def overlay_figure(first: Outcome, second: Outcome, path: Path | str) -> Path:
                              initial_volume=sim.initial_mesh().volume)
 
     def label(o: Outcome) -> str:
-        return f"{o.case.law.upper()} Ca={o.case.capillary_number:g} a/ℓ={o.case.size_ratio:g}"
+        state = "" if o.steady else f", no steady state (last shape, tV/ℓ={o.summary['time']:.1f})"
+        return f"{o.case.law.upper()} Ca={o.case.capillary_number:g} a/ℓ={o.case.size_ratio:g}{state}"
 
     fig = profile_figure(snapshot(first), first.case.simulation().description(), label=label(first),
                          compare=[(label(second), snapshot(second))])
@@ -313,10 +328,10 @@ def overlay_figure(first: Outcome, second: Outcome, path: Path | str) -> Path:
 
 
 def paper_figures(store: Path | str, folder: Path | str, *, nodes: int = 2562,
-                  ca_max_wall: float = 0.2, ca_max_sizes: tuple[float, ...] = (0.9, 1.0, 1.1)) -> list[Path]:
+                  ca_max_sizes: tuple[float, ...] = (0.9, 1.0, 1.1, 1.2)) -> list[Path]:
     """Overlay PNGs of the stored Fig. 3 and Fig. 9 runs (only those already in ``store``), and the
-    Ca_max chart of the stored 642-node brackets on the ``ca_max_wall`` wall, into ``folder``;
-    returns the files written."""
+    Ca_max chart of the stored brackets (:func:`ca_max_case`), into ``folder``; returns the files
+    written."""
     from capsulekit.output.figures import save_figure
 
     runs, folder = RunStore(store), Path(folder)
@@ -327,48 +342,53 @@ def paper_figures(store: Path | str, folder: Path | str, *, nodes: int = 2562,
 
     pairs = {f"fig3_ca{ca:g}": (Case("nh", 1.1, ca, nodes=nodes), Case("sk", 1.1, ca, nodes=nodes))
              for ca in (0.01, 0.05)}
+    pairs["fig3b_ca0.1"] = (Case("sk", 1.1, 0.1, nodes=642), Case("nh", 1.1, 0.1, nodes=642))
     pairs["fig9a"] = (Case("nh", 0.90, 0.08, nodes=nodes), Case("sk", 0.90, 0.17, nodes=nodes))
     pairs["fig9b"] = (Case("nh", 1.10, 0.03, nodes=nodes), Case("sk", 1.09, 0.05, nodes=nodes))
     written = [overlay_figure(runs.get(a), runs.get(b), folder / f"{name}.png")
                for name, (a, b) in pairs.items() if stored(a) and stored(b)]
-    chart = _ca_max_chart(Path(store), ca_max_wall, ca_max_sizes)
-    if chart is not None:
-        written.append(save_figure(chart, folder / "fig4_ca_max.png"))
+    brackets = {geometry: {a: stored_ca_max_runs(store, ca_max_case(a, geometry)) for a in ca_max_sizes}
+                for geometry in ("square", "circular")}
+    if any(runs for by_size in brackets.values() for runs in by_size.values()):
+        written.append(save_figure(ca_max_chart(brackets), folder / "fig4_ca_max.png"))
     return written
 
 
-def _ca_max_chart(store: Path, wall_element_size: float, sizes: tuple[float, ...]):
-    """Ca_max brackets (steady and not steady NH runs against a/ℓ) of the store, square and tube, from
-    runs on uniform walls only (keys with ``-L``; the graded-wall runs of before 2026-12-14 are stale);
-    runs whose capsule ended outside the channel are left out."""
+def stored_ca_max_runs(store: Path | str, template: Case) -> list[tuple[float, bool]]:
+    """(Ca, steady) of every stored run that differs from ``template`` only in Ca, sorted by Ca."""
+    pattern = template.key.replace(f"-ca{template.capillary_number:.5f}-", "-ca*-")
+    found = [json.loads(path.read_text()) for path in Path(store).glob(f"{pattern}.json")]
+    return sorted((s["case"]["capillary_number"], bool(s["steady"])) for s in found)
+
+
+def ca_max_bracket(runs: list[tuple[float, bool]]) -> tuple[float, float] | None:
+    """(largest steady Ca, smallest unsteady Ca above it) of (Ca, steady) runs; None without both."""
+    steady = [ca for ca, ok in runs if ok]
+    above = [ca for ca, ok in runs if not ok and steady and ca > max(steady)]
+    return (max(steady), min(above)) if above else None
+
+
+def ca_max_chart(brackets: dict[str, dict[float, list[tuple[float, bool]]]]):
+    """Paper Fig. 4: per channel and a/ℓ, the (Ca, steady) runs (filled: steady, open: not) and the
+    Ca_max bracket they give (bar, midpoint joined across a/ℓ)."""
     from matplotlib.figure import Figure
 
-    points: dict[str, list[tuple[float, float, bool]]] = {"square": [], "circular": []}
-    for path in sorted(store.glob(f"*-nh-*-n642-h{wall_element_size:.3f}-L*.json")):  # uniform walls only
-        summary = json.loads(path.read_text())
-        case = summary.get("case", {})
-        if case.get("geometry") in points and case.get("size_ratio") in sizes:
-            nodes = np.load(path.with_suffix(".npy"))
-            if _CHANNELS[case["geometry"]]().wall_distance(nodes).min() < 0.0:
-                continue
-            points[case["geometry"]].append((case["size_ratio"], case["capillary_number"], summary["steady"]))
-    if not any(points.values()):
-        return None
     fig = Figure(figsize=(6.0, 4.0), layout="constrained")
     ax = fig.subplots()
-    for i, (geometry, pts) in enumerate(points.items()):
-        by_size: dict[float, tuple[list[float], list[float]]] = {}
-        for a, ca, steady in pts:
-            by_size.setdefault(a, ([], []))[0 if steady else 1].append(ca)
-        bracketed = sorted(a for a, (lo, hi) in by_size.items() if lo and hi)
-        mids = [0.5 * (max(by_size[a][0]) + min(c for c in by_size[a][1] if c > max(by_size[a][0])))
-                for a in bracketed]
-        ax.plot(bracketed, mids, "o-", color=f"C{i}", label=f"{geometry}: Ca_max (bracket midpoint)")
-        for a in bracketed:
-            lo = max(by_size[a][0])
-            hi = min(c for c in by_size[a][1] if c > lo)
-            ax.plot([a, a], [lo, hi], color=f"C{i}", linewidth=3, alpha=0.4)
-    ax.set(xlabel=r"$a/\ell$", ylabel=r"$Ca_{max}$", title="NH: largest Ca with a steady state (paper Fig. 4)")
+    names = {"square": "square (3D)", "circular": "tube of radius ℓ (axisymmetric)"}
+    for i, (geometry, by_size) in enumerate(brackets.items()):
+        colour, shift = f"C{i}", 0.006 * (2 * i - 1)  # side by side at each a/ℓ
+        sizes, mids = [], []
+        for a, runs in sorted(by_size.items()):
+            for ca, ok in runs:
+                ax.plot(a + shift, ca, "o", color=colour, markersize=3.5, markerfacecolor=colour if ok else "none")
+            bracket = ca_max_bracket(runs)
+            if bracket is not None:
+                ax.plot([a + shift] * 2, bracket, color=colour, linewidth=4, alpha=0.5)
+                sizes.append(a + shift)
+                mids.append(0.5 * sum(bracket))
+        ax.plot(sizes, mids, "-", color=colour, label=f"{names.get(geometry, geometry)}: Ca_max bracket")
+    ax.set(xlabel=r"$a/\ell$", ylabel=r"$Ca$", title="NH: largest Ca with a steady state (paper Fig. 4)")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize="small")
+    ax.legend(fontsize="small", title="filled: steady, open: no steady state", title_fontsize="small")
     return fig

@@ -1,5 +1,6 @@
 """Paper-reproduction machinery: the run store resumes, Ca_max bracketing brackets, profiles compare."""
 
+import json
 from types import SimpleNamespace
 
 import numpy as np
@@ -110,3 +111,36 @@ def test_a_failed_run_is_stored_as_not_steady_with_its_reason(tmp_path, monkeypa
     o = RunStore(tmp_path).get(case)
     assert not o.steady and o.summary["failed"] and "crossed the channel wall" in o.summary["reason"]
     assert RunStore(tmp_path).get(case).summary["reason"] == o.summary["reason"]  # kept, not rerun
+
+
+def test_ca_max_brackets_the_square_in_3d_and_the_tube_axisymmetrically(monkeypatch):
+    monkeypatch.setattr(RunStore, "get", lambda self, case, start=None: _fake_outcome(
+        case, 0.1234 if case.geometry == "square" else 0.1111))
+    rows = list(reproduction.ca_max(size_ratios=(1.0, 1.2), precision=0.05))
+    by_name = {r["quantity"]: r for r in rows}
+    for a, nodes in ((1.0, 642), (1.2, 2562)):
+        square, tube = by_name[f"Ca_max square at a/ℓ={a}, bracket midpoint"], by_name[f"Ca_max circular at a/ℓ={a}, bracket midpoint"]
+        assert square["measured"] == pytest.approx(0.1234, rel=0.03) and f"{nodes} nodes, wall 0.1ℓ" in square["note"]
+        assert tube["measured"] == pytest.approx(0.1111, rel=0.03) and "65 meridian nodes" in tube["note"]
+        assert by_name[f"square minus circular Ca_max at a/ℓ={a}"]["measured"] == pytest.approx(0.0123, abs=0.006)
+
+
+def test_the_ca_max_chart_is_drawn_from_the_stored_runs_of_each_bracket(tmp_path):
+    from capsulekit.output.figures import save_figure
+
+    runs = {"square": [(0.07, True), (0.105, False), (0.0744, True), (0.0788, False)],
+            "circular": [(0.0667, True), (0.0683, False), (0.02, True)]}
+    for geometry, cases in runs.items():
+        template = reproduction.ca_max_case(1.1, geometry)
+        for ca, steady in cases:
+            key = Case(**{**template.__dict__, "capillary_number": ca}).key
+            (tmp_path / f"{key}.json").write_text(
+                json.dumps({"case": {"capillary_number": ca}, "steady": steady}))
+    (tmp_path / "square-nh-a1.1000-ca0.09000-n2562-h0.100-L3.json").write_text("{}")  # another resolution
+    found = {g: reproduction.stored_ca_max_runs(tmp_path, reproduction.ca_max_case(1.1, g)) for g in runs}
+    assert found["square"] == sorted(runs["square"]) and found["circular"] == sorted(runs["circular"])
+    assert reproduction.ca_max_bracket(found["square"]) == (0.0744, 0.0788)
+    assert reproduction.ca_max_bracket(found["circular"]) == (0.0667, 0.0683)
+    assert reproduction.ca_max_bracket([(0.05, True)]) is None
+    path = save_figure(reproduction.ca_max_chart({g: {1.1: r} for g, r in found.items()}), tmp_path / "fig4.png")
+    assert path.stat().st_size > 10_000
