@@ -113,6 +113,32 @@ class Outcome:
         return bool(self.summary["steady"])
 
 
+class LengthTrace:
+    """Progress callback keeping the last accepted shape of a run and its axial extent against time
+    (every ``interval`` [ℓ/V]): what a failed run leaves for its diagnosis (is it elongating?)."""
+
+    def __init__(self, interval: float = 1.0):
+        self.interval, self.time = interval, float("nan")
+        self.points: np.ndarray | None = None
+        self.history: list[tuple[float, float]] = []
+
+    def __call__(self, t: float, shape: SurfaceMesh | Meridian) -> None:
+        points = shape.nodes.copy() if isinstance(shape, Meridian) else shape.points.copy()
+        z = points[:, 0] if isinstance(shape, Meridian) else points[:, 2]
+        self.time, self.points = float(t), points
+        if not self.history or t >= self.history[-1][0] + self.interval:
+            self.history.append((self.time, float(z.max() - z.min())))
+
+
+
+def length_growth(history: list) -> str:
+    """A :class:`LengthTrace` history in words: "nodal z extent 2.910ℓ at t=0.0 → 3.420ℓ at t=19.0"."""
+    if not history:
+        return "no step accepted"
+    (t0, l0), (t1, l1) = history[0], history[-1]
+    return f"nodal z extent {l0:.3f}ℓ at t={t0:.1f} → {l1:.3f}ℓ at t={t1:.1f}"
+
+
 class RunStore:
     """Finished cases in a folder, one ``KEY.json`` (summary) and ``KEY.npy`` (node positions) each,
     written atomically; None as folder keeps nothing (every case is run)."""
@@ -137,16 +163,17 @@ class RunStore:
         log.info("running %s%s", case.key, "" if start is None else f" from {start.case.key}")
         if start is not None and (start.case.solver, start.case.nodes) != (case.solver, case.nodes):
             raise ParameterError("a continuation starts from a run of the same solver and nodes")
-        sim, t0 = case.simulation(), time.perf_counter()
+        sim, t0, trace = case.simulation(), time.perf_counter(), LengthTrace()
         try:
-            result = sim.run(start=None if start is None else  # a meridian's nodes, or the surface
+            result = sim.run(trace, start=None if start is None else  # a meridian's nodes, or the surface
                              start.points if case.solver == "axisymmetric" else start.mesh)
             summary, points = result.summary(), result.run.points
         except ConvergenceError as err:  # no steady state that this resolution can carry: say so, keep going
             log.warning("%s failed: %s", case.key, err)
             summary = {**sim.description(), "steady": False, "failed": True, "reason": f"run failed: {err}",
-                       "time": float("nan"), "wall_time_s": time.perf_counter() - t0}
-            points = start.points if start is not None else self._initial_points(case, sim)
+                       "time": trace.time, "length_history": trace.history, "wall_time_s": time.perf_counter() - t0}
+            points = trace.points if trace.points is not None else \
+                start.points if start is not None else self._initial_points(case, sim)
         summary = {**summary, "case": asdict(case), "start": None if start is None else start.case.key}
         outcome = Outcome(case, summary, case.shape(points), points)
         if self.folder is not None:
@@ -210,8 +237,10 @@ def fig3_high_ca(nodes: int = 642, store: Path | str | None = None) -> Iterator[
     runs = RunStore(store)
     for law in ("sk", "nh"):
         o = runs.get(Case(law, 1.1, 0.1, nodes=nodes))
+        history = o.summary.get("length_history")
+        growth = f"; {length_growth(history)}" if history else ""
         yield _row("fig3-high-ca", f"{law.upper()} steady (1 = yes) at a/ℓ=1.1, Ca=0.1", float(o.steady),
-                   1.0 if law == "sk" else 0.0, f"{_note(o)}; {o.summary['reason']}")
+                   1.0 if law == "sk" else 0.0, f"{_note(o)}; {o.summary['reason']}{growth}")
 
 
 def bracket_ca_max(size_ratio: float, geometry: str, *, nodes: int = 642, guess: float = 0.1,

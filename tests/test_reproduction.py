@@ -144,3 +144,18 @@ def test_the_ca_max_chart_is_drawn_from_the_stored_runs_of_each_bracket(tmp_path
     assert reproduction.ca_max_bracket([(0.05, True)]) is None
     path = save_figure(reproduction.ca_max_chart({g: {1.1: r} for g, r in found.items()}), tmp_path / "fig4.png")
     assert path.stat().st_size > 10_000
+
+
+def test_a_failed_run_keeps_its_last_shape_and_length_history(tmp_path, monkeypatch):
+    def elongate_then_fail(self, progress=None, **kwargs):
+        mesh = ck.icosphere(2, 0.8)
+        for t in np.arange(0.0, 4.01, 0.25):
+            progress(t, mesh.with_points(mesh.points * [1, 1, 1 + 0.1 * t]))
+        raise ck.ConvergenceError("the capsule crossed the channel wall")
+
+    monkeypatch.setattr(ck.Simulation, "run", elongate_then_fail)
+    o = RunStore(tmp_path).get(Case("nh", 0.8, 0.3, "circular", 162))
+    assert o.summary["time"] == 4.0 and np.ptp(o.points[:, 2]) == pytest.approx(1.6 * 1.4)
+    assert [t for t, _ in o.summary["length_history"]] == [0.0, 1.0, 2.0, 3.0, 4.0]
+    assert reproduction.length_growth(o.summary["length_history"]) == \
+        "nodal z extent 1.600ℓ at t=0.0 → 2.240ℓ at t=4.0"
