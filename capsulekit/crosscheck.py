@@ -21,11 +21,20 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import numpy as np
+from scipy.optimize import brentq
 
 from capsulekit.axisym.capsule_layer import capsule_self_weights
+from capsulekit.axisym.flow import AxisymmetricFlow
 from capsulekit.axisym.meridian import Meridian, MeridianBasis, sphere_nodes, uniform_theta
 from capsulekit.axisym.rigid import rigid_sphere_velocity
+from capsulekit.axisym.surface import on_icosphere
 from capsulekit.axisym.wall import TubeWall
+from capsulekit.bem.wall import wall_solver
+from capsulekit.fem.kinematics import reference_configuration
+from capsulekit.flow import CapsuleFlow, centroid_velocity
+from capsulekit.geometry.channels import CircularChannel
+from capsulekit.geometry.shapes import icosphere_nodes
+from capsulekit.laws.registry import get_law
 from capsulekit.reproduction import (
     CA_MAX_GUESS,
     TUBE_CA_MAX_NODES,
@@ -72,6 +81,80 @@ def solver_crosscheck(nodes: int = 2562, wall_element_size: float = 0.1, meridia
                                f"3D {_describe(three_d)}, wall {wall_element_size:g}ℓ; axisymmetric (relaxed) "
                                f"{coarse}, {_describe(axi[-1])}; carried compression {value[-1]:.4f}; "
                                f"3D − relaxed {value[0] - value[-2]:+.4f}")
+
+
+FIXED_SHAPE_CASES: tuple[tuple[str, float, float], ...] = (("nh", 1.1, 0.01), ("nh", 1.1, 0.03), ("nh", 1.1, 0.05),
+                                                          ("sk", 1.1, 0.01), ("sk", 1.1, 0.05), ("nh", 1.0, 0.02))
+"""(law, a/ℓ, Ca) of the fixed-shape check: the thin films, where the 3D and axisymmetric runs differ most."""
+
+
+def fixed_shape_velocities(law: str, size_ratio: float, capillary_number: float, meridian: Meridian, *,
+                           level: int = 4, wall_element_size: float = 0.1,
+                           wall_half_length: float = 2.5) -> tuple[float, float]:
+    """v_o/V of one axisymmetric shape under its own load by each solver's fluid operator, (3D, axisymmetric).
+
+    No dynamics: the axisymmetric tension-field load of ``meridian`` (a steady state, say) is put on the
+    ``level`` icosphere (:func:`capsulekit.axisym.surface.on_icosphere`) in a 3D tube meshed uniformly at
+    ``wall_element_size`` over ±``wall_half_length``; both velocities are volume-corrected as in the runs,
+    and v_o = (1/V) ∮ z (u·n) dS is each solver's own quadrature of it. The difference is the fluid
+    solvers' alone (membrane mechanics and time stepping take no part).
+    """
+    reference = Meridian(meridian.basis, sphere_nodes(meridian.basis.theta, size_ratio))
+    axi = AxisymmetricFlow(law=get_law(law), reference=reference, capillary_number=capillary_number, wall=TubeWall())
+    q = axi.load(meridian.nodes)
+    u = axi.lab_velocity(meridian.nodes)
+    u = u + axi.volume_flux_correction(meridian, u) * meridian.normals
+    mesh, q3 = on_icosphere(meridian, level, q)
+    channel = CircularChannel()
+    boundary = channel.boundary_mesh(element_size=wall_element_size, half_length=wall_half_length,
+                                     refined_half_length=wall_half_length)
+    flow = CapsuleFlow(law=get_law(law), reference=reference_configuration(mesh), triangles=mesh.triangles,
+                       undisturbed=channel, capillary_number=capillary_number, wall=wall_solver(boundary))
+    u3 = channel.undisturbed_velocity(mesh.points) + flow.disturbance(mesh.points, q3)
+    u3 = u3 + flow.volume_flux_correction(mesh, u3) * mesh.vertex_normals
+    return float(centroid_velocity(mesh, u3)[2]), meridian.centroid_velocity(u)
+
+
+def observed_order(h: tuple[float, float, float], v: tuple[float, float, float]) -> float:
+    """p with v(h) = v₀ + C hᵖ through three (h, v) (h decreasing), solved by bisection on p ∈ [0.25, 8]."""
+    ratio = (v[0] - v[1]) / (v[1] - v[2])
+    f = lambda p: (h[0] ** p - h[1] ** p) / (h[1] ** p - h[2] ** p) - ratio
+    return float(brentq(f, 0.25, 8.0))
+
+
+def richardson(h: tuple[float, float], v: tuple[float, float], order: float) -> float:
+    """v₀ from v(h) = v₀ + C hᵖ at two sizes."""
+    return v[1] + (v[1] - v[0]) * h[1] ** order / (h[0] ** order - h[1] ** order)
+
+
+def fixed_shape_crosscheck(wall_sizes: tuple[float, float, float] = (0.12, 0.1, 0.08), level: int = 4,
+                           wall_half_length: float = 2.5, meridian_nodes: int = 65,
+                           store: Path | str | None = None) -> Iterator[Row]:
+    """Rows: the 3D operator's v_o/V at the axisymmetric steady shapes of :data:`FIXED_SHAPE_CASES` on
+    three tube walls (:func:`fixed_shape_velocities`), against the axisymmetric operator's (reference);
+    the order observed from the three walls and the Richardson extrapolation h → 0 of the two finest."""
+    runs = RunStore(store)
+    for law, a, ca in FIXED_SHAPE_CASES:
+        o = runs.get(Case(law, a, ca, "circular", meridian_nodes, solver="axisymmetric"))
+        meridian = Meridian(MeridianBasis(uniform_theta(meridian_nodes)), np.asarray(o.points))
+        tag = f"{law.upper()} a/ℓ={a} Ca={ca}"
+        values: list[float] = []
+        reference = 0.0
+        for h in wall_sizes:
+            v3, reference = fixed_shape_velocities(law, a, ca, meridian, level=level, wall_element_size=h,
+                                                   wall_half_length=wall_half_length)
+            values.append(v3)
+            yield _row("fixed-shape", f"3D operator v_o/V, {tag}, wall {h:g}ℓ", v3, reference,
+                       f"{icosphere_nodes(level)} capsule nodes, L_t = {wall_half_length:g}ℓ; "
+                       f"reference: axisymmetric operator, {meridian_nodes} nodes")
+        coarse, middle, fine = values
+        p = observed_order(wall_sizes, (coarse, middle, fine))
+        pair = (wall_sizes[1], wall_sizes[2])
+        yield _row("fixed-shape", f"observed order in the wall element size, {tag}", p, 2.0, "from the three walls")
+        yield _row("fixed-shape", f"3D v_o/V extrapolated to h → 0 (order 2), {tag}",
+                   richardson(pair, (middle, fine), 2.0), reference,
+                   f"from walls {pair[0]:g}ℓ and {pair[1]:g}ℓ; with the observed order {p:.2f}: "
+                   f"{richardson(pair, (middle, fine), p):.5f}")
 
 
 def tube_ca_max(size_ratios: tuple[float, ...] = (0.9, 1.0, 1.1, 1.2), nodes: int = TUBE_CA_MAX_NODES,

@@ -52,3 +52,46 @@ def test_uniform_3d_wall_induces_the_axisymmetric_tube_velocity(a):
     # (0.1 ℓ over L_t = 3 ℓ with 2562 nodes: 1.7 %, 1.2 %); graded (1.2 per element up to ℓ) 17 %, 13 %
     assert np.abs(uniform - reference).max() < 0.08 * scale
     assert np.abs(graded - reference).max() > 2 * np.abs(uniform - reference).max()
+
+
+def test_order_and_richardson_recover_a_power_law():
+    from capsulekit.crosscheck import observed_order, richardson
+
+    h = (0.12, 0.1, 0.08)
+    v = tuple(1.5 - 3.0 * x**2.5 for x in h)
+    assert observed_order(h, v) == pytest.approx(2.5, rel=1e-8)
+    assert richardson(h[1:], v[1:], 2.5) == pytest.approx(1.5, rel=1e-12)
+
+
+def test_an_axisymmetric_shape_on_the_icosphere_keeps_its_volume_and_load():
+    from capsulekit.axisym.surface import on_icosphere
+
+    b = MeridianBasis(uniform_theta(33))
+    m = Meridian(b, sphere_nodes(b.theta, 1.0) * [1.3, 0.8])  # a prolate spheroid, a 1.3, b 0.8
+    load = np.stack([np.cos(b.theta), np.sin(b.theta)], axis=1)  # radial unit load of the sphere
+    mesh, q = on_icosphere(m, 4, load)
+    p = mesh.points
+    assert np.allclose((p[:, 0] ** 2 + p[:, 1] ** 2) / 0.8**2 + p[:, 2] ** 2 / 1.3**2, 1.0, atol=1e-3)
+    sphere = ck.icosphere(4)
+    # the spheroid is the icosphere's affine image: the volumes match but for the spline's O(h⁴) error
+    assert mesh.volume == pytest.approx(sphere.volume * 1.3 * 0.8**2, rel=1e-5)
+    sphere = sphere.points
+    assert np.allclose(q, sphere, atol=1e-3)  # the load follows the material point, not the shape
+
+
+def test_the_3d_operator_converges_to_the_axisymmetric_one_at_a_fixed_shape_in_the_film(tmp_path, monkeypatch):
+    """NH a/ℓ = 1.0, Ca = 0.02 (steady, 33 meridian nodes) on 642 nodes: the 3D wall's error in v_o/V
+    falls as h² (0.2ℓ → 0.15ℓ: −2.35 % → −1.29 %, ratio 0.55 against 0.5625), and the Richardson value
+    is within 7e-4 of the axisymmetric operator (0.12ℓ/0.15ℓ: 2e-5; docs/validation.md, fixed-shape)."""
+    from capsulekit.crosscheck import fixed_shape_velocities, richardson
+    from capsulekit.reproduction import Case, RunStore
+
+    monkeypatch.setenv("CAPSULEKIT_CACHE", str(tmp_path))
+    o = RunStore(None).get(Case("nh", 1.0, 0.02, "circular", 33, solver="axisymmetric"))
+    m = Meridian(MeridianBasis(uniform_theta(33)), o.points)
+    (coarse, reference), (fine, _) = (fixed_shape_velocities("nh", 1.0, 0.02, m, level=3, wall_element_size=h)
+                                      for h in (0.2, 0.15))
+    assert reference == pytest.approx(o.summary["vo_over_V"], rel=2e-3)  # the steady state translates
+    ratio = (fine - reference) / (coarse - reference)
+    assert 0.45 < ratio < 0.65
+    assert richardson((0.2, 0.15), (coarse, fine), 2.0) == pytest.approx(reference, rel=2e-3)

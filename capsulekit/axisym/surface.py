@@ -20,6 +20,7 @@ from capsulekit.axisym.membrane import membrane_state
 from capsulekit.axisym.meridian import Meridian
 from capsulekit.axisym.observables import profile_observables
 from capsulekit.geometry.mesh import SurfaceMesh
+from capsulekit.geometry.shapes import icosphere
 from capsulekit.output.snapshot import Snapshot
 
 AZIMUTHS = 48
@@ -66,6 +67,26 @@ def revolved_vectors(qz_qr: Array, azimuths: int = AZIMUTHS) -> Array:
     qz, qr = qz_qr[1:-1, 0, None], qz_qr[1:-1, 1, None]
     ring = np.stack([qr * np.cos(phi), qr * np.sin(phi), qz * np.ones_like(phi)], axis=-1).reshape(-1, 3)
     return np.vstack([[0.0, 0.0, qz_qr[0, 0]], ring, [0.0, 0.0, qz_qr[-1, 0]]])
+
+
+def on_icosphere(meridian: Meridian, level: int, load: Array) -> tuple[SurfaceMesh, Array]:
+    """The axisymmetric shape and load on the 3D solver's mesh, for operator-level comparisons.
+
+    The icosphere vertex of polar angle θ (from +z) and azimuth φ is the material point θ of the meridian
+    (its parameter is the polar angle of the stress-free sphere) and goes to (r(θ) cos φ, r(θ) sin φ, z(θ));
+    the nodal load (q_z, q_r) ``(n, 2)`` is interpolated by the meridian's splines (q_z even, q_r odd in
+    θ, as the coordinates) and made Cartesian. Returns the mesh and its nodal load ``(N, 3)``.
+    """
+    sphere = icosphere(level)
+    p = sphere.points
+    theta = np.arccos(np.clip(p[:, 2], -1.0, 1.0))
+    phi = np.arctan2(p[:, 1], p[:, 0])
+    x = meridian.evaluate(theta)
+    b = meridian.basis
+    qz, qr = b.even(theta) @ load[:, 0], b.odd(theta) @ load[:, 1]
+    c, s = np.cos(phi), np.sin(phi)
+    mesh = sphere.with_points(np.stack([x[:, 1] * c, x[:, 1] * s, x[:, 0]], axis=1))
+    return mesh, np.stack([qr * c, qr * s, qz], axis=1)
 
 
 def axisymmetric_snapshot(flow: AxisymmetricFlow, time: float, meridian: Meridian, *, size_ratio: float,
