@@ -83,6 +83,36 @@ def solver_crosscheck(nodes: int = 2562, wall_element_size: float = 0.1, meridia
                                f"3D − relaxed {value[0] - value[-2]:+.4f}")
 
 
+def extrapolated_crosscheck(nodes: int = 2562, wall_sizes: tuple[float, float] = (0.1, 0.08),
+                            wall_half_length: float = 2.5, meridian_nodes: int = 65,
+                            laws: tuple[str, ...] = ("nh", "sk"), size_ratios: tuple[float, ...] = (1.0, 1.1),
+                            store: Path | str | None = None) -> Iterator[Row]:
+    """The thin-film cases of :func:`solver_crosscheck` with the 3D wall refined: rows of L, L_p and v_o/V
+    Richardson-extrapolated to a zero wall element size (order 2, the fixed-shape check's,
+    :func:`fixed_shape_crosscheck`) from two uniform walls, against the axisymmetric (relaxed) run.
+
+    Each 3D run continues from the stored default-wall steady state of the same case (0.1ℓ over
+    L_t = 3ℓ, run by :func:`solver_crosscheck` if absent): the same capsule, settled on the new wall.
+    """
+    runs = RunStore(store)
+    for law in laws:
+        for a in size_ratios:
+            for ca in CROSSCHECK_CA[a]:
+                base = runs.get(Case(law, a, ca, "circular", nodes))
+                levels = [runs.get(Case(law, a, ca, "circular", nodes, h, wall_half_length=wall_half_length),
+                                   start=base if base.steady else None) for h in wall_sizes]
+                axi = runs.get(Case(law, a, ca, "circular", meridian_nodes, solver="axisymmetric"))
+                for key in ("L", "Lp", "vo_over_V"):
+                    coarse, fine = (o.summary.get(key, math.nan) for o in levels)
+                    value = richardson(wall_sizes, (coarse, fine), 2.0)
+                    yield _row("axisym-crosscheck-extrapolated", f"{key} {law.upper()} a/ℓ={a} Ca={ca}: 3D (h → 0) "
+                               "vs axisymmetric", value, axi.summary[key],
+                               f"3D walls {wall_sizes[0]:g}ℓ / {wall_sizes[1]:g}ℓ over L_t = {wall_half_length:g}ℓ: "
+                               f"{coarse:.4f} / {fine:.4f} ({_describe(levels[0])}; {_describe(levels[1])}); "
+                               f"axisymmetric (relaxed) {_describe(axi)}; 3D − axisymmetric "
+                               f"{value - axi.summary[key]:+.4f}")
+
+
 FIXED_SHAPE_CASES: tuple[tuple[str, float, float], ...] = (("nh", 1.1, 0.01), ("nh", 1.1, 0.03), ("nh", 1.1, 0.05),
                                                           ("sk", 1.1, 0.01), ("sk", 1.1, 0.05), ("nh", 1.0, 0.02))
 """(law, a/ℓ, Ca) of the fixed-shape check: the thin films, where the 3D and axisymmetric runs differ most."""
@@ -116,10 +146,11 @@ def fixed_shape_velocities(law: str, size_ratio: float, capillary_number: float,
 
 
 def observed_order(h: tuple[float, float, float], v: tuple[float, float, float]) -> float:
-    """p with v(h) = v₀ + C hᵖ through three (h, v) (h decreasing), solved by bisection on p ∈ [0.25, 8]."""
+    """p with v(h) = v₀ + C hᵖ through three (h, v) (h decreasing), by bisection on p ∈ [0.25, 8]; NaN when
+    no such p exists (the three are not in the asymptotic range of one power)."""
     ratio = (v[0] - v[1]) / (v[1] - v[2])
     f = lambda p: (h[0] ** p - h[1] ** p) / (h[1] ** p - h[2] ** p) - ratio
-    return float(brentq(f, 0.25, 8.0))
+    return float(brentq(f, 0.25, 8.0)) if f(0.25) * f(8.0) < 0 else math.nan
 
 
 def richardson(h: tuple[float, float], v: tuple[float, float], order: float) -> float:
@@ -150,7 +181,11 @@ def fixed_shape_crosscheck(wall_sizes: tuple[float, float, float] = (0.12, 0.1, 
         coarse, middle, fine = values
         p = observed_order(wall_sizes, (coarse, middle, fine))
         pair = (wall_sizes[1], wall_sizes[2])
-        yield _row("fixed-shape", f"observed order in the wall element size, {tag}", p, 2.0, "from the three walls")
+        local = [math.log((a - reference) / (b - reference)) / math.log(h0 / h1)
+                 for a, b, h0, h1 in zip(values, values[1:], wall_sizes, wall_sizes[1:], strict=False)]
+        yield _row("fixed-shape", f"observed order in the wall element size, {tag}", p, 2.0,
+                   "from the three walls alone (NaN: not one power law); local orders of the error against the "
+                   "reference: " + ", ".join(f"{x:.2f}" for x in local))
         yield _row("fixed-shape", f"3D v_o/V extrapolated to h → 0 (order 2), {tag}",
                    richardson(pair, (middle, fine), 2.0), reference,
                    f"from walls {pair[0]:g}ℓ and {pair[1]:g}ℓ; with the observed order {p:.2f}: "

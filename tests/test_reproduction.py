@@ -61,7 +61,9 @@ def test_every_reproduction_case_is_registered():
                        ("ca-max", reproduction.ca_max), ("fig9-pairs", reproduction.fig9_pairs),
                        ("apparent-radius", reproduction.apparent_radius),
                        ("axisym-crosscheck", crosscheck.solver_crosscheck), ("tube-ca-max", crosscheck.tube_ca_max),
-                       ("axisym-limits", crosscheck.axisymmetric_limits)):
+                       ("axisym-limits", crosscheck.axisymmetric_limits),
+                       ("fixed-shape-crosscheck", crosscheck.fixed_shape_crosscheck),
+                       ("axisym-crosscheck-extrapolated", crosscheck.extrapolated_crosscheck)):
         assert CASES[name] is func
 
 
@@ -159,3 +161,21 @@ def test_a_failed_run_keeps_its_last_shape_and_length_history(tmp_path, monkeypa
     assert [t for t, _ in o.summary["length_history"]] == [0.0, 1.0, 2.0, 3.0, 4.0]
     assert reproduction.length_growth(o.summary["length_history"]) == \
         "nodal z extent 1.600ℓ at t=0.0 → 2.240ℓ at t=4.0"
+
+
+def test_the_extrapolated_crosscheck_continues_each_case_on_two_walls_and_extrapolates_in_h2(monkeypatch):
+    starts = {}
+
+    def get(self, case, start=None):
+        starts[case.key] = start
+        h = case.wall_element_size if case.solver == "3d" and case.wall_half_length == 2.5 else 0.0
+        value = 1.1 - 2.0 * h**2  # the 3D error of the fake is quadratic in the wall element size
+        return Outcome(case, {"steady": True, "time": 1.0, "wall_time_s": 0.0, "L": 2 * value, "Lp": 0.0,
+                              "vo_over_V": value}, ck.icosphere(1))
+
+    monkeypatch.setattr(RunStore, "get", get)
+    rows = list(crosscheck.extrapolated_crosscheck(laws=("nh",), size_ratios=(1.1,)))
+    assert len(rows) == 9
+    assert all(r["measured"] == pytest.approx(r["reference"], abs=1e-12) for r in rows)
+    fine = Case("nh", 1.1, 0.03, "circular", 2562, 0.08, wall_half_length=2.5)
+    assert starts[fine.key].case == Case("nh", 1.1, 0.03, "circular", 2562)  # continued from the default wall

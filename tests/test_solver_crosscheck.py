@@ -95,3 +95,9 @@ def test_the_3d_operator_converges_to_the_axisymmetric_one_at_a_fixed_shape_in_t
     ratio = (fine - reference) / (coarse - reference)
     assert 0.45 < ratio < 0.65
     assert richardson((0.2, 0.15), (coarse, fine), 2.0) == pytest.approx(reference, rel=2e-3)
+
+
+def test_no_order_is_claimed_for_increments_that_no_power_law_fits():
+    from capsulekit.crosscheck import observed_order
+
+    assert np.isnan(observed_order((0.12, 0.1, 0.08), (1.0768, 1.08108, 1.08617)))  # measured, a/ℓ 1.1
