@@ -44,6 +44,7 @@ from capsulekit.reproduction import (
     RunStore,
     _row,
     bracket_ca_max,
+    bracket_runs,
 )
 
 CROSSCHECK_CA: dict[float, tuple[float, ...]] = {0.9: (0.02, 0.05, 0.1), 1.0: (0.02, 0.04, 0.07),
@@ -199,10 +200,10 @@ def tube_ca_max(size_ratios: tuple[float, ...] = (0.9, 1.0, 1.1, 1.2), nodes: in
     for a in size_ratios:
         lo, hi, outcomes = bracket_ca_max(a, "circular", nodes=nodes, guess=CA_MAX_GUESS.get(a, 0.1),
                                           precision=precision, solver="axisymmetric", store=store)
-        runs = ", ".join(f"{o.case.capillary_number:g}{'s' if o.steady else 'x'}" for o in outcomes)
+        runs = bracket_runs(outcomes)
         seconds = sum(o.summary["wall_time_s"] for o in outcomes)
         yield _row("tube-ca-max", f"Ca_max tube at a/ℓ={a}, bracket midpoint", 0.5 * (lo + hi), None,
-                   f"[{lo:.4g}, {hi:.4g}] from runs {runs} (s steady, x not), {nodes} meridian nodes, "
+                   f"[{lo:.4g}, {hi:.4g}] from runs {runs} {nodes} meridian nodes, "
                    f"{seconds:.0f} s of runs")
 
 

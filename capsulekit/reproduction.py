@@ -12,8 +12,10 @@ What the paper says and what is measured:
   Ca = 0.05 NH has a parachute (L_p/ℓ > 0.05) while SK is still a slug, and the xy section fills
   the corners (:func:`~capsulekit.observables.corner_filling` > 1);
 - ``fig3-high-ca``: a/ℓ = 1.1, Ca = 0.1: SK reaches a steady state, NH elongates continuously;
-- ``ca-max``: the largest Ca with an NH steady state, bracketed by bisection for a/ℓ = 0.9–1.2 in
-  the square channel and in a tube of radius ℓ (paper Fig. 4: the square's is the larger);
+- ``ca-max``: the largest Ca with an NH steady state (paper Fig. 4's caption: "for which a steady
+  profile is obtained"), bracketed by bisection for a/ℓ = 0.9–1.2 in the square channel (3D) and in a
+  tube of radius ℓ (axisymmetric solver); the square's is the larger. Each run's verdict letter
+  (:data:`VERDICTS`) says why a run above Ca_max is not steady: elongation, time limit, or failure;
 - ``fig9-pairs``: NH (0.08, 0.90) ≈ SK (0.17, 0.90) and NH (0.03, 1.10) ≈ SK (0.05, 1.09);
 - ``apparent-radius``: a_app/a − 1 ≈ 17 % for small capsules, < 10 % for the largest.
 """
@@ -243,6 +245,28 @@ def fig3_high_ca(nodes: int = 642, store: Path | str | None = None) -> Iterator[
                    1.0 if law == "sk" else 0.0, f"{_note(o)}; {o.summary['reason']}{growth}")
 
 
+VERDICTS = {"s": "steady", "e": "continuous elongation", "g": "still growing at the time limit",
+            "u": "still changing at the time limit, not growing", "f": "run failed (wall crossed, fold)"}
+"""The letters :func:`verdict` gives a run, as the Ca_max rows list them."""
+
+
+def verdict(o: Outcome) -> str:
+    """One letter of :data:`VERDICTS` for a run, from its steady flag and stop reason."""
+    if o.steady:
+        return "s"
+    reason = o.summary.get("reason", "")
+    if reason.startswith("run failed"):
+        return "f"
+    if "continuous elongation" in reason:
+        return "e"
+    return "g" if "still growing" in reason else "u"
+
+
+def bracket_runs(outcomes: list[Outcome]) -> str:
+    """The runs of a bracket as "0.07s, 0.105f, ..." (:data:`VERDICTS`)."""
+    return ", ".join(f"{o.case.capillary_number:g}{verdict(o)}" for o in outcomes)
+
+
 def bracket_ca_max(size_ratio: float, geometry: str, *, nodes: int = 642, guess: float = 0.1,
                    precision: float = 0.1, wall_element_size: float = MESH_DEFAULTS["element_size"],
                    solver: str = "3d", store: Path | str | None = None) -> tuple[float, float, list[Outcome]]:
@@ -306,12 +330,12 @@ def ca_max(size_ratios: tuple[float, ...] = (0.9, 1.0, 1.1, 1.2), precision: flo
             lo, hi, outcomes = bracket_ca_max(a, geometry, nodes=template.nodes, guess=CA_MAX_GUESS.get(a, 0.1),
                                               precision=precision, solver=template.solver, store=store)
             brackets[geometry] = (lo, hi)
-            runs = ", ".join(f"{o.case.capillary_number:g}{'s' if o.steady else 'x'}" for o in outcomes)
+            runs = bracket_runs(outcomes)
             resolution = f"{template.nodes} meridian nodes (axisymmetric)" if template.solver == "axisymmetric" \
                 else f"{template.nodes} nodes, wall {template.wall_element_size:g}ℓ over L_t = {template.wall_half_length:g}ℓ"
             seconds = sum(o.summary["wall_time_s"] for o in outcomes)
             yield _row("ca-max", f"Ca_max {geometry} at a/ℓ={a}, bracket midpoint", 0.5 * (lo + hi), None,
-                       f"[{lo:.4g}, {hi:.4g}] from runs {runs} (s steady, x not), {resolution}, {seconds:.0f} s")
+                       f"[{lo:.4g}, {hi:.4g}] from runs {runs}, {resolution}, {seconds:.0f} s")
         (slo, shi), (clo, chi) = brackets["square"], brackets["circular"]
         yield _row("ca-max", f"square minus circular Ca_max at a/ℓ={a}", 0.5 * (slo + shi - clo - chi), None,
                    "paper: > 0 (corners)" + ("; brackets overlap" if slo < chi and clo < shi else ""))

@@ -179,3 +179,15 @@ def test_the_extrapolated_crosscheck_continues_each_case_on_two_walls_and_extrap
     assert all(r["measured"] == pytest.approx(r["reference"], abs=1e-12) for r in rows)
     fine = Case("nh", 1.1, 0.03, "circular", 2562, 0.08, wall_half_length=2.5)
     assert starts[fine.key].case == Case("nh", 1.1, 0.03, "circular", 2562)  # continued from the default wall
+
+
+def test_each_run_of_a_bracket_says_why_it_is_not_steady():
+    def outcome(ca, steady, reason=""):
+        return Outcome(Case("nh", 1.0, ca), {"steady": steady, "reason": reason}, ck.icosphere(1))
+
+    runs = [outcome(0.1, True), outcome(0.2, False, "no steady state: continuous elongation (L = 3.3 grew)"),
+            outcome(0.15, False, "no steady state by t = 40 (length still growing: dL = 9e-2)"),
+            outcome(0.125, False, "no steady state by t = 40 (area still varying: dL = -2.5e-3)"),
+            outcome(0.3, False, "run failed: the capsule crossed the channel wall at t = 19.4")]
+    assert reproduction.bracket_runs(runs) == "0.1s, 0.2e, 0.15g, 0.125u, 0.3f"
+    assert set(reproduction.VERDICTS) == {"s", "e", "g", "u", "f"}
