@@ -28,12 +28,14 @@ import time
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
 from capsulekit.axisym.meridian import Meridian, MeridianBasis, uniform_theta
 from capsulekit.axisym.solver import AxisymmetricSolver, initial_meridian
 from capsulekit.axisym.surface import revolve
+from capsulekit.dynamics import StopCriteria
 from capsulekit.errors import ConvergenceError, ParameterError
 from capsulekit.geometry.channel_mesh import MESH_DEFAULTS
 from capsulekit.geometry.channels import CircularChannel, SquareChannel
@@ -48,6 +50,8 @@ log = logging.getLogger(__name__)
 
 Row = dict[str, object]
 
+_DEFAULT_SPEED_TOLERANCE = cast(float, StopCriteria().speed_tolerance)
+
 _CHANNELS: dict[str, type[SquareChannel | CircularChannel]] = {"square": SquareChannel,
                                                                   "circular": CircularChannel}
 
@@ -57,8 +61,10 @@ class Case:
     """One steady run: law ("nh" or "sk", SK with C = 1), channel ("square", "circular"), a/ℓ, Ca,
     capsule nodes, wall element size and half-length over ℓ, and the solver ("3d", or "axisymmetric"
     in the tube, where ``nodes`` are meridian nodes and the wall is the tube's own generating line;
-    ``relaxed``: its tension-field membrane, or False to carry the compression). Runs stored before
-    the uniform default wall (keys without ``-L``) had the graded wall of L_t = 6ℓ."""
+    ``relaxed``: its tension-field membrane, or False to carry the compression), and the largest node
+    speed [V] of a steady state (:class:`~capsulekit.dynamics.StopCriteria`; keys carry ``-v`` when it
+    is not the default 0.02). Runs stored before the uniform default wall (keys without ``-L``) had the
+    graded wall of L_t = 6ℓ."""
 
     law: str
     size_ratio: float
@@ -69,6 +75,7 @@ class Case:
     solver: str = "3d"
     wall_half_length: float = MESH_DEFAULTS["half_length"]
     relaxed: bool = True
+    speed_tolerance: float = _DEFAULT_SPEED_TOLERANCE
 
     def __post_init__(self) -> None:
         if self.solver not in ("3d", "axisymmetric"):
@@ -77,9 +84,10 @@ class Case:
     @property
     def key(self) -> str:
         case = f"{self.geometry}-{self.law}-a{self.size_ratio:.4f}-ca{self.capillary_number:.5f}-n{self.nodes}"
+        tight = "" if self.speed_tolerance == _DEFAULT_SPEED_TOLERANCE else f"-v{self.speed_tolerance:g}"
         if self.solver == "axisymmetric":
-            return f"{case}-axi-{'tf' if self.relaxed else 'carried'}"
-        return f"{case}-h{self.wall_element_size:.3f}-L{self.wall_half_length:g}"
+            return f"{case}-axi-{'tf' if self.relaxed else 'carried'}{tight}"
+        return f"{case}-h{self.wall_element_size:.3f}-L{self.wall_half_length:g}{tight}"
 
     def simulation(self) -> Simulation:
         axisymmetric = self.solver == "axisymmetric"
@@ -87,7 +95,8 @@ class Case:
                           capillary_number=self.capillary_number, nodes=self.nodes,
                           wall_element_size=None if axisymmetric else self.wall_element_size,
                           wall_half_length=None if axisymmetric else self.wall_half_length,
-                          solver=AxisymmetricSolver(wrinkling=self.relaxed) if axisymmetric else None)
+                          solver=AxisymmetricSolver(wrinkling=self.relaxed) if axisymmetric else None,
+                          criteria=StopCriteria(speed_tolerance=self.speed_tolerance))
 
     def shape(self, points: np.ndarray) -> SurfaceMesh:
         """The capsule surface from stored node positions (a meridian's are revolved)."""
