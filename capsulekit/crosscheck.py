@@ -62,7 +62,9 @@ def _describe(o: Outcome) -> str:
 def solver_crosscheck(nodes: int = 2562, wall_element_size: float = 0.1, meridian_nodes: tuple[int, ...] = (33, 65),
                       laws: tuple[str, ...] = ("nh", "sk"), size_ratios: tuple[float, ...] = (0.9, 1.0, 1.1),
                       store: Path | str | None = None) -> Iterator[Row]:
-    """Rows: L, L_p, v_o/V of the 3D run (measured) against the finest axisymmetric run of the relaxed
+    """3D against axisymmetric in the tube: NH and SK, a/ℓ = 0.9, 1.0, 1.1, three Ca each.
+
+    Rows: L, L_p, v_o/V of the 3D run (measured) against the finest axisymmetric run of the relaxed
     (tension-field) membrane (reference), with the coarser meridian's value, the carried-compression
     model's value, both run times and the steady verdicts in the note."""
     runs = RunStore(store)
@@ -89,8 +91,9 @@ def extrapolated_crosscheck(nodes: int = 2562, wall_sizes: tuple[float, float] =
                             wall_half_length: float = 2.5, meridian_nodes: int = 65, speed_tolerance: float = 2e-3,
                             laws: tuple[str, ...] = ("nh", "sk"), size_ratios: tuple[float, ...] = (1.1,),
                             store: Path | str | None = None) -> Iterator[Row]:
-    """The thin-film cases of :func:`solver_crosscheck` converged in space and time: rows of L, L_p and
-    v_o/V of the 3D runs Richardson-extrapolated to a zero wall element size (order 2, see
+    """The thin-film cross-check cases, 3D extrapolated to a zero wall element size, both settled to 2e-3 V.
+
+    Rows of L, L_p and v_o/V of the 3D runs Richardson-extrapolated to a zero wall element size (order 2, see
     :func:`fixed_shape_crosscheck`) from two uniform walls, against the axisymmetric (relaxed) run, both
     solvers settled to a largest node speed of ``speed_tolerance`` [V] (the default 0.02 V leaves the
     confined slugs still contracting: 0.7 % on L at a/ℓ = 1.1, docs/validation.md).
@@ -170,7 +173,9 @@ def richardson(h: tuple[float, float], v: tuple[float, float], order: float) -> 
 def fixed_shape_crosscheck(wall_sizes: tuple[float, float, float] = (0.12, 0.1, 0.08), level: int = 4,
                            wall_half_length: float = 2.5, meridian_nodes: int = 65,
                            store: Path | str | None = None) -> Iterator[Row]:
-    """Rows: the 3D operator's v_o/V at the axisymmetric steady shapes of :data:`FIXED_SHAPE_CASES` on
+    """The 3D fluid operator against the axisymmetric one at fixed shapes, in the thinnest films.
+
+    Rows: the 3D operator's v_o/V at the axisymmetric steady shapes of :data:`FIXED_SHAPE_CASES` on
     three tube walls (:func:`fixed_shape_velocities`), against the axisymmetric operator's (reference);
     the order observed from the three walls and the Richardson extrapolation h → 0 of the two finest."""
     runs = RunStore(store)
