@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterator
-from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -89,29 +88,26 @@ def solver_crosscheck(nodes: int = 2562, wall_element_size: float = 0.1, meridia
 
 def extrapolated_crosscheck(nodes: int = 2562, wall_sizes: tuple[float, float] = (0.1, 0.08),
                             wall_half_length: float = 2.5, meridian_nodes: int = 65, speed_tolerance: float = 2e-3,
-                            laws: tuple[str, ...] = ("nh", "sk"), size_ratios: tuple[float, ...] = (1.1,),
+                            laws: tuple[str, ...] = ("nh", "sk"), size_ratios: tuple[float, ...] = (1.0, 1.1),
                             store: Path | str | None = None) -> Iterator[Row]:
-    """The thin-film cross-check cases, 3D extrapolated to a zero wall element size, both settled to 2e-3 V.
+    """The thin-film cross-check cases, 3D extrapolated to a zero wall element size, axisym settled to 2e-3 V.
 
     Rows of L, L_p and v_o/V of the 3D runs Richardson-extrapolated to a zero wall element size (order 2, see
-    :func:`fixed_shape_crosscheck`) from two uniform walls, against the axisymmetric (relaxed) run, both
-    solvers settled to a largest node speed of ``speed_tolerance`` [V] (the default 0.02 V leaves the
-    confined slugs still contracting: 0.7 % on L at a/ℓ = 1.1, docs/validation.md).
-
-    Each 3D run continues, on its wall, from the stored default-wall steady state of the same case (0.1ℓ
-    over L_t = 3ℓ, run if absent), first to the default tolerance and then to ``speed_tolerance``.
+    :func:`fixed_shape_crosscheck`) from two uniform walls, against the axisymmetric (relaxed) run settled
+    to a largest node speed of ``speed_tolerance`` [V] (the default 0.02 V leaves the confined slugs still
+    contracting: 0.7 % on L at a/ℓ = 1.1, docs/validation.md). Each 3D run continues, on its wall, from
+    the stored default-wall steady state of the same case (0.1ℓ over L_t = 3ℓ, run if absent) to the
+    default tolerance, at which the continuations stop with node speeds of 0.005–0.009 V; settling one
+    further to 2e-3 V (NH a/ℓ 1.1, Ca 0.01) moved L by −0.09 % and v_o by −0.07 % in 14 ℓ/V, a cost
+    (16 min a run here) that the 3D side does not repay.
     """
     runs = RunStore(store)
     for law in laws:
         for a in size_ratios:
             for ca in CROSSCHECK_CA[a]:
                 base = runs.get(Case(law, a, ca, "circular", nodes))
-                levels = []
-                for h in wall_sizes:
-                    wall = Case(law, a, ca, "circular", nodes, h, wall_half_length=wall_half_length)
-                    settled = runs.get(wall, start=base if base.steady else None)
-                    levels.append(runs.get(replace(wall, speed_tolerance=speed_tolerance),
-                                           start=settled if settled.steady else None))
+                levels = [runs.get(Case(law, a, ca, "circular", nodes, h, wall_half_length=wall_half_length),
+                                   start=base if base.steady else None) for h in wall_sizes]
                 axi = runs.get(Case(law, a, ca, "circular", meridian_nodes, solver="axisymmetric",
                                     speed_tolerance=speed_tolerance))
                 for key in ("L", "Lp", "vo_over_V"):
@@ -121,7 +117,7 @@ def extrapolated_crosscheck(nodes: int = 2562, wall_sizes: tuple[float, float] =
                                "vs axisymmetric", value, axi.summary[key],
                                f"3D walls {wall_sizes[0]:g}ℓ / {wall_sizes[1]:g}ℓ over L_t = {wall_half_length:g}ℓ: "
                                f"{coarse:.4f} / {fine:.4f} ({_describe(levels[0])}; {_describe(levels[1])}); "
-                               f"axisymmetric (relaxed) {_describe(axi)}; node speeds < {speed_tolerance:g} V; "
+                               f"axisymmetric (relaxed, node speeds < {speed_tolerance:g} V) {_describe(axi)}; "
                                f"3D − axisymmetric {value - axi.summary[key]:+.4f}")
 
 

@@ -178,9 +178,7 @@ def test_the_extrapolated_crosscheck_continues_each_case_on_two_walls_and_extrap
     assert len(rows) == 9
     assert all(r["measured"] == pytest.approx(r["reference"], abs=1e-12) for r in rows)
     fine = Case("nh", 1.1, 0.03, "circular", 2562, 0.08, wall_half_length=2.5)
-    tight = Case("nh", 1.1, 0.03, "circular", 2562, 0.08, wall_half_length=2.5, speed_tolerance=2e-3)
     assert starts[fine.key].case == Case("nh", 1.1, 0.03, "circular", 2562)  # continued from the default wall
-    assert starts[tight.key].case == fine and tight.key == fine.key + "-v0.002"  # then settled further
     axi = Case("nh", 1.1, 0.03, "circular", 65, solver="axisymmetric", speed_tolerance=2e-3)
     assert axi.key in starts and axi.key.endswith("-axi-tf-v0.002")
 
