@@ -243,7 +243,7 @@ def fig3_profiles(nodes: int = 2562, store: Path | str | None = None) -> Iterato
         yield from compare_profiles("fig3-profiles", nh, sk)
 
 
-def fig3_high_ca(nodes: int = 642, store: Path | str | None = None) -> Iterator[Row]:
+def fig3_high_ca(nodes: int = 2562, store: Path | str | None = None) -> Iterator[Row]:
     """Paper Fig. 3(b), §III D: at a/ℓ = 1.1, Ca = 0.1 only SK has a steady state."""
     runs = RunStore(store)
     for law in ("sk", "nh"):
@@ -404,7 +404,7 @@ def paper_figures(store: Path | str, folder: Path | str, *, nodes: int = 2562,
 
     pairs = {f"fig3_ca{ca:g}": (Case("nh", 1.1, ca, nodes=nodes), Case("sk", 1.1, ca, nodes=nodes))
              for ca in (0.01, 0.05)}
-    pairs["fig3b_ca0.1"] = (Case("sk", 1.1, 0.1, nodes=642), Case("nh", 1.1, 0.1, nodes=642))
+    pairs["fig3b_ca0.1"] = (Case("sk", 1.1, 0.1, nodes=nodes), Case("nh", 1.1, 0.1, nodes=nodes))
     pairs["fig9a"] = (Case("nh", 0.90, 0.08, nodes=nodes), Case("sk", 0.90, 0.17, nodes=nodes))
     pairs["fig9b"] = (Case("nh", 1.10, 0.03, nodes=nodes), Case("sk", 1.09, 0.05, nodes=nodes))
     written = [overlay_figure(runs.get(a), runs.get(b), folder / f"{name}.png")
