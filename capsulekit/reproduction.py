@@ -14,7 +14,7 @@ What the paper says and what is measured:
 - ``fig3-high-ca``: a/ℓ = 1.1, Ca = 0.1: SK reaches a steady state, NH elongates continuously;
 - ``ca-max``: the largest Ca with an NH steady state (paper Fig. 4's caption: "for which a steady
   profile is obtained"), bracketed by bisection for a/ℓ = 0.9–1.2 in the square channel (3D) and in a
-  tube of radius ℓ (axisymmetric solver); the square's is the larger. Each run's verdict letter
+  tube of radius ℓ (axisymmetric solver); paper: the square's is the larger. Each run's verdict letter
   (:data:`VERDICTS`) says why a run above Ca_max is not steady: elongation, time limit, or failure;
 - ``fig9-pairs``: NH (0.08, 0.90) ≈ SK (0.17, 0.90) and NH (0.03, 1.10) ≈ SK (0.05, 1.09);
 - ``apparent-radius``: a_app/a − 1 ≈ 17 % for small capsules, < 10 % for the largest.
