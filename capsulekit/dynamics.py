@@ -66,7 +66,10 @@ class StopCriteria:
         not slow down). An exponential approach to a steady state decelerates by e^{−w/τ}: to pass,
         it would need τ > 1000 w (2000 at the default w = 2) and so, at the default rate, more than
         2.5e-3 × 2000 = 5 L still to grow: an elongation without bound for any practical purpose.
-        None disables it.
+        Only a capsule longer than at the start is tested: a confined capsule started as the elongated
+        spheroid first contracts, and its regrowth accelerates for a while before it settles (NH,
+        a/ℓ = 1.1, Ca = 0.07875, square, 2562 nodes: increments 0.047, 0.058, 0.075 at L = 3.02 < 3.29,
+        then steady at L = 3.22). None disables it.
     deformation_tolerance, angle_tolerance_deg
         Also require the Taylor deformation D12 to vary by less than ``deformation_tolerance`` and
         its inclination by less than ``angle_tolerance_deg`` [degrees] over the window; None to skip
@@ -172,6 +175,8 @@ def _steady_elongation(history: History, criteria: StopCriteria) -> str | None:
         return None
     L = np.interp([t - 3 * w, t - 2 * w, t - w, t], history.time, history.length)
     growth = np.diff(L)
+    if L[-1] <= history.length[0]:  # regrowth after an initial contraction (an elongated start shape)
+        return None
     if np.all(growth > criteria.elongation_rate * w * L[-1]) and np.all(growth[1:] >= 0.999 * growth[:-1]):
         return (f"no steady state: continuous elongation (L = {L[-1]:.3g} grew by "
                 f"{', '.join(f'{g:.2e}' for g in growth)} over the last three windows of {w:g}, not slowing)")

@@ -116,3 +116,18 @@ def test_blow_up_raises_and_bad_criteria_are_refused():
         AdaptiveRK23().run(lambda x: np.full_like(x, np.nan), sphere, StopCriteria())
     with pytest.raises(ck.ParameterError):
         StopCriteria(max_time=-1)
+
+
+def test_the_regrowth_after_an_initial_contraction_is_not_called_elongation():
+    """A confined capsule started as an elongated spheroid contracts first, then its length regrows
+    faster and faster for a while before settling (measured: NH a/ℓ 1.1, Ca 0.07875, square); only
+    growth past the start length is tested for continuous elongation."""
+    from capsulekit.dynamics import History, _steady_elongation
+
+    criteria = StopCriteria()
+    t = np.linspace(0.0, 7.0, 71)
+    regrowth = 2.9 + 0.004 * np.maximum(t - 1.0, 0.0) ** 2  # accelerating, still below the start
+    history = History(time=list(t), length=[3.29, *regrowth[1:]])
+    assert _steady_elongation(history, criteria) is None
+    history.length[0] = 2.9  # the same growth from a start shorter than now: elongation
+    assert "not slowing" in _steady_elongation(history, criteria)
