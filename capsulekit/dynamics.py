@@ -69,7 +69,10 @@ class StopCriteria:
         Only a capsule longer than at the start is tested: a confined capsule started as the elongated
         spheroid first contracts, and its regrowth accelerates for a while before it settles (NH,
         a/ℓ = 1.1, Ca = 0.07875, square, 2562 nodes: increments 0.047, 0.058, 0.075 at L = 3.02 < 3.29,
-        then steady at L = 3.22). None disables it.
+        then steady at L = 3.22). Off by default (None): the S-shaped approach of a confined capsule
+        can pass it even past its start length (NH a/ℓ = 1.0, Ca = 0.12187, square, 642 nodes: called
+        elongating at L = 2.88 > 2.47, steady at L = 2.90 when continued), so only ``max_length`` and
+        ``max_time`` decide by default; set a window to stop clear runaways early.
     deformation_tolerance, angle_tolerance_deg
         Also require the Taylor deformation D12 to vary by less than ``deformation_tolerance`` and
         its inclination by less than ``angle_tolerance_deg`` [degrees] over the window; None to skip
@@ -82,7 +85,7 @@ class StopCriteria:
     max_time: float = 40.0
     max_length: float = 8.0
     speed_tolerance: float | None = 0.02
-    elongation_window: float | None = 2.0
+    elongation_window: float | None = None
     elongation_rate: float = 2.5e-3
     deformation_tolerance: float | None = None
     angle_tolerance_deg: float | None = None

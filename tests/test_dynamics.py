@@ -58,11 +58,12 @@ def test_elongation_that_does_not_slow_down_is_caught_before_max_length():
     per window) is not mistaken for it and runs on to max_time."""
     sphere = ck.icosphere(1)
     stretch = lambda x: np.stack([0 * x[:, 0], 0 * x[:, 1], 0.05 * np.sign(x[:, 2]) + 0 * x[:, 2]], axis=1)
-    result = AdaptiveRK23().run(stretch, sphere, StopCriteria(max_length=100.0, max_time=30.0))
+    result = AdaptiveRK23().run(stretch, sphere, StopCriteria(max_length=100.0, max_time=30.0, elongation_window=2.0))
     assert not result.steady and "not slowing" in result.reason and result.time < 7.0
     target = sphere.points * [1.0, 1.0, 2.0]
     slow = relaxation(target, 1 / 20)
-    result = AdaptiveRK23().run(slow, sphere, StopCriteria(max_length=100.0, max_time=12.0, area_tolerance=1e-9))
+    result = AdaptiveRK23().run(slow, sphere, StopCriteria(max_length=100.0, max_time=12.0, area_tolerance=1e-9,
+                                                           elongation_window=2.0))
     assert not result.steady and "no steady state by t = 12" in result.reason
     assert StopCriteria(elongation_window=None).elongation_window is None
     with pytest.raises(ck.ParameterError):
@@ -124,7 +125,8 @@ def test_the_regrowth_after_an_initial_contraction_is_not_called_elongation():
     growth past the start length is tested for continuous elongation."""
     from capsulekit.dynamics import History, _steady_elongation
 
-    criteria = StopCriteria()
+    assert StopCriteria().elongation_window is None  # off by default: it can misfire (docstring)
+    criteria = StopCriteria(elongation_window=2.0)
     t = np.linspace(0.0, 7.0, 71)
     regrowth = 2.9 + 0.004 * np.maximum(t - 1.0, 0.0) ** 2  # accelerating, still below the start
     history = History(time=list(t), length=[3.29, *regrowth[1:]])
