@@ -89,6 +89,7 @@ def simulate(
     max_time: float = typer.Option(40.0, help="Stop at this time (ℓ/V) if not steady."),
     wall_element_size: float = typer.Option(None, help="Channel wall element size over ℓ [default: 0.1]."),
     solver: str = typer.Option("3d", help="3d, or axisymmetric (circular tube only: the meridian solver)."),
+    bending_modulus: float = typer.Option(0.0, help="Helfrich bending stiffness k_b/(G_s ℓ²) (0: none, the paper's)."),
     save_interval: float = typer.Option(0.25, help="Time between saved snapshots (ℓ/V; 1/γ̇ in shear)."),
     vtk: bool = typer.Option(True, help="Write the ParaView series DIR/vtk/capsule.pvd."),
     rerun: bool = typer.Option(True, help="Write the rerun recording DIR/capsule.rrd."),
@@ -119,7 +120,7 @@ def simulate(
         sim = Simulation(law=ck.get_law(law, **_parse_law_params(law_param)),
                          flow=GEOMETRIES[geometry](width, depth), size_ratio=size_ratio,
                          capillary_number=ca, nodes=nodes, wall_element_size=wall_element_size,
-                         solver=AxisymmetricSolver() if solver == "axisymmetric" else None)
+                         bending_modulus=bending_modulus, solver=AxisymmetricSolver() if solver == "axisymmetric" else None)
         sim = replace(sim, criteria=replace(cast(StopCriteria, sim.criteria), max_time=max_time))
     except ValueError as err:
         console.print(f"[red]error:[/red] {err}")

@@ -31,7 +31,7 @@ import numpy as np
 
 from capsulekit.bem.operators import single_layer_apply
 from capsulekit.bem.wall import WallSolver
-from capsulekit.fem import MembraneReference, membrane_load
+from capsulekit.fem import MembraneReference, bending_load, membrane_load
 from capsulekit.geometry.channels import Channel, UndisturbedFlow
 from capsulekit.geometry.mesh import Array, SurfaceMesh
 from capsulekit.laws.base import MembraneLaw
@@ -73,6 +73,9 @@ class CapsuleFlow:
         Ca = μV/G_s (channels) or μγ̇a/G_s (shear).
     wall
         Factored wall operator of the channel boundary, None for unbounded flow.
+    bending_modulus
+        Helfrich k_b over G_s ℓ² (over G_s a² in shear) of :mod:`capsulekit.fem.bending`; 0: the
+        bending-free membrane of the paper.
     comoving
         Subtract the centroid velocity along z (the capsule frame of paper §III C).
     volume_correction
@@ -85,6 +88,7 @@ class CapsuleFlow:
     undisturbed: UndisturbedFlow
     capillary_number: float
     wall: WallSolver | None = None
+    bending_modulus: float = 0.0
     comoving: bool = True
     volume_correction: bool = True
 
@@ -97,8 +101,11 @@ class CapsuleFlow:
         return SurfaceMesh(points, self.triangles)
 
     def load(self, points: Array) -> Array:
-        """Membrane load q (n, 3) in units of G_s/ℓ."""
-        return membrane_load(self.law, self.reference, points)
+        """Membrane load q (n, 3) in units of G_s/ℓ: elastic, plus bending when k_b > 0."""
+        q = membrane_load(self.law, self.reference, points)
+        if self.bending_modulus:
+            q = q + bending_load(points, self.triangles, self.bending_modulus)
+        return q
 
     def wall_density(self, capsule: SurfaceMesh, q: Array) -> Array:
         """φ on the wall nodes with S_B[φ] = S_C[q] there (u_d = 0 on B)."""

@@ -63,7 +63,8 @@ class Case:
     in the tube, where ``nodes`` are meridian nodes and the wall is the tube's own generating line;
     ``relaxed``: its tension-field membrane, or False to carry the compression), and the largest node
     speed [V] of a steady state (:class:`~capsulekit.dynamics.StopCriteria`; keys carry ``-v`` when it
-    is not the default 0.02). Runs stored before the uniform default wall (keys without ``-L``) had the
+    is not the default 0.02), and the Helfrich bending modulus k_b/(G_s ℓ²) (keys carry ``-kb`` when it
+    is not 0). Runs stored before the uniform default wall (keys without ``-L``) had the
     graded wall of L_t = 6ℓ."""
 
     law: str
@@ -76,6 +77,7 @@ class Case:
     wall_half_length: float = MESH_DEFAULTS["half_length"]
     relaxed: bool = True
     speed_tolerance: float = _DEFAULT_SPEED_TOLERANCE
+    bending_modulus: float = 0.0
 
     def __post_init__(self) -> None:
         if self.solver not in ("3d", "axisymmetric"):
@@ -84,10 +86,11 @@ class Case:
     @property
     def key(self) -> str:
         case = f"{self.geometry}-{self.law}-a{self.size_ratio:.4f}-ca{self.capillary_number:.5f}-n{self.nodes}"
-        tight = "" if self.speed_tolerance == _DEFAULT_SPEED_TOLERANCE else f"-v{self.speed_tolerance:g}"
+        suffix = "" if self.speed_tolerance == _DEFAULT_SPEED_TOLERANCE else f"-v{self.speed_tolerance:g}"
+        suffix += f"-kb{self.bending_modulus:g}" if self.bending_modulus else ""
         if self.solver == "axisymmetric":
-            return f"{case}-axi-{'tf' if self.relaxed else 'carried'}{tight}"
-        return f"{case}-h{self.wall_element_size:.3f}-L{self.wall_half_length:g}{tight}"
+            return f"{case}-axi-{'tf' if self.relaxed else 'carried'}{suffix}"
+        return f"{case}-h{self.wall_element_size:.3f}-L{self.wall_half_length:g}{suffix}"
 
     def simulation(self) -> Simulation:
         axisymmetric = self.solver == "axisymmetric"
@@ -96,7 +99,8 @@ class Case:
                           wall_element_size=None if axisymmetric else self.wall_element_size,
                           wall_half_length=None if axisymmetric else self.wall_half_length,
                           solver=AxisymmetricSolver(wrinkling=self.relaxed) if axisymmetric else None,
-                          criteria=StopCriteria(speed_tolerance=self.speed_tolerance))
+                          criteria=StopCriteria(speed_tolerance=self.speed_tolerance),
+                          bending_modulus=self.bending_modulus)
 
     def shape(self, points: np.ndarray) -> SurfaceMesh:
         """The capsule surface from stored node positions (a meridian's are revolved)."""

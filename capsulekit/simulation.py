@@ -94,6 +94,10 @@ class Simulation:
         Channel boundary mesh options over ℓ (None: the channel's defaults).
     cache_dir
         Where the wall factorisation is cached (None: ``$CAPSULEKIT_CACHE`` or ~/.cache/capsulekit).
+    bending_modulus
+        Helfrich bending stiffness k_b over G_s ℓ² (over G_s a² in shear), physics.md §7; 0 (default):
+        the bending-free membrane of the paper. Both solvers take it (:mod:`capsulekit.fem.bending`,
+        :mod:`capsulekit.axisym.membrane`).
     """
 
     law: MembraneLaw
@@ -106,6 +110,7 @@ class Simulation:
     wall_element_size: float | None = None
     wall_half_length: float | None = None
     cache_dir: Path | None = None
+    bending_modulus: float = 0.0
 
     def __post_init__(self) -> None:
         if type(self.flow) not in _UNIT_FLOW:
@@ -115,6 +120,8 @@ class Simulation:
             raise ParameterError(f"capillary number must be positive, got {self.capillary_number!r}")
         if not (math.isfinite(self.size_ratio) and self.size_ratio > 0):
             raise ParameterError(f"size ratio a/ℓ must be positive, got {self.size_ratio!r}")
+        if not (math.isfinite(self.bending_modulus) and self.bending_modulus >= 0):
+            raise ParameterError(f"bending modulus k_b/(G_s ℓ²) must be ≥ 0, got {self.bending_modulus!r}")
         if isinstance(self.flow, SimpleShear) and self.size_ratio != 1.0:
             raise ParameterError("in simple shear lengths are over a: size_ratio must be 1")
         if not isinstance(self.flow, SimpleShear) and self.size_ratio >= 1.6:
@@ -197,7 +204,7 @@ class Simulation:
         mesh = self.reference_mesh()
         return CapsuleFlow(law=self.law, reference=reference_configuration(mesh), triangles=mesh.triangles,
                            undisturbed=unit, capillary_number=self.capillary_number, wall=wall,
-                           comoving=self.bounded)
+                           bending_modulus=self.bending_modulus, comoving=self.bounded)
 
     def run(self, progress: Callable[[float, Any], None] | None = None, *,
             start: SurfaceMesh | Array | None = None, outputs: Sequence[SnapshotSink] = (),
@@ -222,7 +229,8 @@ class Simulation:
         """
         if isinstance(self.solver, AxisymmetricSolver):
             return self.solver.simulate(self.law, self.size_ratio, self.capillary_number, nodes=cast(int, self.nodes),
-                                        criteria=cast(StopCriteria, self.criteria), progress=progress,
+                                        criteria=cast(StopCriteria, self.criteria),
+                                        bending_modulus=self.bending_modulus, progress=progress,
                                         start=None if start is None else np.asarray(start), outputs=outputs,
                                         save_interval=save_interval)
         if start is not None and not isinstance(start, SurfaceMesh):
@@ -254,6 +262,8 @@ class Simulation:
                      "capillary_number": self.capillary_number, "nodes": self.nodes,
                      "solver": type(self.solver).__name__,
                      "method": "axisymmetric" if self.axisymmetric else "3d"}
+        if self.bending_modulus:
+            out["bending_modulus"] = self.bending_modulus
         if isinstance(self.flow, RectangularChannel):
             out["width_over_depth"] = self.flow.width / self.flow.depth
         return out

@@ -295,19 +295,19 @@ class AxisymmetricSolver:
     wrinkling
         Tension-field (relaxed) tensions where the law's are compressive (default), or False to carry
         the compression (see :func:`run_axisymmetric`).
-    bending_modulus
-        Helfrich k_b over G_s ℓ² (0: the paper's bending-free membrane).
+
+    The bending stiffness is the membrane's, set on the :class:`~capsulekit.Simulation`.
     """
 
     integrator: AxisymmetricRKC = AxisymmetricRKC()
     wrinkling: bool = True
-    bending_modulus: float = 0.0
 
     def simulate(self, law: MembraneLaw, size_ratio: float, capillary_number: float, *, nodes: int,
-                 criteria: StopCriteria, progress: Progress | None = None, start: Array | None = None,
-                 outputs: Sequence[SnapshotSink] = (), save_interval: float = 0.25) -> AxisymmetricResult:
-        """One run (:func:`run_axisymmetric` with this solver's options)."""
+                 criteria: StopCriteria, bending_modulus: float = 0.0, progress: Progress | None = None,
+                 start: Array | None = None, outputs: Sequence[SnapshotSink] = (),
+                 save_interval: float = 0.25) -> AxisymmetricResult:
+        """One run (:func:`run_axisymmetric` with this solver's options; ``bending_modulus`` k_b over G_s ℓ²)."""
         return run_axisymmetric(law, size_ratio, capillary_number, nodes=nodes, criteria=criteria,
                                 solver=self.integrator, start=start, wrinkling=self.wrinkling,
-                                bending_modulus=self.bending_modulus, progress=progress, outputs=outputs,
+                                bending_modulus=bending_modulus, progress=progress, outputs=outputs,
                                 save_interval=save_interval)
