@@ -89,6 +89,7 @@ def solver_crosscheck(nodes: int = 2562, wall_element_size: float = 0.1, meridia
 def extrapolated_crosscheck(nodes: int = 2562, wall_sizes: tuple[float, float] = (0.1, 0.08),
                             wall_half_length: float = 2.5, meridian_nodes: int = 65, speed_tolerance: float = 2e-3,
                             laws: tuple[str, ...] = ("nh", "sk"), size_ratios: tuple[float, ...] = (1.0, 1.1),
+                            cases: tuple[tuple[str, float, float], ...] | None = None, bending_modulus: float = 0.0,
                             store: Path | str | None = None) -> Iterator[Row]:
     """The thin-film cross-check cases, 3D extrapolated to a zero wall element size, axisym settled to 2e-3 V.
 
@@ -100,25 +101,49 @@ def extrapolated_crosscheck(nodes: int = 2562, wall_sizes: tuple[float, float] =
     default tolerance, at which the continuations stop with node speeds of 0.005–0.009 V; settling one
     further to 2e-3 V (NH a/ℓ 1.1, Ca 0.01) moved L by −0.09 % and v_o by −0.07 % in 14 ℓ/V, a cost
     (16 min a run here) that the 3D side does not repay.
+
+    ``cases`` (law, a/ℓ, Ca) replaces the laws × size ratios × :data:`CROSSCHECK_CA` grid. With
+    ``bending_modulus`` k_b/(G_s ℓ²) > 0 both solvers model the same membrane with Helfrich bending
+    (:mod:`capsulekit.fem.bending`, :mod:`capsulekit.axisym.membrane`), which carries its compression:
+    the axisymmetric run carries it (no tension field) and each 3D run continues from the bending-free
+    run on the same wall.
     """
     runs = RunStore(store)
-    for law in laws:
-        for a in size_ratios:
-            for ca in CROSSCHECK_CA[a]:
-                base = runs.get(Case(law, a, ca, "circular", nodes))
-                levels = [runs.get(Case(law, a, ca, "circular", nodes, h, wall_half_length=wall_half_length),
-                                   start=base if base.steady else None) for h in wall_sizes]
-                axi = runs.get(Case(law, a, ca, "circular", meridian_nodes, solver="axisymmetric",
-                                    speed_tolerance=speed_tolerance))
-                for key in ("L", "Lp", "vo_over_V"):
-                    coarse, fine = (o.summary.get(key, math.nan) for o in levels)
-                    value = richardson(wall_sizes, (coarse, fine), 2.0)
-                    yield _row("axisym-crosscheck-extrapolated", f"{key} {law.upper()} a/ℓ={a} Ca={ca}: 3D (h → 0) "
-                               "vs axisymmetric", value, axi.summary[key],
-                               f"3D walls {wall_sizes[0]:g}ℓ / {wall_sizes[1]:g}ℓ over L_t = {wall_half_length:g}ℓ: "
-                               f"{coarse:.4f} / {fine:.4f} ({_describe(levels[0])}; {_describe(levels[1])}); "
-                               f"axisymmetric (relaxed, node speeds < {speed_tolerance:g} V) {_describe(axi)}; "
-                               f"3D − axisymmetric {value - axi.summary[key]:+.4f}")
+    grid = cases or tuple((law, a, ca) for law in laws for a in size_ratios for ca in CROSSCHECK_CA[a])
+    for law, a, ca in grid:
+        base = runs.get(Case(law, a, ca, "circular", nodes))
+        levels = [runs.get(Case(law, a, ca, "circular", nodes, h, wall_half_length=wall_half_length),
+                           start=base if base.steady else None) for h in wall_sizes]
+        if bending_modulus:
+            levels = [runs.get(Case(law, a, ca, "circular", nodes, h, wall_half_length=wall_half_length,
+                                    bending_modulus=bending_modulus), start=o if o.steady else None)
+                      for h, o in zip(wall_sizes, levels)]
+        axi = runs.get(Case(law, a, ca, "circular", meridian_nodes, solver="axisymmetric", relaxed=not bending_modulus,
+                            speed_tolerance=speed_tolerance, bending_modulus=bending_modulus))
+        membrane = f" k_b={bending_modulus:g}" if bending_modulus else ""
+        for key in ("L", "Lp", "vo_over_V"):
+            coarse, fine = (o.summary.get(key, math.nan) for o in levels)
+            value = richardson(wall_sizes, (coarse, fine), 2.0)
+            yield _row("axisym-crosscheck-extrapolated", f"{key} {law.upper()} a/ℓ={a} Ca={ca}{membrane}: 3D (h → 0) "
+                       "vs axisymmetric", value, axi.summary[key],
+                       f"3D walls {wall_sizes[0]:g}ℓ / {wall_sizes[1]:g}ℓ over L_t = {wall_half_length:g}ℓ: "
+                       f"{coarse:.4f} / {fine:.4f} ({_describe(levels[0])}; {_describe(levels[1])}); "
+                       f"axisymmetric ({'carried' if bending_modulus else 'relaxed'}, node speeds < "
+                       f"{speed_tolerance:g} V) {_describe(axi)}; 3D − axisymmetric {value - axi.summary[key]:+.4f}")
+
+
+BENDING_CROSSCHECK_CASES: tuple[tuple[str, float, float], ...] = (("nh", 1.1, 0.05), ("nh", 1.1, 0.03),
+                                                                ("nh", 0.9, 0.05))
+"""(law, a/ℓ, Ca) of the cross-check with bending: the parachutes whose L_p the bending-free models disagree on."""
+
+BENDING_CROSSCHECK_MODULUS = 0.005
+"""k_b/(G_s ℓ²) of that check: the rim's bending length √(k_b/τ) ≈ 0.15ℓ spans two 2562-node elements."""
+
+
+def bending_crosscheck(store: Path | str | None = None) -> Iterator[Row]:
+    """:func:`extrapolated_crosscheck` of :data:`BENDING_CROSSCHECK_CASES` with Helfrich bending in both solvers."""
+    yield from extrapolated_crosscheck(cases=BENDING_CROSSCHECK_CASES, bending_modulus=BENDING_CROSSCHECK_MODULUS,
+                                       store=store)
 
 
 FIXED_SHAPE_CASES: tuple[tuple[str, float, float], ...] = (("nh", 1.1, 0.01), ("nh", 1.1, 0.03), ("nh", 1.1, 0.05),

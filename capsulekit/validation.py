@@ -194,6 +194,7 @@ CASES: dict[str, Callable[..., Iterator[Row]]] = {
     "tube-ca-max": crosscheck.tube_ca_max,
     "fixed-shape-crosscheck": crosscheck.fixed_shape_crosscheck,
     "axisym-crosscheck-extrapolated": crosscheck.extrapolated_crosscheck,
+    "axisym-crosscheck-bending": crosscheck.bending_crosscheck,
 }
 """Every case by name. The paper-reproduction cases (:mod:`capsulekit.reproduction`) and the solver
 cross-check (:mod:`capsulekit.crosscheck`) also take ``store=DIR`` to keep and reuse their runs."""

@@ -9,6 +9,7 @@ import pytest
 from scipy.special import ellipe
 
 import capsulekit as ck
+from capsulekit.axisym import AxisymmetricSolver
 from capsulekit.axisym.meridian import Meridian, MeridianBasis, sphere_nodes, uniform_theta
 from capsulekit.axisym.observables import profile, profile_observables
 from capsulekit.axisym.solver import AxisymmetricRKC, check_resolved, run_axisymmetric
@@ -102,3 +103,14 @@ def test_carried_compression_is_a_stiffer_model_option():
     assert carried["steady"] and relaxed["steady"] and carried["compressed_fraction"] > 0.1
     assert carried["wrinkling"] is False and relaxed["wrinkling"] is True
     assert relaxed["Lp"] < carried["Lp"] - 0.01  # measured 0.152 against 0.178: a different model
+
+
+def test_bending_stiffness_set_on_the_simulation_rounds_the_rear():
+    """k_b reaches the meridian solver through the Simulation (the membrane's parameter, both solvers),
+    and a small one makes the carried-compression parachute shallower (33 nodes: L_p/ℓ 0.178 → 0.107)."""
+    def run(kb: float) -> dict:
+        return ck.Simulation(ck.get_law("nh"), ck.CircularChannel(), 0.9, 0.05, nodes=33, bending_modulus=kb,
+                             solver=AxisymmetricSolver(wrinkling=False)).run().summary()
+    flat, bent = run(0.0), run(0.005)
+    assert flat["steady"] and bent["steady"] and bent["bending_modulus"] == 0.005
+    assert bent["Lp"] < flat["Lp"] - 0.05

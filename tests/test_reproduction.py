@@ -63,7 +63,8 @@ def test_every_reproduction_case_is_registered():
                        ("axisym-crosscheck", crosscheck.solver_crosscheck), ("tube-ca-max", crosscheck.tube_ca_max),
                        ("axisym-limits", crosscheck.axisymmetric_limits),
                        ("fixed-shape-crosscheck", crosscheck.fixed_shape_crosscheck),
-                       ("axisym-crosscheck-extrapolated", crosscheck.extrapolated_crosscheck)):
+                       ("axisym-crosscheck-extrapolated", crosscheck.extrapolated_crosscheck),
+                       ("axisym-crosscheck-bending", crosscheck.bending_crosscheck)):
         assert CASES[name] is func
 
 
@@ -84,6 +85,14 @@ def test_axisymmetric_cases_are_stored_as_meridians_and_continue(tmp_path):
         store.get(Case("nh", 0.7, 0.09, "circular", 33, solver="axisymmetric"), start=first)
     with pytest.raises(ck.ParameterError, match="unknown solver"):
         Case("nh", 0.7, 0.05, solver="2d")
+
+
+def test_a_case_with_bending_has_its_own_key_and_passes_k_b_to_the_simulation():
+    plain, bent = Case("nh", 1.1, 0.05, "circular"), Case("nh", 1.1, 0.05, "circular", bending_modulus=0.005)
+    assert bent.key == plain.key + "-kb0.005" and bent.simulation().bending_modulus == 0.005
+    axi = Case("nh", 1.1, 0.05, "circular", 65, solver="axisymmetric", relaxed=False, speed_tolerance=2e-3,
+               bending_modulus=0.005)
+    assert axi.key.endswith("-axi-carried-v0.002-kb0.005") and axi.simulation().bending_modulus == 0.005
 
 
 def test_a_3d_continuation_starts_from_the_stored_surface(tmp_path, monkeypatch):
