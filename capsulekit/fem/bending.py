@@ -77,10 +77,10 @@ def _triangle_vertices(points: Array, triangles: IntArray) -> tuple[Array, Array
 
 def _nodal(values: Array, triangles: IntArray, n_points: int) -> Array:
     """Sum per-triangle local-node values ``(3, m, ...)`` into nodal values ``(n, ...)``."""
-    out = np.zeros((n_points,) + values.shape[2:])
-    for i in range(3):
-        np.add.at(out, triangles[:, i], values[i])
-    return out
+    idx = triangles.T.ravel()
+    flat = values.reshape(3 * values.shape[1], -1)
+    out = np.stack([np.bincount(idx, weights=flat[:, c], minlength=n_points) for c in range(flat.shape[1])], axis=1)
+    return out.reshape((n_points,) + values.shape[2:])
 
 
 def mean_curvature_normals(points: ArrayLike, triangles: IntArray) -> tuple[Array, Array]:
