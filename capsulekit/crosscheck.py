@@ -106,7 +106,9 @@ def extrapolated_crosscheck(nodes: int = 2562, wall_sizes: tuple[float, float] =
     ``bending_modulus`` k_b/(G_s ℓ²) > 0 both solvers model the same membrane with Helfrich bending
     (:mod:`capsulekit.fem.bending`, :mod:`capsulekit.axisym.membrane`), which carries its compression:
     the axisymmetric run carries it (no tension field) and each 3D run continues from the bending-free
-    run on the same wall.
+    run on the same wall to ``speed_tolerance`` too (with bending the 3D default tolerance stopped NH
+    a/ℓ 1.1, Ca 0.05 0.9 % short on L). The notes give the 3D shape's :func:`azimuthal_asymmetry`: the
+    comparison holds only where the 3D state is axisymmetric.
     """
     runs = RunStore(store)
     grid = cases or tuple((law, a, ca) for law in laws for a in size_ratios for ca in CROSSCHECK_CA[a])
@@ -116,11 +118,12 @@ def extrapolated_crosscheck(nodes: int = 2562, wall_sizes: tuple[float, float] =
                            start=base if base.steady else None) for h in wall_sizes]
         if bending_modulus:
             levels = [runs.get(Case(law, a, ca, "circular", nodes, h, wall_half_length=wall_half_length,
-                                    bending_modulus=bending_modulus), start=o if o.steady else None)
-                      for h, o in zip(wall_sizes, levels)]
+                                    speed_tolerance=speed_tolerance, bending_modulus=bending_modulus),
+                               start=o if o.steady else None) for h, o in zip(wall_sizes, levels)]
         axi = runs.get(Case(law, a, ca, "circular", meridian_nodes, solver="axisymmetric", relaxed=not bending_modulus,
                             speed_tolerance=speed_tolerance, bending_modulus=bending_modulus))
         membrane = f" k_b={bending_modulus:g}" if bending_modulus else ""
+        mode, amplitude, roughness = azimuthal_asymmetry(levels[1].mesh.points)
         for key in ("L", "Lp", "vo_over_V"):
             coarse, fine = (o.summary.get(key, math.nan) for o in levels)
             value = richardson(wall_sizes, (coarse, fine), 2.0)
@@ -129,15 +132,19 @@ def extrapolated_crosscheck(nodes: int = 2562, wall_sizes: tuple[float, float] =
                        f"3D walls {wall_sizes[0]:g}ℓ / {wall_sizes[1]:g}ℓ over L_t = {wall_half_length:g}ℓ: "
                        f"{coarse:.4f} / {fine:.4f} ({_describe(levels[0])}; {_describe(levels[1])}); "
                        f"axisymmetric ({'carried' if bending_modulus else 'relaxed'}, node speeds < "
-                       f"{speed_tolerance:g} V) {_describe(axi)}; 3D − axisymmetric {value - axi.summary[key]:+.4f}")
+                       f"{speed_tolerance:g} V) {_describe(axi)}; 3D − axisymmetric {value - axi.summary[key]:+.4f}; "
+                       f"3D azimuthal mode {mode} of {amplitude:.3f}ℓ, roughness {roughness:.3f}ℓ")
 
 
-BENDING_CROSSCHECK_CASES: tuple[tuple[str, float, float], ...] = (("nh", 1.1, 0.05), ("nh", 1.1, 0.03),
+BENDING_CROSSCHECK_CASES: tuple[tuple[str, float, float], ...] = (("nh", 1.1, 0.05), ("nh", 1.0, 0.07),
                                                                 ("nh", 0.9, 0.05))
-"""(law, a/ℓ, Ca) of the cross-check with bending: the parachutes whose L_p the bending-free models disagree on."""
+"""(law, a/ℓ, Ca) of the cross-check with bending: the parachutes whose L, L_p the bending-free models disagree on."""
 
-BENDING_CROSSCHECK_MODULUS = 0.005
-"""k_b/(G_s ℓ²) of that check: the rim's bending length √(k_b/τ) ≈ 0.15ℓ spans two 2562-node elements."""
+BENDING_CROSSCHECK_MODULUS = 0.01
+"""k_b/(G_s ℓ²) of that check. The bending-free 3D body is wrinkled at the mesh scale where it is
+compressed (rms 0.01–0.027ℓ off its mean surface); at k_b = 0.005 the NH a/ℓ 1.1, Ca 0.05 capsule
+folds into six longitudinal lobes (0.086ℓ), a state the axisymmetric solver cannot have; at 0.01 it
+stays axisymmetric (docs/validation.md)."""
 
 
 def bending_crosscheck(store: Path | str | None = None) -> Iterator[Row]:
@@ -189,6 +196,39 @@ def observed_order(h: tuple[float, float, float], v: tuple[float, float, float])
 def richardson(h: tuple[float, float], v: tuple[float, float], order: float) -> float:
     """v₀ from v(h) = v₀ + C hᵖ at two sizes."""
     return v[1] + (v[1] - v[0]) * h[1] ** order / (h[0] ** order - h[1] ** order)
+
+
+def azimuthal_asymmetry(points: np.ndarray, *, modes: int = 8, bands: int = 9) -> tuple[int, float, float]:
+    """How far a 3D capsule is from axisymmetric: (m, amplitude, roughness) [length].
+
+    The surface nodes ``(n, 3)`` (centred on their mean) are cut into ``bands`` adjacent slabs across
+    the middle 80 % of their axial extent; in each, r(φ) of the outer sheet (nodes with r > r_max/2: a
+    parachute's cup is left out) is fitted by least squares with
+    r0 + r1 δz + r2 δz² + Σ_{m=1..modes} (a_m cos mφ + b_m sin mφ) (a fit, not a sum: the nodes of a
+    slab are not evenly spread in φ, nor in z). Returned: the largest √(a_m² + b_m²) over the slabs with
+    its m (longitudinal folds: their number and half-height), and the largest rms residual of a slab's
+    fit (what no mode up to ``modes`` carries: wrinkles at the mesh scale). A 2562-node icosphere
+    stretched to a spheroid gives 7e-5ℓ and 8e-4ℓ (r0(z) is not quite quadratic over a slab).
+    """
+    x = points - points.mean(axis=0)
+    z, r, phi = x[:, 2], np.hypot(x[:, 0], x[:, 1]), np.arctan2(x[:, 1], x[:, 0])
+    centres = np.linspace(z.min(), z.max(), bands + 2)[1:-1]
+    best, roughness = (0, 0.0), 0.0
+    for z0 in centres:
+        sel = np.abs(z - z0) < 0.5 * (centres[1] - centres[0])
+        sel &= r > 0.5 * r[sel].max(initial=0.0)
+        if sel.sum() < 2 * modes + 6:
+            continue
+        dz = z[sel] - z0
+        basis = np.stack([np.ones_like(dz), dz, dz**2]
+                         + [f(m * phi[sel]) for m in range(1, modes + 1) for f in (np.cos, np.sin)], axis=1)
+        c = np.linalg.lstsq(basis, r[sel], rcond=None)[0]
+        amplitudes = np.hypot(c[3::2], c[4::2])
+        m = int(np.argmax(amplitudes))
+        if amplitudes[m] > best[1]:
+            best = (m + 1, float(amplitudes[m]))
+        roughness = max(roughness, float(np.std(r[sel] - basis @ c)))
+    return best[0], best[1], roughness
 
 
 def fixed_shape_crosscheck(wall_sizes: tuple[float, float, float] = (0.12, 0.1, 0.08), level: int = 4,

@@ -107,8 +107,8 @@ def test_bending_dissipates_through_the_fluid():
 def test_capsule_flow_adds_the_bending_load_and_simulation_checks_it():
     m = perturbed_sphere()
     ref = ck.fem.reference_configuration(ck.icosphere(2))
-    common = dict(law=ck.get_law("nh"), reference=ref, triangles=m.triangles,
-                  undisturbed=ck.SimpleShear(), capillary_number=0.1)
+    common = {"law": ck.get_law("nh"), "reference": ref, "triangles": m.triangles,
+              "undisturbed": ck.SimpleShear(), "capillary_number": 0.1}
     q0 = CapsuleFlow(**common).load(m.points)
     q1 = CapsuleFlow(**common, bending_modulus=0.3).load(m.points)
     assert np.allclose(q1 - q0, bending_load(m.points, m.triangles, 0.3), rtol=1e-12, atol=1e-12)

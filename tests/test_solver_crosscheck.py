@@ -101,3 +101,19 @@ def test_no_order_is_claimed_for_increments_that_no_power_law_fits():
     from capsulekit.crosscheck import observed_order
 
     assert np.isnan(observed_order((0.12, 0.1, 0.08), (1.0768, 1.08108, 1.08617)))  # measured, a/ℓ 1.1
+
+
+def test_azimuthal_asymmetry_finds_folds_and_wrinkles_and_not_an_axisymmetric_shape():
+    from capsulekit.crosscheck import azimuthal_asymmetry
+
+    p = ck.icosphere(4).points * [0.85, 0.85, 1.4]
+    assert max(azimuthal_asymmetry(p)[1:]) < 1e-3  # measured 7e-5, 8e-4
+    phi, z = np.arctan2(p[:, 1], p[:, 0]), p[:, 2]
+    envelope = np.cos(0.5 * np.pi * z / 1.4) ** 2
+    folded = p.copy()
+    folded[:, :2] *= (1 + 0.05 * np.cos(6 * phi) * envelope)[:, None]
+    mode, amplitude, roughness = azimuthal_asymmetry(folded)
+    assert mode == 6 and 0.03 < amplitude < 0.045 and roughness < 3e-3  # 0.05 × r ≈ 0.0425 at the equator
+    wrinkled = p.copy()
+    wrinkled[:, :2] *= (1 + 0.02 * np.cos(23 * phi) * envelope)[:, None]
+    assert azimuthal_asymmetry(wrinkled)[2] > 0.008  # beyond the fitted modes: roughness (measured 0.0124)

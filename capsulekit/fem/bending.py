@@ -80,7 +80,7 @@ def _nodal(values: Array, triangles: IntArray, n_points: int) -> Array:
     idx = triangles.T.ravel()
     flat = values.reshape(3 * values.shape[1], -1)
     out = np.stack([np.bincount(idx, weights=flat[:, c], minlength=n_points) for c in range(flat.shape[1])], axis=1)
-    return out.reshape((n_points,) + values.shape[2:])
+    return np.asarray(out.reshape((n_points,) + values.shape[2:]), dtype=np.float64)
 
 
 def mean_curvature_normals(points: ArrayLike, triangles: IntArray) -> tuple[Array, Array]:
