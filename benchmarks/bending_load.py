@@ -35,6 +35,19 @@ def median_time(f, repeat: int) -> float:
     return float(np.median(times))
 
 
+def measure(nodes: int, repeat: int) -> tuple[float, float, float, float]:
+    """Median times [s] of the elastic load, the bending load and an evaluation without and with k_b."""
+    sim = ck.Simulation(ck.get_law("nh"), ck.CircularChannel(), 1.1, 0.05, nodes=nodes, wall_element_size=0.1,
+                        wall_half_length=2.5, bending_modulus=0.01)
+    flow = sim.capsule_flow()
+    plain = ck.Simulation(ck.get_law("nh"), ck.CircularChannel(), 1.1, 0.05, nodes=nodes, wall_element_size=0.1,
+                          wall_half_length=2.5).capsule_flow(wall=flow.wall)
+    x = sim.initial_mesh().points
+    return (median_time(lambda: membrane_load(flow.law, flow.reference, x), repeat),
+            median_time(lambda: bending_load(x, flow.triangles, 0.01), repeat),
+            median_time(lambda: plain(x), repeat), median_time(lambda: flow(x), repeat))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--repeat", type=int, default=5)
@@ -42,16 +55,7 @@ def main() -> None:
     print(f"{platform.node()} {platform.processor() or platform.machine()}, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")
     print("nodes | elastic load | bending load | evaluation, k_b = 0 | k_b = 0.01 | bending/elastic | bending/evaluation")
     for nodes in (642, 2562, 10242):
-        sim = ck.Simulation(ck.get_law("nh"), ck.CircularChannel(), 1.1, 0.05, nodes=nodes, wall_element_size=0.1,
-                            wall_half_length=2.5, bending_modulus=0.01)
-        flow = sim.capsule_flow()
-        plain = ck.Simulation(ck.get_law("nh"), ck.CircularChannel(), 1.1, 0.05, nodes=nodes, wall_element_size=0.1,
-                              wall_half_length=2.5).capsule_flow(wall=flow.wall)
-        x = sim.initial_mesh().points
-        t_el = median_time(lambda: membrane_load(flow.law, flow.reference, x), args.repeat)
-        t_b = median_time(lambda: bending_load(x, flow.triangles, 0.01), args.repeat)
-        t_0 = median_time(lambda: plain(x), args.repeat)
-        t_1 = median_time(lambda: flow(x), args.repeat)
+        t_el, t_b, t_0, t_1 = measure(nodes, args.repeat)
         print(f"{nodes} | {t_el * 1e3:.1f} ms | {t_b * 1e3:.1f} ms | {t_0 * 1e3:.0f} ms | {t_1 * 1e3:.0f} ms | "
               f"{t_b / t_el:.1f} | {t_b / t_1:.3f}", flush=True)
 
