@@ -44,6 +44,7 @@ from capsulekit.reproduction import (
     RunStore,
     _row,
     bracket_ca_max,
+    bracket_cost,
     bracket_runs,
 )
 
@@ -268,17 +269,16 @@ def fixed_shape_crosscheck(wall_sizes: tuple[float, float, float] = (0.12, 0.1, 
 
 
 def tube_ca_max(size_ratios: tuple[float, ...] = (0.9, 1.0, 1.1, 1.2), nodes: int = TUBE_CA_MAX_NODES,
-                precision: float = 0.05,
+                precision: float = 0.05, refine: bool = True,
                 store: Path | str | None = None) -> Iterator[Row]:
-    """Ca_max of NH capsules in the tube of radius ℓ by the axisymmetric solver (paper Fig. 4's tube)."""
+    """Ca_max of NH capsules in the tube of radius ℓ by the axisymmetric solver (paper Fig. 4's tube);
+    ``refine``: every steady run is checked on 2n − 1 meridian nodes (:func:`bracket_ca_max`)."""
     for a in size_ratios:
         lo, hi, outcomes = bracket_ca_max(a, "circular", nodes=nodes, guess=CA_MAX_GUESS.get(a, 0.1),
-                                          precision=precision, solver="axisymmetric", store=store)
-        runs = bracket_runs(outcomes)
-        seconds = sum(o.summary["wall_time_s"] for o in outcomes)
+                                          precision=precision, solver="axisymmetric", refine=refine, store=store)
         yield _row("tube-ca-max", f"Ca_max tube at a/ℓ={a}, bracket midpoint", 0.5 * (lo + hi), None,
-                   f"[{lo:.4g}, {hi:.4g}] from runs {runs} {nodes} meridian nodes, "
-                   f"{seconds:.0f} s of runs")
+                   f"[{lo:.4g}, {hi:.4g}] from runs {bracket_runs(outcomes)}, {nodes} meridian nodes"
+                   f"{f' (checked on {2 * nodes - 1})' if refine else ''}, {bracket_cost(outcomes)}")
 
 
 def axisymmetric_limits(nodes: tuple[int, ...] = (9, 17, 33, 65)) -> Iterator[Row]:

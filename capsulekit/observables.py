@@ -109,6 +109,21 @@ def profile_observables(mesh: SurfaceMesh, *, length_scale: float = 1.0,
     )
 
 
+def tip_stretch(mesh: SurfaceMesh, reference: SurfaceMesh) -> float:
+    """Stretch λ of the membrane at the capsule's front tip: √(A/A⁰) over the triangles around the
+    most downstream node (largest z), ``reference`` the stress-free mesh (same connectivity).
+
+    The front pole is stretched isotropically (λ1 = λ2 = λ), where the NH isotropic tension
+    τ = G_s (1 − λ⁻⁶) stays below G_s (physics.md §2): a flow that needs a larger tip tension
+    stretches an NH tip without bound, and on a fixed Lagrangian mesh λ then grows with every
+    refinement (docs/validation.md, Fig. 3b). Whether λ converges under refinement is how a
+    steady NH state near Ca_max is told from one the mesh holds up.
+    """
+    tip = int(np.argmax(mesh.points[:, 2]))
+    around = np.flatnonzero((mesh.triangles == tip).any(axis=1))
+    return float(np.sqrt(mesh.triangle_areas[around].sum() / reference.triangle_areas[around].sum()))
+
+
 def widest_cross_section(mesh: SurfaceMesh) -> Array:
     """The xy section at the z of the capsule's widest point (corner filling, paper Fig. 3a).
 

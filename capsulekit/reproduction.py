@@ -26,13 +26,14 @@ import json
 import logging
 import time
 from collections.abc import Iterator
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import cast
 
 import numpy as np
 
-from capsulekit.axisym.meridian import Meridian, MeridianBasis, uniform_theta
+from capsulekit.axisym.membrane import stretches
+from capsulekit.axisym.meridian import Meridian, MeridianBasis, sphere_nodes, uniform_theta
 from capsulekit.axisym.solver import AxisymmetricSolver, initial_meridian
 from capsulekit.axisym.surface import revolve
 from capsulekit.dynamics import StopCriteria
@@ -42,7 +43,13 @@ from capsulekit.geometry.channels import CircularChannel, SquareChannel
 from capsulekit.geometry.mesh import SurfaceMesh
 from capsulekit.geometry.shapes import icosphere, icosphere_level
 from capsulekit.laws.registry import get_law
-from capsulekit.observables import corner_filling, mid_plane_profile, profile_distance, widest_cross_section
+from capsulekit.observables import (
+    corner_filling,
+    mid_plane_profile,
+    profile_distance,
+    tip_stretch,
+    widest_cross_section,
+)
 from capsulekit.output._atomic import atomic_write
 from capsulekit.simulation import Simulation
 
@@ -92,6 +99,11 @@ class Case:
             return f"{case}-axi-{'tf' if self.relaxed else 'carried'}{suffix}"
         return f"{case}-h{self.wall_element_size:.3f}-L{self.wall_half_length:g}{suffix}"
 
+    def refined(self) -> Case:
+        """The same case one resolution finer: 2n − 1 meridian nodes (every interval halved) or the
+        next icosphere level (4n − 6 nodes); :meth:`RunStore.get` continues it from this case's run."""
+        return replace(self, nodes=2 * self.nodes - 1 if self.solver == "axisymmetric" else 4 * self.nodes - 6)
+
     def simulation(self) -> Simulation:
         axisymmetric = self.solver == "axisymmetric"
         return Simulation(law=get_law(self.law), flow=_CHANNELS[self.geometry](), size_ratio=self.size_ratio,
@@ -118,6 +130,8 @@ class Outcome:
     summary: dict
     mesh: SurfaceMesh
     points: np.ndarray | None = None
+    refined: Outcome | None = None
+    """The same case run again one resolution finer (``case.refined()``), when a bracket checked it."""
 
     def __post_init__(self) -> None:
         if self.points is None:
@@ -126,6 +140,25 @@ class Outcome:
     @property
     def steady(self) -> bool:
         return bool(self.summary["steady"])
+
+    @property
+    def tip_stretch(self) -> float:
+        """The membrane's stretch at the front tip (summary ``tip_stretch``; computed from the stored
+        shape for runs stored before the summary had it)."""
+        if "tip_stretch" in self.summary:
+            return float(self.summary["tip_stretch"])
+        a = self.case.size_ratio
+        if self.case.solver == "axisymmetric":
+            current = self.meridian
+            front = 0 if current.nodes[0, 0] > current.nodes[-1, 0] else -1
+            reference = Meridian(current.basis, sphere_nodes(current.basis.theta, a))
+            return float(stretches(reference, current)[0][front])
+        return tip_stretch(self.mesh, icosphere(icosphere_level(self.case.nodes), a))
+
+    @property
+    def meridian(self) -> Meridian:
+        """The final meridian of an axisymmetric run."""
+        return Meridian(MeridianBasis(uniform_theta(self.case.nodes)), np.asarray(self.points))
 
 
 class LengthTrace:
@@ -163,32 +196,29 @@ class RunStore:
 
     def get(self, case: Case, start: Outcome | None = None) -> Outcome:
         """The stored outcome of ``case``, running it (and storing it) if absent; a run starts from
-        the final shape of ``start`` (a steady state of the same capsule at another Ca: continuation),
-        which the summary records as ``start``."""
-        if self.folder is not None:
-            summary_path, points_path = self.folder / f"{case.key}.json", self.folder / f"{case.key}.npy"
-            if summary_path.exists() and points_path.exists():
-                summary = json.loads(summary_path.read_text())
-                stored = asdict(Case(**{"solver": "3d", "relaxed": True, **summary["case"]})) \
-                    if "case" in summary else None
-                if stored == asdict(case):
-                    points = np.load(points_path)
-                    return Outcome(case, summary, case.shape(points), points)
-                log.warning("stored run %s does not match its case; running it again", summary_path)
+        the final shape of ``start`` (a steady state of the same capsule at another Ca: continuation;
+        or, in 3D, the state of the same case one icosphere level coarser, subdivided by
+        :meth:`~capsulekit.geometry.mesh.SurfaceMesh.refined`: mesh continuation), which the summary
+        records as ``start``."""
+        stored = self.load(case)
+        if stored is not None:
+            return stored
         log.info("running %s%s", case.key, "" if start is None else f" from {start.case.key}")
-        if start is not None and (start.case.solver, start.case.nodes) != (case.solver, case.nodes):
-            raise ParameterError("a continuation starts from a run of the same solver and nodes")
+        first = None if start is None else _start_shape(case, start)
         sim, t0, trace = case.simulation(), time.perf_counter(), LengthTrace()
         try:
-            result = sim.run(trace, start=None if start is None else  # a meridian's nodes, or the surface
-                             start.points if case.solver == "axisymmetric" else start.mesh)
+            result = sim.run(trace, start=first)
             summary, points = result.summary(), result.run.points
         except ConvergenceError as err:  # no steady state that this resolution can carry: say so, keep going
             log.warning("%s failed: %s", case.key, err)
             summary = {**sim.description(), "steady": False, "failed": True, "reason": f"run failed: {err}",
                        "time": trace.time, "length_history": trace.history, "wall_time_s": time.perf_counter() - t0}
-            points = trace.points if trace.points is not None else \
-                start.points if start is not None else self._initial_points(case, sim)
+            if trace.points is not None:
+                points = trace.points
+            elif first is None:
+                points = self._initial_points(case, sim)
+            else:
+                points = first.points if isinstance(first, SurfaceMesh) else first
         summary = {**summary, "case": asdict(case), "start": None if start is None else start.case.key}
         outcome = Outcome(case, summary, case.shape(points), points)
         if self.folder is not None:
@@ -196,12 +226,44 @@ class RunStore:
             atomic_write(self.folder / f"{case.key}.json", _json_writer(summary))
         return outcome
 
+    def load(self, case: Case) -> Outcome | None:
+        """The stored outcome of ``case``, or None (nothing stored, or a stored run of another case
+        under its key, which is logged)."""
+        if self.folder is None:
+            return None
+        summary_path, points_path = self.folder / f"{case.key}.json", self.folder / f"{case.key}.npy"
+        if not (summary_path.exists() and points_path.exists()):
+            return None
+        summary = json.loads(summary_path.read_text())
+        stored = asdict(Case(**{"solver": "3d", "relaxed": True, **summary["case"]})) if "case" in summary else None
+        if stored != asdict(case):
+            log.warning("stored run %s does not match its case; running it again", summary_path)
+            return None
+        points = np.load(points_path)
+        return Outcome(case, summary, case.shape(points), points)
+
     @staticmethod
     def _initial_points(case: Case, sim: Simulation) -> np.ndarray:
         """Node positions a failed run started from (its stored shape: the run itself left none)."""
         if case.solver == "axisymmetric":
             return initial_meridian(MeridianBasis(uniform_theta(case.nodes)), case.size_ratio, True).nodes
         return sim.initial_mesh().points
+
+
+def _start_shape(case: Case, start: Outcome) -> SurfaceMesh | np.ndarray:
+    """What a run of ``case`` continuing from ``start`` starts from: a meridian's nodes or the surface
+    (same solver and nodes), or, when ``case`` is ``start.case.refined()``, the shape carried to the
+    finer mesh: the meridian spline evaluated at the new material parameters (exact), the surface
+    subdivided (:meth:`~capsulekit.geometry.mesh.SurfaceMesh.refined`). Anything else is a
+    :class:`ParameterError`."""
+    if start.case.solver == case.solver and start.case.nodes == case.nodes:
+        return np.asarray(start.points) if case.solver == "axisymmetric" else start.mesh
+    if start.case.refined() != case:
+        raise ParameterError("a continuation starts from a run of the same solver and nodes, or from the "
+                             f"same case one level coarser; got {start.case.key} for {case.key}")
+    if case.solver == "axisymmetric":
+        return start.meridian.evaluate(uniform_theta(case.nodes))
+    return start.mesh.refined()
 
 
 def _json_writer(data: dict):
@@ -247,26 +309,51 @@ def fig3_profiles(nodes: int = 2562, store: Path | str | None = None) -> Iterato
         yield from compare_profiles("fig3-profiles", nh, sk)
 
 
-def fig3_high_ca(nodes: int = 2562, store: Path | str | None = None) -> Iterator[Row]:
-    """Paper Fig. 3(b), §III D: at a/ℓ = 1.1, Ca = 0.1 only SK has a steady state."""
+def fig3_high_ca(nodes: int = 2562, refine: bool = False, store: Path | str | None = None) -> Iterator[Row]:
+    """Paper Fig. 3(b), §III D: at a/ℓ = 1.1, Ca = 0.1 only SK has a steady state.
+
+    A steady state counts if it is resolved (:func:`verdict`): with ``refine`` each steady run is
+    continued on the next icosphere level (4× the nodes; the NH one takes hours here) and its
+    front-tip stretch compared; a finer run already in the store is used either way.
+    """
     runs = RunStore(store)
     for law in ("sk", "nh"):
         o = runs.get(Case(law, 1.1, 0.1, nodes=nodes))
+        finer = runs.get(o.case.refined(), start=o) if refine and o.steady else runs.load(o.case.refined())
+        o = replace(o, refined=finer if o.steady else None)
         history = o.summary.get("length_history")
         growth = f"; {length_growth(history)}" if history else ""
-        yield _row("fig3-high-ca", f"{law.upper()} steady (1 = yes) at a/ℓ=1.1, Ca=0.1", float(o.steady),
-                   1.0 if law == "sk" else 0.0, f"{_note(o)}; {o.summary['reason']}{growth}")
+        checked = "" if finer is None else \
+            f"; {finer.case.nodes} nodes: steady={finer.steady}, tip stretch {finer.tip_stretch:.3g}"
+        yield _row("fig3-high-ca", f"{law.upper()} resolved steady state (1 = yes) at a/ℓ=1.1, Ca=0.1",
+                   float(verdict(o) == "s"), 1.0 if law == "sk" else 0.0,
+                   f"{_note(o)}, tip stretch {o.tip_stretch:.3g}{checked}; {o.summary['reason']}{growth}")
 
 
 VERDICTS = {"s": "steady", "e": "continuous elongation", "g": "still growing at the time limit",
-            "u": "still changing at the time limit, not growing", "f": "run failed (wall crossed, fold)"}
+            "u": "still changing at the time limit, not growing", "f": "run failed (wall crossed, fold)",
+            "r": "steady on its mesh, but not on the finer one or with another tip stretch (held by the mesh)"}
 """The letters :func:`verdict` gives a run, as the Ca_max rows list them."""
+
+TIP_TOLERANCE = 0.1
+"""Largest relative change of the front-tip stretch under one refinement for a steady NH state to
+count as resolved. Below Ca_max the tip stretch converges (tube, a/ℓ 1.1, Ca 0.0642: 2.819 → 2.807
+from 65 to 129 meridian nodes); near and above it the mesh sets it (Ca 0.0671: 5.71 → 3.69; square,
+Ca 0.1: 4.0 → 6.3 → 12.1 from 642 to 10242 nodes), because the NH isotropic tension cannot exceed
+G_s (:func:`~capsulekit.observables.tip_stretch`)."""
+
+
+def tip_converged(o: Outcome, finer: Outcome) -> bool:
+    """Whether the steady ``o`` is resolved: ``finer`` (the case one resolution finer) is steady too,
+    with a front-tip stretch within :data:`TIP_TOLERANCE` of ``o``'s."""
+    return o.steady and finer.steady and abs(finer.tip_stretch / o.tip_stretch - 1.0) <= TIP_TOLERANCE
 
 
 def verdict(o: Outcome) -> str:
-    """One letter of :data:`VERDICTS` for a run, from its steady flag and stop reason."""
+    """One letter of :data:`VERDICTS` for a run, from its steady flag, its stop reason and, where it
+    was checked (:attr:`Outcome.refined`), its refinement."""
     if o.steady:
-        return "s"
+        return "r" if o.refined is not None and not tip_converged(o, o.refined) else "s"
     reason = o.summary.get("reason", "")
     if reason.startswith("run failed"):
         return "f"
@@ -276,26 +363,45 @@ def verdict(o: Outcome) -> str:
 
 
 def bracket_runs(outcomes: list[Outcome]) -> str:
-    """The runs of a bracket as "0.07s, 0.105f, ..." (:data:`VERDICTS`)."""
-    return ", ".join(f"{o.case.capillary_number:g}{verdict(o)}" for o in outcomes)
+    """The runs of a bracket as "0.07s, 0.105f, ..." (:data:`VERDICTS`), with the front-tip stretch
+    of each steady one, and its refinement's where checked: "0.0642s(λ 2.82/2.81)"."""
+    def tip(o: Outcome) -> str:
+        if not o.steady:
+            return ""
+        finer = f"/{o.refined.tip_stretch:.3g}" if o.refined is not None and o.refined.steady else ""
+        return f"(λ {o.tip_stretch:.3g}{finer})"
+
+    return ", ".join(f"{o.case.capillary_number:g}{verdict(o)}{tip(o)}" for o in outcomes)
+
+
+def bracket_cost(outcomes: list[Outcome]) -> str:
+    """The wall time of a bracket's runs and their refinements, "123 s of runs"."""
+    runs = outcomes + [o.refined for o in outcomes if o.refined is not None]
+    return f"{sum(o.summary['wall_time_s'] for o in runs):.0f} s of runs"
 
 
 def bracket_ca_max(size_ratio: float, geometry: str, *, nodes: int = 642, guess: float = 0.1,
                    precision: float = 0.1, wall_element_size: float = MESH_DEFAULTS["element_size"],
-                   solver: str = "3d", store: Path | str | None = None) -> tuple[float, float, list[Outcome]]:
+                   solver: str = "3d", refine: bool = False,
+                   store: Path | str | None = None) -> tuple[float, float, list[Outcome]]:
     """Bracket Ca_max, the largest Ca with an NH steady state, between a steady Ca and a larger one
     without steady state, to a relative width ``precision``.
 
     From ``guess``, Ca is multiplied (steady) or divided (not) by 1.5 until both kinds are found,
     then the bracket is bisected; every run starts from rest, as the paper's. ``solver``
     "axisymmetric" (circular tube only) brackets with the meridian solver (``nodes`` meridian nodes).
-    Returns (lower, upper, the runs made).
+    ``refine``: a steady run counts only if it is resolved (:func:`tip_converged`: the case one
+    resolution finer, continued from it, keeps its front-tip stretch), else its verdict is "r".
+    Returns (lower, upper, the runs made, each with its ``refined`` run where checked).
     """
     runs, outcomes = RunStore(store), []
 
     def steady(ca: float) -> bool:
-        outcomes.append(runs.get(Case("nh", size_ratio, round(ca, 5), geometry, nodes, wall_element_size, solver)))
-        return outcomes[-1].steady
+        o = runs.get(Case("nh", size_ratio, round(ca, 5), geometry, nodes, wall_element_size, solver))
+        if refine and o.steady:
+            o = replace(o, refined=runs.get(o.case.refined(), start=o))
+        outcomes.append(o)
+        return verdict(o) == "s"
 
     lower = upper = None
     ca = guess
@@ -340,15 +446,16 @@ def ca_max(size_ratios: tuple[float, ...] = (0.9, 1.0, 1.1, 1.2), precision: flo
         brackets = {}
         for geometry in ("square", "circular"):
             template = ca_max_case(a, geometry)
+            refine = template.solver == "axisymmetric"  # the 3D check (4× the nodes) is run by hand
             lo, hi, outcomes = bracket_ca_max(a, geometry, nodes=template.nodes, guess=CA_MAX_GUESS.get(a, 0.1),
-                                              precision=precision, solver=template.solver, store=store)
+                                              precision=precision, solver=template.solver, refine=refine,
+                                              store=store)
             brackets[geometry] = (lo, hi)
-            runs = bracket_runs(outcomes)
             resolution = f"{template.nodes} meridian nodes (axisymmetric)" if template.solver == "axisymmetric" \
                 else f"{template.nodes} nodes, wall {template.wall_element_size:g}ℓ over L_t = {template.wall_half_length:g}ℓ"
-            seconds = sum(o.summary["wall_time_s"] for o in outcomes)
             yield _row("ca-max", f"Ca_max {geometry} at a/ℓ={a}, bracket midpoint", 0.5 * (lo + hi), None,
-                       f"[{lo:.4g}, {hi:.4g}] from runs {runs}, {resolution}, {seconds:.0f} s")
+                       f"[{lo:.4g}, {hi:.4g}] from runs {bracket_runs(outcomes)}, {resolution}"
+                       f"{', tip stretch checked one resolution finer' if refine else ''}; {bracket_cost(outcomes)}")
         (slo, shi), (clo, chi) = brackets["square"], brackets["circular"]
         yield _row("ca-max", f"square minus circular Ca_max at a/ℓ={a}", 0.5 * (slo + shi - clo - chi), None,
                    "paper: > 0 (corners)" + ("; brackets overlap" if slo < chi and clo < shi else ""))
@@ -421,10 +528,19 @@ def paper_figures(store: Path | str, folder: Path | str, *, nodes: int = 2562,
 
 
 def stored_ca_max_runs(store: Path | str, template: Case) -> list[tuple[float, bool]]:
-    """(Ca, steady) of every stored run that differs from ``template`` only in Ca, sorted by Ca."""
+    """(Ca, steady) of every stored run that differs from ``template`` only in Ca, sorted by Ca; a
+    steady run whose finer-resolution run is stored too counts as steady only if it is resolved
+    (:func:`tip_converged`)."""
+    runs, found = RunStore(store), []
     pattern = template.key.replace(f"-ca{template.capillary_number:.5f}-", "-ca*-")
-    found = [json.loads(path.read_text()) for path in Path(store).glob(f"{pattern}.json")]
-    return sorted((s["case"]["capillary_number"], bool(s["steady"])) for s in found)
+    for path in Path(store).glob(f"{pattern}.json"):
+        summary = json.loads(path.read_text())
+        ca, ok = summary["case"]["capillary_number"], bool(summary["steady"])
+        case = replace(template, capillary_number=ca)
+        finer = runs.load(case.refined()) if ok else None
+        coarse = runs.load(case) if finer is not None else None
+        found.append((ca, ok if coarse is None or finer is None else tip_converged(coarse, finer)))
+    return sorted(found)
 
 
 def ca_max_bracket(runs: list[tuple[float, bool]]) -> tuple[float, float] | None:

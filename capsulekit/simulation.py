@@ -35,7 +35,7 @@ from capsulekit.geometry.channels import (
 from capsulekit.geometry.mesh import SurfaceMesh
 from capsulekit.geometry.shapes import icosphere, icosphere_level
 from capsulekit.laws.base import MembraneLaw
-from capsulekit.observables import profile_observables, taylor_deformation
+from capsulekit.observables import profile_observables, taylor_deformation, tip_stretch
 from capsulekit.output.snapshot import Snapshot, SnapshotRecorder, SnapshotSink, chain, take_snapshot
 from capsulekit.rkc import RKC2
 
@@ -286,7 +286,8 @@ class SimulationResult:
         """The observables of physics.md §5 and the run's bookkeeping, JSON-ready.
 
         Lengths over ℓ (over a for shear), v_o over V, ΔP over μV/ℓ (additional pressure drop due
-        to the capsule, by the reciprocal theorem: ΔP Q = ∫_C u∞·q dS).
+        to the capsule, by the reciprocal theorem: ΔP Q = ∫_C u∞·q dS); in a channel also
+        ``tip_stretch``, the membrane's stretch at the front tip (:func:`~capsulekit.observables.tip_stretch`).
         """
         sim, mesh = self.simulation, self.mesh
         a = sim.size_ratio
@@ -306,6 +307,7 @@ class SimulationResult:
         }
         if sim.bounded:
             out["delta_p"] = self.pressure_drop()
+            out["tip_stretch"] = tip_stretch(mesh, sim.reference_mesh())
         else:
             out.update(taylor_deformation(mesh))
         return out

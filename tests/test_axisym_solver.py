@@ -20,7 +20,7 @@ OBSERVABLE_RTOL = 1e-6  # spline observables of a spheroid at 33 nodes (O(h⁴))
 SUMMARY_KEYS = {"steady", "reason", "L", "Lp", "La", "a_app", "perimeter", "Lambda", "vo_over_V", "volume_drift",
                 "area", "steps", "wall_time_s", "time", "delta_p", "max_node_speed_capsule_frame",
                 "velocity_evaluations", "law", "law_parameters", "geometry", "size_ratio", "capillary_number",
-                "nodes", "solver"}
+                "nodes", "solver", "tip_stretch"}
 
 
 def spheroid(axial: float, equatorial: float, n: int = 33) -> Meridian:
@@ -67,6 +67,7 @@ def test_steady_state_and_its_observables():
     # 129 nodes give L = 1.9017, v_o/V = 1.2284; 33 nodes are within 5e-4 (solver.DEFAULT_NODES)
     assert abs(s["L"] / 1.9017 - 1) < 0.002 and abs(s["vo_over_V"] / 1.2284 - 1) < 0.002
     assert abs(s["Lp"] - 0.1514) < 0.002 and s["a_app"] > 0.9 and s["Lambda"] > 1.0 and s["delta_p"] > 0
+    assert abs(s["tip_stretch"] / 1.1524 - 1) < 0.003  # 129 nodes: 1.1524; 33: 1.1543 (measured)
     assert abs(s["volume_drift"]) < VOLUME_TOLERANCE  # without the volume correction: measured 2.5e-4
     assert s["max_node_speed_capsule_frame"] < 0.02
     assert s["wall_time_s"] < 30.0  # about 3–4 s on one core

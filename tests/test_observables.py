@@ -6,7 +6,7 @@ from scipy.special import ellipe
 
 import capsulekit as ck
 from capsulekit.geometry.sections import plane_section
-from capsulekit.observables import profile_observables, widest_cross_section
+from capsulekit.observables import profile_observables, tip_stretch, widest_cross_section
 
 P1_TOL = 2e-3  # second-order chord error of a 2562-node inscribed mesh (h ≈ 0.07 a)
 
@@ -109,3 +109,16 @@ def test_corner_filling_is_one_for_a_circle_and_sqrt2_for_a_square():
     square = np.concatenate([np.stack([s, -np.ones_like(s)], 1), np.stack([np.ones_like(s), s], 1),
                              np.stack([-s, np.ones_like(s)], 1), np.stack([-np.ones_like(s), -s], 1)])
     assert corner_filling(square) == pytest.approx(np.sqrt(2), rel=1e-3)
+
+
+def test_tip_stretch_is_the_stretch_of_the_front_pole():
+    """Exact for a uniform inflation; the pole's lateral stretch of an affine map, with an O(h²) error
+    from the ring of triangles around the pole (levels 3 → 4: error ÷ 3.9)."""
+    errors = []
+    for level in (3, 4):
+        sphere = ck.icosphere(level, 1.1)
+        assert tip_stretch(sphere.with_points(1.3 * sphere.points), sphere) == pytest.approx(1.3, rel=1e-12)
+        widened, pulled = (sphere.with_points(sphere.points * k) for k in ([1.2, 1.2, 1.0], [1.0, 1.0, 2.0]))
+        assert tip_stretch(widened, sphere) == pytest.approx(1.2, rel=2e-3)
+        errors.append(tip_stretch(pulled, sphere) - 1.0)  # stretching along z leaves the pole unstretched
+    assert 0 < errors[1] < errors[0] / 3.5 and errors[1] < 2e-3

@@ -1,6 +1,7 @@
 """Paper-reproduction machinery: the run store resumes, Ca_max bracketing brackets, profiles compare."""
 
 import json
+from dataclasses import replace
 from types import SimpleNamespace
 
 import numpy as np
@@ -14,7 +15,7 @@ from capsulekit.reproduction import Case, Outcome, RunStore, bracket_ca_max, com
 def _fake_outcome(case, ca_max=0.1234):
     mesh = ck.icosphere(2, case.size_ratio)
     return Outcome(case, {"steady": case.capillary_number <= ca_max, "time": 1.0, "wall_time_s": 0.0,
-                          "L": 2.0, "Lp": 0.0}, mesh)
+                          "L": 2.0, "Lp": 0.0, "tip_stretch": 1.5}, mesh)
 
 
 def test_bracketing_finds_a_bracket_of_the_asked_width_around_ca_max(monkeypatch):
@@ -113,6 +114,27 @@ def test_a_3d_continuation_starts_from_the_stored_surface(tmp_path, monkeypatch)
     assert np.array_equal(starts[1].points, first.mesh.points)
 
 
+def test_a_3d_run_continues_on_the_next_mesh_level_from_the_subdivided_surface(tmp_path, monkeypatch):
+    starts = []
+
+    def run(self, *args, start=None, **kwargs):
+        starts.append(start)
+        mesh = start if start is not None else ck.icosphere(2, 1.1).with_points(ck.icosphere(2, 1.1).points * [1, 1, 1.3])
+        return SimpleNamespace(run=SimpleNamespace(points=mesh.points), summary=lambda: {"steady": True, "time": 1.0})
+
+    monkeypatch.setattr(ck.Simulation, "run", run)
+    store = RunStore(tmp_path)
+    coarse = store.get(Case("nh", 1.1, 0.1, "square", 162))
+    fine = store.get(Case("nh", 1.1, 0.1, "square", 642), start=coarse)
+    assert isinstance(starts[1], ck.SurfaceMesh) and starts[1].n_points == 642
+    assert np.array_equal(starts[1].points, coarse.mesh.refined().points) and fine.summary["start"] == coarse.case.key
+    assert np.array_equal(fine.mesh.points[:162], coarse.mesh.points)  # the coarse nodes kept, in order
+    for wrong in (Case("nh", 1.1, 0.12, "square", 642), Case("nh", 1.1, 0.1, "square", 2562)):
+        with pytest.raises(ck.ParameterError, match="one level coarser"):
+            store.get(wrong, start=coarse)  # another Ca, or two levels up
+    assert len(starts) == 2  # refused before running
+
+
 def test_a_failed_run_is_stored_as_not_steady_with_its_reason(tmp_path, monkeypatch):
     def fail(self, *args, **kwargs):
         raise ck.ConvergenceError("the capsule crossed the channel wall")
@@ -194,11 +216,56 @@ def test_the_extrapolated_crosscheck_continues_each_case_on_two_walls_and_extrap
 
 def test_each_run_of_a_bracket_says_why_it_is_not_steady():
     def outcome(ca, steady, reason=""):
-        return Outcome(Case("nh", 1.0, ca), {"steady": steady, "reason": reason}, ck.icosphere(1))
+        return Outcome(Case("nh", 1.0, ca), {"steady": steady, "reason": reason, "tip_stretch": 2.0}, ck.icosphere(1))
 
     runs = [outcome(0.1, True), outcome(0.2, False, "no steady state: continuous elongation (L = 3.3 grew)"),
             outcome(0.15, False, "no steady state by t = 40 (length still growing: dL = 9e-2)"),
             outcome(0.125, False, "no steady state by t = 40 (area still varying: dL = -2.5e-3)"),
             outcome(0.3, False, "run failed: the capsule crossed the channel wall at t = 19.4")]
-    assert reproduction.bracket_runs(runs) == "0.1s, 0.2e, 0.15g, 0.125u, 0.3f"
-    assert set(reproduction.VERDICTS) == {"s", "e", "g", "u", "f"}
+    assert reproduction.bracket_runs(runs) == "0.1s(λ 2), 0.2e, 0.15g, 0.125u, 0.3f"
+    assert set(reproduction.VERDICTS) == {"s", "e", "g", "u", "f", "r"}
+
+
+def _tip_outcome(case, tip, steady=True):
+    return Outcome(case, {"steady": steady, "reason": "", "tip_stretch": tip, "wall_time_s": 1.0}, ck.icosphere(1))
+
+
+def test_a_steady_state_whose_tip_stretch_moves_under_refinement_is_held_by_the_mesh():
+    case = Case("nh", 1.1, 0.1, "circular", 65, solver="axisymmetric")
+    assert case.refined().nodes == 129 and Case("nh", 1.1, 0.1).refined().nodes == 10242
+    coarse = _tip_outcome(case, 2.82)
+    for finer, letter in ((_tip_outcome(case.refined(), 2.81), "s"), (_tip_outcome(case.refined(), 3.69), "r"),
+                          (_tip_outcome(case.refined(), 2.82, steady=False), "r")):
+        assert reproduction.verdict(replace(coarse, refined=finer)) == letter
+    assert reproduction.verdict(coarse) == "s"  # unchecked
+    assert reproduction.bracket_runs([replace(coarse, refined=_tip_outcome(case.refined(), 3.69))]) == "0.1r(λ 2.82/3.69)"
+
+
+def test_a_refined_bracket_counts_only_resolved_steady_states(monkeypatch):
+    """A fake NH tube: steady up to Ca 0.1234, but the tip stretch is the mesh's above Ca 0.1."""
+    def get(self, case, start=None):
+        held = case.capillary_number > 0.1
+        tip = 1.5 * (case.nodes / 65 if held else 1.0)
+        return _tip_outcome(case, tip, steady=case.capillary_number <= 0.1234)
+
+    monkeypatch.setattr(RunStore, "get", get)
+    lo, hi, runs = bracket_ca_max(1.0, "circular", nodes=65, guess=0.05, precision=0.05, solver="axisymmetric",
+                                  refine=True)
+    assert lo <= 0.1 < hi and (hi - lo) / lo <= 0.05
+    assert {reproduction.verdict(o) for o in runs} >= {"s", "r"}
+    assert all(o.refined is not None and o.refined.case == o.case.refined() for o in runs if o.steady)
+    unrefined = bracket_ca_max(1.0, "circular", nodes=65, guess=0.05, precision=0.05, solver="axisymmetric")
+    assert unrefined[0] <= 0.1234 < unrefined[1]
+
+
+def test_an_axisymmetric_run_continues_on_the_finer_meridian(tmp_path):
+    store = RunStore(tmp_path)
+    coarse = store.get(Case("nh", 0.7, 0.05, "circular", 17, solver="axisymmetric"))
+    fine = store.get(coarse.case.refined(), start=coarse)
+    cold = RunStore(None).get(coarse.case.refined())
+    assert fine.points.shape == (33, 2) and fine.summary["start"] == coarse.case.key and fine.steady
+    assert fine.summary["L"] == pytest.approx(cold.summary["L"], rel=2e-3)  # the same steady state
+    assert fine.summary["time"] < cold.summary["time"]  # reached sooner: the spline carried the shape
+    assert reproduction.tip_converged(coarse, fine)  # a resolved tip: λ 1.0657 and 1.0632 (measured)
+    legacy = replace(fine, summary={k: v for k, v in fine.summary.items() if k != "tip_stretch"})
+    assert legacy.tip_stretch == pytest.approx(fine.summary["tip_stretch"], rel=1e-12)  # from the stored nodes

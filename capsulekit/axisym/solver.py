@@ -29,7 +29,7 @@ import numpy as np
 
 from capsulekit._typing import Array
 from capsulekit.axisym.flow import AxisymmetricFlow
-from capsulekit.axisym.membrane import membrane_state
+from capsulekit.axisym.membrane import membrane_state, stretches
 from capsulekit.axisym.meridian import Meridian, MeridianBasis, sphere_nodes, uniform_theta
 from capsulekit.axisym.observables import axial_extent, profile_observables
 from capsulekit.axisym.surface import axisymmetric_snapshot, revolve
@@ -172,7 +172,8 @@ class AxisymmetricResult:
     def summary(self) -> dict:
         """The keys of :meth:`capsulekit.SimulationResult.summary` (lengths over ℓ = R, v_o over V,
         ΔP over μV/ℓ), JSON-ready; ``area`` is the capsule area over 4πa²; ``compressed_fraction`` the
-        fraction of nodes where the law's tensions are compressive (the tension field acts there)."""
+        fraction of nodes where the law's tensions are compressive (the tension field acts there);
+        ``tip_stretch`` the stretch λ_s = λ_φ at the front pole (:func:`capsulekit.observables.tip_stretch`)."""
         m, f = self.meridian, self.flow
         obs = profile_observables(m, length_scale=1.0, radius=self.size_ratio)
         u = f.lab_velocity(m.nodes)
@@ -187,6 +188,7 @@ class AxisymmetricResult:
             "wall_time_s": self.run.wall_time_s,
             "compressed_fraction": float(np.mean(membrane_state(f.law, f.reference, m).compressed)),
             "max_turning_deg": float(turning_angles(m).max()),
+            "tip_stretch": float(stretches(f.reference, m)[0][0 if m.nodes[0, 0] > m.nodes[-1, 0] else -1]),
         }
         if f.wall is not None:
             out["delta_p"] = f.pressure_drop(m.nodes)
