@@ -439,14 +439,15 @@ def ca_max_case(size_ratio: float, geometry: str) -> Case:
 
 
 def ca_max(size_ratios: tuple[float, ...] = (0.9, 1.0, 1.1, 1.2), precision: float = 0.05,
-           store: Path | str | None = None) -> Iterator[Row]:
+           refine: bool = True, store: Path | str | None = None) -> Iterator[Row]:
     """Paper Fig. 4: Ca_max(a/ℓ) of NH capsules, square channel (3D solver) against a tube of radius ℓ
-    (axisymmetric solver), each bracketed to a relative width ``precision`` (:func:`bracket_ca_max`)."""
+    (axisymmetric solver), each bracketed to a relative width ``precision`` (:func:`bracket_ca_max`),
+    every steady run checked one resolution finer with ``refine`` (in 3D 4× the nodes, continued
+    from the steady state: 5–30 min a run at 2562 nodes here, hours at 10242)."""
     for a in size_ratios:
         brackets = {}
         for geometry in ("square", "circular"):
             template = ca_max_case(a, geometry)
-            refine = template.solver == "axisymmetric"  # the 3D check (4× the nodes) is run by hand
             lo, hi, outcomes = bracket_ca_max(a, geometry, nodes=template.nodes, guess=CA_MAX_GUESS.get(a, 0.1),
                                               precision=precision, solver=template.solver, refine=refine,
                                               store=store)
@@ -524,7 +525,22 @@ def paper_figures(store: Path | str, folder: Path | str, *, nodes: int = 2562,
                 for geometry in ("square", "circular")}
     if any(runs for by_size in brackets.values() for runs in by_size.values()):
         written.append(save_figure(ca_max_chart(brackets), folder / "fig4_ca_max.png"))
+        written.append(save_figure(tip_stretch_chart(tip_series(store, ca_max_sizes)), folder / "fig4_tip_stretch.png"))
     return written
+
+
+def tip_series(store: Path | str, sizes: tuple[float, ...]) -> dict[float, dict[str, list[tuple[float, float, bool]]]]:
+    """The stored front-tip stretches of the Fig. 4 brackets and of their cases one resolution finer,
+    per a/ℓ and "channel, resolution" (:func:`tip_stretch_chart`)."""
+    out: dict[float, dict[str, list[tuple[float, float, bool]]]] = {}
+    for a in sizes:
+        out[a] = {}
+        for geometry, name in (("square", "square"), ("circular", "tube")):
+            coarse = ca_max_case(a, geometry)
+            unit = " meridian nodes" if coarse.solver == "axisymmetric" else " nodes"
+            for case in (coarse, coarse.refined()):
+                out[a][f"{name}, {case.nodes}{unit}"] = stored_tip_stretches(store, case)
+    return out
 
 
 def stored_ca_max_runs(store: Path | str, template: Case) -> list[tuple[float, bool]]:
@@ -541,6 +557,47 @@ def stored_ca_max_runs(store: Path | str, template: Case) -> list[tuple[float, b
         coarse = runs.load(case) if finer is not None else None
         found.append((ca, ok if coarse is None or finer is None else tip_converged(coarse, finer)))
     return sorted(found)
+
+
+def stored_tip_stretches(store: Path | str, template: Case) -> list[tuple[float, float, bool]]:
+    """(Ca, front-tip stretch, steady) of every stored run that differs from ``template`` only in Ca
+    (:attr:`Outcome.tip_stretch`), sorted by Ca; runs that failed before a step are left out."""
+    runs, found = RunStore(store), []
+    for ca, _ in stored_ca_max_runs(store, replace(template, nodes=template.nodes)):
+        o = runs.load(replace(template, capillary_number=ca))
+        if o is not None and not (o.summary.get("failed") and not o.summary.get("length_history")):
+            found.append((ca, o.tip_stretch, o.steady))
+    return found
+
+
+def tip_stretch_chart(series: dict[float, dict[str, list[tuple[float, float, bool]]]]):
+    """The NH front-tip stretch against Ca, one panel per a/ℓ, one line per channel and resolution
+    (``series[a]["channel, resolution"]`` from :func:`stored_tip_stretches`, per channel the coarse
+    resolution first: solid, the finer dashed; filled: steady). Below Ca_max the lines
+    of one channel agree; where the tip is held by the mesh they part (Fig. 3b, Fig. 4)."""
+    from matplotlib.figure import Figure
+
+    sizes = sorted(series)
+    fig = Figure(figsize=(3.2 * len(sizes), 3.6), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(1, len(sizes), sharey=True))
+    for ax, a in zip(axes, sizes):
+        seen: set[str] = set()
+        for label, points in series[a].items():  # "channel, resolution": per channel the coarse one first
+            channel = label.split(",")[0]
+            marker, line = ("s", "--") if channel in seen else ("o", "-")
+            seen.add(channel)
+            if not points:
+                continue
+            colour = "C1" if channel == "tube" else "C0"
+            ca, tip, _ = zip(*points)
+            ax.plot(ca, tip, line, color=colour, alpha=0.6, label=label)
+            for c, t, ok in points:
+                ax.plot(c, t, marker, color=colour, markersize=4, markerfacecolor=colour if ok else "none")
+        ax.set(xlabel=r"$Ca$", title=rf"$a/\ell = {a:g}$", yscale="log")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize="xx-small", loc="upper left")
+    axes[0].set_ylabel(r"front-tip stretch $\lambda$ (filled: steady)")
+    return fig
 
 
 def ca_max_bracket(runs: list[tuple[float, bool]]) -> tuple[float, float] | None:

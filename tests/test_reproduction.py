@@ -179,6 +179,28 @@ def test_the_ca_max_chart_is_drawn_from_the_stored_runs_of_each_bracket(tmp_path
     assert path.stat().st_size > 10_000
 
 
+def test_the_tip_stretch_chart_reads_each_resolution_from_the_store(tmp_path):
+    from capsulekit.axisym.meridian import sphere_nodes, uniform_theta
+    from capsulekit.output.figures import save_figure
+
+    for geometry, inflation in (("square", 1.2), ("circular", 1.5)):
+        template = reproduction.ca_max_case(1.1, geometry)
+        for case in (template, template.refined()):
+            points = sphere_nodes(uniform_theta(case.nodes), 1.1 * inflation) if geometry == "circular" \
+                else ck.icosphere(ck.icosphere_level(case.nodes), 1.1 * inflation).points
+            c = replace(case, capillary_number=0.05)
+            (tmp_path / f"{c.key}.json").write_text(json.dumps({"case": c.__dict__, "steady": True}))
+            np.save(tmp_path / f"{c.key}.npy", points)
+    series = reproduction.tip_series(tmp_path, (1.1,))
+    assert list(series[1.1]) == ["square, 642 nodes", "square, 2562 nodes", "tube, 65 meridian nodes",
+                                 "tube, 129 meridian nodes"]
+    for label, points in series[1.1].items():  # an inflated sphere: the tip stretch is the inflation
+        assert points == [(0.05, pytest.approx(1.2 if label.startswith("square") else 1.5, rel=1e-9), True)]
+    assert reproduction.stored_ca_max_runs(tmp_path, reproduction.ca_max_case(1.1, "circular")) == [(0.05, True)]
+    path = save_figure(reproduction.tip_stretch_chart(series), tmp_path / "tip.png")
+    assert path.stat().st_size > 10_000
+
+
 def test_a_failed_run_keeps_its_last_shape_and_length_history(tmp_path, monkeypatch):
     def elongate_then_fail(self, progress=None, **kwargs):
         mesh = ck.icosphere(2, 0.8)
