@@ -323,7 +323,7 @@ def fig3_high_ca(nodes: int = 2562, refine: bool = False, store: Path | str | No
         o = replace(o, refined=finer if o.steady else None)
         history = o.summary.get("length_history")
         growth = f"; {length_growth(history)}" if history else ""
-        checked = "" if finer is None else \
+        checked = f"; not checked on {o.case.refined().nodes} nodes (refine=True)" if finer is None else \
             f"; {finer.case.nodes} nodes: steady={finer.steady}, tip stretch {finer.tip_stretch:.3g}"
         yield _row("fig3-high-ca", f"{law.upper()} resolved steady state (1 = yes) at a/ℓ=1.1, Ca=0.1",
                    float(verdict(o) == "s"), 1.0 if law == "sk" else 0.0,
@@ -543,19 +543,22 @@ def tip_series(store: Path | str, sizes: tuple[float, ...]) -> dict[float, dict[
     return out
 
 
-def stored_ca_max_runs(store: Path | str, template: Case) -> list[tuple[float, bool]]:
-    """(Ca, steady) of every stored run that differs from ``template`` only in Ca, sorted by Ca; a
-    steady run whose finer-resolution run is stored too counts as steady only if it is resolved
-    (:func:`tip_converged`)."""
+def stored_ca_max_runs(store: Path | str, template: Case) -> list[tuple[float, bool | None]]:
+    """(Ca, steady) of every stored run that differs from ``template`` only in Ca, sorted by Ca.
+    steady is True for a steady run whose case one resolution finer is stored and keeps its tip
+    stretch (:func:`tip_converged`), None for a steady run not so checked, False otherwise (no
+    steady state, or one held by the mesh)."""
     runs, found = RunStore(store), []
     pattern = template.key.replace(f"-ca{template.capillary_number:.5f}-", "-ca*-")
     for path in Path(store).glob(f"{pattern}.json"):
         summary = json.loads(path.read_text())
-        ca, ok = summary["case"]["capillary_number"], bool(summary["steady"])
+        ca, state = summary["case"]["capillary_number"], None if summary["steady"] else False
         case = replace(template, capillary_number=ca)
-        finer = runs.load(case.refined()) if ok else None
+        finer = runs.load(case.refined()) if summary["steady"] else None
         coarse = runs.load(case) if finer is not None else None
-        found.append((ca, ok if coarse is None or finer is None else tip_converged(coarse, finer)))
+        if coarse is not None and finer is not None:
+            state = tip_converged(coarse, finer)
+        found.append((ca, state))
     return sorted(found)
 
 
@@ -600,16 +603,24 @@ def tip_stretch_chart(series: dict[float, dict[str, list[tuple[float, float, boo
     return fig
 
 
-def ca_max_bracket(runs: list[tuple[float, bool]]) -> tuple[float, float] | None:
-    """(largest steady Ca, smallest unsteady Ca above it) of (Ca, steady) runs; None without both."""
-    steady = [ca for ca, ok in runs if ok]
-    above = [ca for ca, ok in runs if not ok and steady and ca > max(steady)]
-    return (max(steady), min(above)) if above else None
+def ca_max_bracket(runs: list[tuple[float, bool | None]]) -> tuple[float, float] | None:
+    """(largest steady Ca, smallest unsteady Ca above it) of (Ca, steady) runs (:func:`stored_ca_max_runs`);
+    None without both. The lower end is the largest resolved steady run; without one, the largest
+    unchecked steady run (None) below the smallest unsteady one: an unchecked run above a run held
+    by the mesh or without steady state says nothing."""
+    resolved = [ca for ca, ok in runs if ok is True]
+    unsteady = [ca for ca, ok in runs if ok is False]
+    if not resolved:
+        resolved = [ca for ca, ok in runs if ok is None and (not unsteady or ca < min(unsteady))]
+    above = [ca for ca in unsteady if resolved and ca > max(resolved)]
+    return (max(resolved), min(above)) if above else None
 
 
-def ca_max_chart(brackets: dict[str, dict[float, list[tuple[float, bool]]]]):
-    """Paper Fig. 4: per channel and a/ℓ, the (Ca, steady) runs (filled: steady, open: not) and the
-    Ca_max bracket they give (bar, midpoint joined across a/ℓ)."""
+def ca_max_chart(brackets: dict[str, dict[float, list[tuple[float, bool | None]]]]):
+    """Paper Fig. 4: per channel and a/ℓ, the (Ca, steady) runs of :func:`stored_ca_max_runs` (filled:
+    steady and resolved, half-filled: steady, not checked under refinement, open: no steady state or
+    held by the mesh) and the Ca_max bracket they give (bar, hatched where its lower end is
+    unchecked; midpoints joined across a/ℓ)."""
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(6.0, 4.0), layout="constrained")
@@ -620,14 +631,18 @@ def ca_max_chart(brackets: dict[str, dict[float, list[tuple[float, bool]]]]):
         sizes, mids = [], []
         for a, runs in sorted(by_size.items()):
             for ca, ok in runs:
-                ax.plot(a + shift, ca, "o", color=colour, markersize=3.5, markerfacecolor=colour if ok else "none")
+                ax.plot(a + shift, ca, "o", color=colour, markersize=3.5, markerfacecolor="none" if ok is False
+                        else colour, fillstyle="left" if ok is None else "full")
             bracket = ca_max_bracket(runs)
             if bracket is not None:
-                ax.plot([a + shift] * 2, bracket, color=colour, linewidth=4, alpha=0.5)
+                checked = dict(runs)[bracket[0]] is True
+                ax.plot([a + shift] * 2, bracket, color=colour, linewidth=4, alpha=0.5 if checked else 0.25,
+                        linestyle="-" if checked else (0, (1, 1)))
                 sizes.append(a + shift)
                 mids.append(0.5 * sum(bracket))
         ax.plot(sizes, mids, "-", color=colour, label=f"{names.get(geometry, geometry)}: Ca_max bracket")
     ax.set(xlabel=r"$a/\ell$", ylabel=r"$Ca$", title="NH: largest Ca with a steady state (paper Fig. 4)")
     ax.grid(True, alpha=0.3)
-    ax.legend(fontsize="small", title="filled: steady, open: no steady state", title_fontsize="small")
+    ax.legend(fontsize="small", title="filled: steady, resolved; half: steady, unchecked; open: not",
+              title_fontsize="x-small")
     return fig

@@ -171,10 +171,14 @@ def test_the_ca_max_chart_is_drawn_from_the_stored_runs_of_each_bracket(tmp_path
                 json.dumps({"case": {"capillary_number": ca}, "steady": steady}))
     (tmp_path / "square-nh-a1.1000-ca0.09000-n2562-h0.100-L3.json").write_text("{}")  # another resolution
     found = {g: reproduction.stored_ca_max_runs(tmp_path, reproduction.ca_max_case(1.1, g)) for g in runs}
-    assert found["square"] == sorted(runs["square"]) and found["circular"] == sorted(runs["circular"])
+    unchecked = {g: sorted((ca, None if ok else False) for ca, ok in r) for g, r in runs.items()}
+    assert found == unchecked  # no run one resolution finer is stored: steady ones are unchecked
     assert reproduction.ca_max_bracket(found["square"]) == (0.0744, 0.0788)
     assert reproduction.ca_max_bracket(found["circular"]) == (0.0667, 0.0683)
     assert reproduction.ca_max_bracket([(0.05, True)]) is None
+    # a resolved run is the lower end; unchecked ones above a held or unsteady run say nothing
+    assert reproduction.ca_max_bracket([(0.05, True), (0.07, None), (0.08, False), (0.09, None)]) == (0.05, 0.08)
+    assert reproduction.ca_max_bracket([(0.05, None), (0.1, False), (0.12, None), (0.15, False)]) == (0.05, 0.1)
     path = save_figure(reproduction.ca_max_chart({g: {1.1: r} for g, r in found.items()}), tmp_path / "fig4.png")
     assert path.stat().st_size > 10_000
 
@@ -196,7 +200,14 @@ def test_the_tip_stretch_chart_reads_each_resolution_from_the_store(tmp_path):
                                  "tube, 129 meridian nodes"]
     for label, points in series[1.1].items():  # an inflated sphere: the tip stretch is the inflation
         assert points == [(0.05, pytest.approx(1.2 if label.startswith("square") else 1.5, rel=1e-9), True)]
-    assert reproduction.stored_ca_max_runs(tmp_path, reproduction.ca_max_case(1.1, "circular")) == [(0.05, True)]
+    for geometry in ("circular", "square"):  # each stored with its finer run, which keeps the tip stretch
+        assert reproduction.stored_ca_max_runs(tmp_path, reproduction.ca_max_case(1.1, geometry)) == [(0.05, True)]
+    template = reproduction.ca_max_case(1.1, "square")
+    for case, inflation in ((template, 1.2), (template.refined(), 1.5)):  # the finer tip stretches further
+        c = replace(case, capillary_number=0.07)
+        (tmp_path / f"{c.key}.json").write_text(json.dumps({"case": c.__dict__, "steady": True}))
+        np.save(tmp_path / f"{c.key}.npy", ck.icosphere(ck.icosphere_level(c.nodes), 1.1 * inflation).points)
+    assert reproduction.stored_ca_max_runs(tmp_path, template) == [(0.05, True), (0.07, False)]  # held
     path = save_figure(reproduction.tip_stretch_chart(series), tmp_path / "tip.png")
     assert path.stat().st_size > 10_000
 
@@ -249,7 +260,8 @@ def test_each_run_of_a_bracket_says_why_it_is_not_steady():
 
 
 def _tip_outcome(case, tip, steady=True):
-    return Outcome(case, {"steady": steady, "reason": "", "tip_stretch": tip, "wall_time_s": 1.0}, ck.icosphere(1))
+    return Outcome(case, {"steady": steady, "reason": "", "tip_stretch": tip, "wall_time_s": 1.0, "time": 9.0},
+                   ck.icosphere(1))
 
 
 def test_a_steady_state_whose_tip_stretch_moves_under_refinement_is_held_by_the_mesh():
@@ -261,6 +273,18 @@ def test_a_steady_state_whose_tip_stretch_moves_under_refinement_is_held_by_the_
         assert reproduction.verdict(replace(coarse, refined=finer)) == letter
     assert reproduction.verdict(coarse) == "s"  # unchecked
     assert reproduction.bracket_runs([replace(coarse, refined=_tip_outcome(case.refined(), 3.69))]) == "0.1r(λ 2.82/3.69)"
+
+
+def test_fig3b_counts_the_nh_state_whose_tip_runs_away_under_refinement_as_not_steady(monkeypatch):
+    tips = {("sk", 2562): 1.17, ("sk", 10242): 1.17, ("nh", 2562): 6.33, ("nh", 10242): 12.1}  # measured
+    monkeypatch.setattr(RunStore, "get", lambda self, case, start=None: _tip_outcome(case, tips[case.law, case.nodes]))
+    rows = {r["quantity"].split()[0]: r for r in reproduction.fig3_high_ca(refine=True)}
+    assert rows["SK"]["measured"] == rows["SK"]["reference"] == 1.0
+    assert rows["NH"]["measured"] == rows["NH"]["reference"] == 0.0
+    assert "10242 nodes: steady=True, tip stretch 12.1" in rows["NH"]["note"]
+    monkeypatch.setattr(RunStore, "load", lambda self, case: None)
+    unchecked = {r["quantity"].split()[0]: r for r in reproduction.fig3_high_ca()}
+    assert unchecked["NH"]["measured"] == 1.0 and "not checked on 10242 nodes" in unchecked["NH"]["note"]
 
 
 def test_a_refined_bracket_counts_only_resolved_steady_states(monkeypatch):
