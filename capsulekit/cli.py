@@ -155,16 +155,26 @@ def write_json_atomic(path: Path, data: dict) -> None:
     tmp.replace(path)
 
 
+TIP_CHECK_STRETCH = 2.0
+"""Front-tip stretch above which the CLI asks for a check one resolution finer: the mesh-held NH
+states measured had λ_tip ≥ 3.2 at 2562 nodes, and 642-node tips moved by 8–35 % from λ ≈ 2 on
+(docs/validation.md, "The front-tip stretch")."""
+
+
 def _print_summary(summary: dict) -> None:
     table = Table(title="steady state" if summary["steady"] else "NOT steady")
     table.add_column("quantity")
     table.add_column("value", justify="right")
     for key in ("reason", "L", "Lp", "La", "a_app", "perimeter", "Lambda", "vo_over_V", "delta_p",
-                "D12", "angle_deg", "volume_drift", "area", "steps", "wall_time_s"):
+                "tip_stretch", "D12", "angle_deg", "volume_drift", "area", "steps", "wall_time_s"):
         if key in summary:
             value = summary[key]
             table.add_row(key, f"{value:.6g}" if isinstance(value, float) else str(value))
     console.print(table)
+    if summary["steady"] and summary.get("tip_stretch", 1.0) > TIP_CHECK_STRETCH:
+        console.print(f"[yellow]note:[/yellow] the front tip is stretched {summary['tip_stretch']:.3g}×: a "
+                      "strain-softening tip can be held up by the mesh; rerun one resolution finer and "
+                      "compare tip_stretch (docs/validation.md, \"The front-tip stretch\")")
 
 
 @app.command()

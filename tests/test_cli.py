@@ -115,3 +115,17 @@ def test_make_demo_runs_from_a_clean_copy_of_the_repository(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["geometry"] == "SquareChannel" and summary["size_ratio"] == 1.05 and summary["law"] == "NeoHookean"
     assert "where to look" in run.stdout
+
+
+def test_a_steady_state_with_a_stretched_tip_asks_for_a_finer_check():
+    from capsulekit import cli
+
+    base = {"steady": True, "reason": "steady", "L": 3.5}
+    for tip, asked in ((1.3, False), (6.33, True)):
+        with cli.console.capture() as captured:
+            cli._print_summary({**base, "tip_stretch": tip})
+        text = captured.get()
+        assert "tip_stretch" in text and ("rerun one resolution finer" in text) == asked
+    with cli.console.capture() as captured:
+        cli._print_summary({**base, "steady": False, "tip_stretch": 6.33})  # not steady: nothing to check
+    assert "rerun one resolution finer" not in captured.get()
