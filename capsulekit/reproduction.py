@@ -423,8 +423,10 @@ CA_MAX_GUESS = {0.9: 0.24, 1.0: 0.15, 1.1: 0.07, 1.2: 0.05}
 """First Ca of each bracket, near the expected Ca_max so that a bracket takes few runs (any guess
 gives a valid bracket). The tube's and the square's brackets start from the same guess."""
 
-SQUARE_CA_MAX_NODES = {0.9: 642, 1.0: 642, 1.1: 642, 1.2: 2562}
-"""Capsule nodes of the square-channel brackets: 642 carries the films up to a/ℓ = 1.1, not at 1.2."""
+SQUARE_CA_MAX_NODES = {0.9: 2562, 1.0: 2562, 1.1: 2562, 1.2: 2562}
+"""Capsule nodes of the square-channel brackets, checked on 10242 (``refine``): a 642-node tip moves
+by 8–35 % under refinement already at λ_tip ≈ 2–2.4, a resolved 2562-node one by 1–2 % (a/ℓ 1.1,
+Ca 0.07; 1.0, 0.1); 642 nodes do not carry the films at a/ℓ 1.2 either."""
 
 TUBE_CA_MAX_NODES = 65
 """Meridian nodes of the tube brackets (axisymmetric solver; 0.13 % on L at a/ℓ = 1.1 against 129)."""
@@ -435,7 +437,7 @@ def ca_max_case(size_ratio: float, geometry: str) -> Case:
     by the 3D solver (:data:`SQUARE_CA_MAX_NODES`), the tube by the axisymmetric one."""
     if geometry == "circular":
         return Case("nh", size_ratio, 0.0, "circular", TUBE_CA_MAX_NODES, solver="axisymmetric")
-    return Case("nh", size_ratio, 0.0, "square", SQUARE_CA_MAX_NODES.get(size_ratio, 642))
+    return Case("nh", size_ratio, 0.0, "square", SQUARE_CA_MAX_NODES.get(size_ratio, 2562))
 
 
 def ca_max(size_ratios: tuple[float, ...] = (0.9, 1.0, 1.1, 1.2), precision: float = 0.05,

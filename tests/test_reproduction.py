@@ -151,7 +151,7 @@ def test_ca_max_brackets_the_square_in_3d_and_the_tube_axisymmetrically(monkeypa
         case, 0.1234 if case.geometry == "square" else 0.1111))
     rows = list(reproduction.ca_max(size_ratios=(1.0, 1.2), precision=0.05))
     by_name = {r["quantity"]: r for r in rows}
-    for a, nodes in ((1.0, 642), (1.2, 2562)):
+    for a, nodes in ((1.0, 2562), (1.2, 2562)):
         square, tube = by_name[f"Ca_max square at a/ℓ={a}, bracket midpoint"], by_name[f"Ca_max circular at a/ℓ={a}, bracket midpoint"]
         assert square["measured"] == pytest.approx(0.1234, rel=0.03) and f"{nodes} nodes, wall 0.1ℓ" in square["note"]
         assert tube["measured"] == pytest.approx(0.1111, rel=0.03) and "65 meridian nodes" in tube["note"]
@@ -169,7 +169,7 @@ def test_the_ca_max_chart_is_drawn_from_the_stored_runs_of_each_bracket(tmp_path
             key = Case(**{**template.__dict__, "capillary_number": ca}).key
             (tmp_path / f"{key}.json").write_text(
                 json.dumps({"case": {"capillary_number": ca}, "steady": steady}))
-    (tmp_path / "square-nh-a1.1000-ca0.09000-n2562-h0.100-L3.json").write_text("{}")  # another resolution
+    (tmp_path / "square-nh-a1.1000-ca0.09000-n642-h0.100-L3.json").write_text("{}")  # another resolution
     found = {g: reproduction.stored_ca_max_runs(tmp_path, reproduction.ca_max_case(1.1, g)) for g in runs}
     unchecked = {g: sorted((ca, None if ok else False) for ca, ok in r) for g, r in runs.items()}
     assert found == unchecked  # no run one resolution finer is stored: steady ones are unchecked
@@ -196,7 +196,7 @@ def test_the_tip_stretch_chart_reads_each_resolution_from_the_store(tmp_path):
             (tmp_path / f"{c.key}.json").write_text(json.dumps({"case": c.__dict__, "steady": True}))
             np.save(tmp_path / f"{c.key}.npy", points)
     series = reproduction.tip_series(tmp_path, (1.1,))
-    assert list(series[1.1]) == ["square, 642 nodes", "square, 2562 nodes", "tube, 65 meridian nodes",
+    assert list(series[1.1]) == ["square, 2562 nodes", "square, 10242 nodes", "tube, 65 meridian nodes",
                                  "tube, 129 meridian nodes"]
     for label, points in series[1.1].items():  # an inflated sphere: the tip stretch is the inflation
         assert points == [(0.05, pytest.approx(1.2 if label.startswith("square") else 1.5, rel=1e-9), True)]
