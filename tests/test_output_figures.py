@@ -1,6 +1,9 @@
 """Figures of a run: profile and history figures, the 3-D tension render, the GIF and the FigureSet sink."""
 
+import ctypes.util
 import os
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -10,7 +13,7 @@ from PIL import Image
 import capsulekit as ck
 from capsulekit.fem import reference_configuration
 from capsulekit.flow import CapsuleFlow
-from capsulekit.output import take_snapshot
+from capsulekit.output import rendering, take_snapshot
 from capsulekit.output.figures import (
     FigureSet,
     animate,
@@ -119,6 +122,36 @@ def test_render_tension_colours_the_capsule(snapshots, boundary, tmp_path):
     saturated = (rgb.max(axis=2) - rgb.min(axis=2)) > 60  # viridis pixels, not the grey wall or white
     assert saturated.sum() > 0.02 * saturated.size
     assert [p.name for p in tmp_path.iterdir()] == ["tension.png"]  # no temporary file left
+
+
+def test_headless_rendering_chooses_egl_only_where_nobody_else_chose(monkeypatch):
+    monkeypatch.setattr(rendering.ctypes.util, "find_library", lambda name: "libEGL.so.1")
+    assert rendering.choose_headless_window(env := {}) == "vtkEGLRenderWindow" == env[rendering.OPENGL_WINDOW_VARIABLE]
+    assert rendering.choose_headless_window(env := {"DISPLAY": ":0"}) is None and env == {"DISPLAY": ":0"}
+    assert rendering.choose_headless_window(env := {"WAYLAND_DISPLAY": "w"}) is None and len(env) == 1
+    mine = {rendering.OPENGL_WINDOW_VARIABLE: "vtkOSOpenGLRenderWindow"}
+    assert rendering.choose_headless_window(mine) == "vtkOSOpenGLRenderWindow" and len(mine) == 1
+    monkeypatch.setattr(rendering.ctypes.util, "find_library", lambda name: None)
+    assert rendering.choose_headless_window(env := {}) is None and env == {}
+
+
+def test_rendering_without_a_display_prints_no_x_server_warning(tmp_path):
+    """In a fresh process with no display (as ``make demo`` on these machines), the render is written
+    and, where EGL is installed, VTK never tries X (whose failure it reports on stderr)."""
+    script = ("import sys; import capsulekit as ck; from capsulekit.fem import reference_configuration; "
+              "from capsulekit.flow import CapsuleFlow; from capsulekit.output import take_snapshot; "
+              "from capsulekit.output.rendering import render_tension; m = ck.icosphere(1, 0.8); g = ck.SquareChannel(); "
+              "flow = CapsuleFlow(law=ck.NeoHookean(), reference=reference_configuration(m), triangles=m.triangles, "
+              "undisturbed=g, capillary_number=0.1, wall=None, comoving=True); "
+              "render_tension(take_snapshot(flow, 0.0, m, size_ratio=0.8, initial_volume=m.volume), sys.argv[1], "
+              "window_size=(64, 48))")
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY", rendering.OPENGL_WINDOW_VARIABLE)}
+    done = subprocess.run([sys.executable, "-c", script, str(tmp_path / "t.png")], check=False, env=env,
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert (tmp_path / "t.png").stat().st_size > 0
+    if ctypes.util.find_library("EGL") is not None:
+        assert "bad X server" not in done.stderr
 
 
 def test_animation_has_one_frame_per_snapshot(snapshots, tmp_path):

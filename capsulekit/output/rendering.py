@@ -2,11 +2,15 @@
 
 pyvista (VTK) is imported when a render is asked for, so that importing :mod:`capsulekit.output`
 stays cheap. Rendering needs an off-screen OpenGL context (OSMesa or EGL builds of VTK work without
-a display).
+a display); without a display VTK is pointed at EGL when the system has it
+(:func:`choose_headless_window`), which it would otherwise reach only after a warning about the
+missing X server.
 """
 
 from __future__ import annotations
 
+import ctypes.util
+import os
 from pathlib import Path
 from typing import Any
 
@@ -31,6 +35,31 @@ SHEAR_VIEW = (0.25, 0.35, 1.0)
 
 WALL_OPACITY = 0.35
 """Opacity of the wall; its faces turned to the camera are culled, so it never hides the capsule."""
+
+
+OPENGL_WINDOW_VARIABLE = "VTK_DEFAULT_OPENGL_WINDOW"
+"""VTK's run-time choice of render window (docs.vtk.org, "Runtime settings")."""
+
+
+def choose_headless_window(environ: os._Environ[str] | dict[str, str] = os.environ) -> str | None:
+    """Point VTK at its EGL render window when there is no display, EGL is installed and nobody chose.
+
+    VTK ≥ 9.4 tries X first and falls back to EGL, printing "bad X server connection" on the way;
+    choosing EGL up front renders the same image without the warning. A user's own
+    ``VTK_DEFAULT_OPENGL_WINDOW`` is left alone, as is any machine with ``DISPLAY`` or
+    ``WAYLAND_DISPLAY`` set or without ``libEGL`` (VTK's own order then decides).
+
+    Returns
+    -------
+    str or None
+        The window now chosen in ``environ``, or None where it was left to VTK.
+    """
+    if OPENGL_WINDOW_VARIABLE in environ:
+        return environ[OPENGL_WINDOW_VARIABLE]
+    if environ.get("DISPLAY") or environ.get("WAYLAND_DISPLAY") or ctypes.util.find_library("EGL") is None:
+        return None
+    environ[OPENGL_WINDOW_VARIABLE] = "vtkEGLRenderWindow"
+    return environ[OPENGL_WINDOW_VARIABLE]
 
 
 def _font_file() -> str | None:
@@ -97,6 +126,7 @@ def render_tension(snapshot: Snapshot, path: str | Path, *, boundary: SurfaceMes
     mesh = snapshot.mesh
     capsule = _polydata(mesh.points, mesh.triangles)
     capsule.cell_data[TENSION_TITLE] = snapshot.isotropic_tension
+    choose_headless_window()
     plotter: Any = pv.Plotter(off_screen=True, window_size=list(window_size))  # pyvista's stubs trip mypy
     try:
         plotter.set_background("white")
