@@ -10,7 +10,8 @@ What the paper says and what is measured:
 
 - ``fig3-profiles``: a/ℓ = 1.1; at Ca = 0.01 the NH and SK profiles almost superimpose, at
   Ca = 0.05 NH has a parachute (L_p/ℓ > 0.05) while SK is still a slug, and the xy section fills
-  the corners (:func:`~capsulekit.observables.corner_filling` > 1);
+  the corners (:func:`~capsulekit.observables.corner_filling` > 1); ``fig3-bending``: the same with
+  a bending stiffness (the paper's model has none);
 - ``fig3-high-ca``: a/ℓ = 1.1, Ca = 0.1: SK reaches a steady state, NH elongates continuously;
 - ``ca-max``: the largest Ca with an NH steady state (paper Fig. 4's caption: "for which a steady
   profile is obtained"), bracketed by bisection for a/ℓ = 0.9–1.2 in the square channel (3D) and in a
@@ -295,18 +296,48 @@ def compare_profiles(name: str, first: Outcome, second: Outcome) -> Iterator[Row
                    f"{first.summary[key]:.4f} vs {second.summary[key]:.4f}")
 
 
-def fig3_profiles(nodes: int = 2562, store: Path | str | None = None) -> Iterator[Row]:
-    """Paper Fig. 3(a): NH and SK at a/ℓ = 1.1, Ca = 0.01 and 0.05."""
+PARACHUTE_DEPTH = 0.05
+"""L_p/ℓ below which a rear counts as a slug, not a parachute (paper §III F: "for L_p/ℓ < 0.05 we
+consider that there is no parachute")."""
+
+FIG3_PARACHUTES = {(0.01, "nh"): 0.0, (0.01, "sk"): 0.0, (0.05, "nh"): 1.0, (0.05, "sk"): 0.0}
+"""Paper Fig. 3(a) at a/ℓ = 1.1, as 1 (parachute) or 0 (slug) per (Ca, law)."""
+
+FIG3_BENDING_MODULUS = 0.01
+"""k_b/(G_s ℓ²) of ``fig3-bending``: the smallest of the cross-checked values at which the 3D membrane
+stays free of folds (docs/validation.md, "Bending stiffness in the 3D solver")."""
+
+
+def fig3_profiles(nodes: int = 2562, store: Path | str | None = None, bending_modulus: float = 0.0) -> Iterator[Row]:
+    """Paper Fig. 3(a): NH and SK at a/ℓ = 1.1, Ca = 0.01 and 0.05; each capsule's parachute (L_p/ℓ >
+    :data:`PARACHUTE_DEPTH`) against the paper's (:data:`FIG3_PARACHUTES`).
+
+    With ``bending_modulus`` k_b/(G_s ℓ²) > 0 (case ``fig3-bending``) every run continues the
+    bending-free steady state of the same capsule (the paper's model) with a Helfrich membrane.
+    """
     runs = RunStore(store)
+    name = "fig3-bending" if bending_modulus else "fig3-profiles"
+    with_kb = f", k_b={bending_modulus:g}" if bending_modulus else ""
     for ca in (0.01, 0.05):
-        nh, sk = (runs.get(Case(law, 1.1, ca, nodes=nodes)) for law in ("nh", "sk"))
+        plain = [runs.get(Case(law, 1.1, ca, nodes=nodes)) for law in ("nh", "sk")]
+        nh, sk = (runs.get(replace(o.case, bending_modulus=bending_modulus), start=o) if bending_modulus else o
+                  for o in plain)
         for o in (nh, sk):
-            tag = f"{o.case.law.upper()} at Ca={ca}"
-            yield _row("fig3-profiles", f"L_p/ℓ, {tag}", o.summary["Lp"], None, _note(o))
-            yield _row("fig3-profiles", f"L/ℓ, {tag}", o.summary["L"], None, _note(o))
-            yield _row("fig3-profiles", f"corner filling (diagonal/axial extent), {tag}",
+            tag = f"{o.case.law.upper()} at Ca={ca}{with_kb}"
+            yield _row(name, f"parachute (1: L_p/ℓ > {PARACHUTE_DEPTH:g}), {tag}",
+                       float(o.summary["Lp"] > PARACHUTE_DEPTH), FIG3_PARACHUTES[ca, o.case.law],
+                       f"L_p/ℓ {o.summary['Lp']:.4f}")
+            yield _row(name, f"L_p/ℓ, {tag}", o.summary["Lp"], None, _note(o))
+            yield _row(name, f"L/ℓ, {tag}", o.summary["L"], None, _note(o))
+            yield _row(name, f"corner filling (diagonal/axial extent), {tag}",
                        corner_filling(widest_cross_section(o.mesh)), None, "1: circle, 1.414: fills the square")
-        yield from compare_profiles("fig3-profiles", nh, sk)
+        yield from compare_profiles(name, nh, sk)
+
+
+def fig3_bending(nodes: int = 2562, store: Path | str | None = None) -> Iterator[Row]:
+    """``fig3-profiles`` with the membrane given a bending stiffness k_b = :data:`FIG3_BENDING_MODULUS`
+    G_s ℓ², continued from the bending-free states: what bending does to the parachutes of Fig. 3(a)."""
+    return fig3_profiles(nodes, store, FIG3_BENDING_MODULUS)
 
 
 def fig3_high_ca(nodes: int = 2562, refine: bool = False, store: Path | str | None = None) -> Iterator[Row]:
@@ -496,7 +527,8 @@ def overlay_figure(first: Outcome, second: Outcome, path: Path | str) -> Path:
 
     def label(o: Outcome) -> str:
         state = "" if o.steady else f", no steady state (last shape, tV/ℓ={o.summary['time']:.1f})"
-        return f"{o.case.law.upper()} Ca={o.case.capillary_number:g} a/ℓ={o.case.size_ratio:g}{state}"
+        bending = f" k_b={o.case.bending_modulus:g}" if o.case.bending_modulus else ""
+        return f"{o.case.law.upper()} Ca={o.case.capillary_number:g} a/ℓ={o.case.size_ratio:g}{bending}{state}"
 
     fig = profile_figure(snapshot(first), first.case.simulation().description(), label=label(first),
                          compare=[(label(second), snapshot(second))])
@@ -505,7 +537,8 @@ def overlay_figure(first: Outcome, second: Outcome, path: Path | str) -> Path:
 
 def paper_figures(store: Path | str, folder: Path | str, *, nodes: int = 2562,
                   ca_max_sizes: tuple[float, ...] = (0.9, 1.0, 1.1, 1.2)) -> list[Path]:
-    """Overlay PNGs of the stored Fig. 3 and Fig. 9 runs (only those already in ``store``), and the
+    """Overlay PNGs of the stored Fig. 3 (and ``fig3-bending``) and Fig. 9 runs (only those already in
+    ``store``), and the
     Ca_max chart of the stored brackets (:func:`ca_max_case`), into ``folder``; returns the files
     written."""
     from capsulekit.output.figures import save_figure
@@ -518,6 +551,9 @@ def paper_figures(store: Path | str, folder: Path | str, *, nodes: int = 2562,
 
     pairs = {f"fig3_ca{ca:g}": (Case("nh", 1.1, ca, nodes=nodes), Case("sk", 1.1, ca, nodes=nodes))
              for ca in (0.01, 0.05)}
+    pairs.update({f"{name}_kb{FIG3_BENDING_MODULUS:g}": (replace(a, bending_modulus=FIG3_BENDING_MODULUS),
+                                                          replace(b, bending_modulus=FIG3_BENDING_MODULUS))
+                  for name, (a, b) in list(pairs.items())})
     pairs["fig3b_ca0.1"] = (Case("sk", 1.1, 0.1, nodes=nodes), Case("nh", 1.1, 0.1, nodes=nodes))
     pairs["fig9a"] = (Case("nh", 0.90, 0.08, nodes=nodes), Case("sk", 0.90, 0.17, nodes=nodes))
     pairs["fig9b"] = (Case("nh", 1.10, 0.03, nodes=nodes), Case("sk", 1.09, 0.05, nodes=nodes))
@@ -600,7 +636,8 @@ def tip_stretch_chart(series: dict[float, dict[str, list[tuple[float, float, boo
                 ax.plot(c, t, marker, color=colour, markersize=4, markerfacecolor=colour if ok else "none")
         ax.set(xlabel=r"$Ca$", title=rf"$a/\ell = {a:g}$", yscale="log")
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize="xx-small", loc="upper left")
+        if any(series[a].values()):
+            ax.legend(fontsize="xx-small", loc="upper left")
     axes[0].set_ylabel(r"front-tip stretch $\lambda$ (filled: steady)")
     return fig
 

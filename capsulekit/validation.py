@@ -185,6 +185,7 @@ CASES: dict[str, Callable[..., Iterator[Row]]] = {
     "rigid-tube": rigid_tube,
     "confined-convergence": confined_convergence,
     "fig3-profiles": reproduction.fig3_profiles,
+    "fig3-bending": reproduction.fig3_bending,
     "fig3-high-ca": reproduction.fig3_high_ca,
     "ca-max": reproduction.ca_max,
     "fig9-pairs": reproduction.fig9_pairs,

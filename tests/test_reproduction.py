@@ -1,7 +1,7 @@
 """Paper-reproduction machinery: the run store resumes, Ca_max bracketing brackets, profiles compare."""
 
 import json
-from dataclasses import replace
+from dataclasses import asdict, replace
 from types import SimpleNamespace
 
 import numpy as np
@@ -55,10 +55,65 @@ def test_profile_comparison_of_a_sphere_and_a_scaled_sphere():
     assert rows["L difference/ℓ"] == pytest.approx(-0.2)
 
 
+def test_fig3_rows_judge_each_parachute_against_the_paper_and_bending_continues_the_bending_free_run(monkeypatch):
+    depth = {("nh", 0.05, 0.0): 0.255, ("sk", 0.05, 0.0): 0.092, ("sk", 0.05, 0.01): 0.042}
+    starts = []
+
+    def get(self, case, start=None):
+        starts.append((case, start))
+        lp = depth.get((case.law, case.capillary_number, case.bending_modulus), 0.0)
+        return Outcome(case, {"steady": True, "time": 1.0, "wall_time_s": 0.0, "L": 2.4, "Lp": lp},
+                       ck.icosphere(2, case.size_ratio))
+
+    monkeypatch.setattr(RunStore, "get", get)
+    plain = {r["quantity"]: r for r in reproduction.fig3_profiles(nodes=162)}
+    verdict = {q: (r["measured"], r["reference"]) for q, r in plain.items() if q.startswith("parachute")}
+    assert verdict == {"parachute (1: L_p/ℓ > 0.05), NH at Ca=0.01": (0.0, 0.0),
+                       "parachute (1: L_p/ℓ > 0.05), SK at Ca=0.01": (0.0, 0.0),
+                       "parachute (1: L_p/ℓ > 0.05), NH at Ca=0.05": (1.0, 1.0),
+                       "parachute (1: L_p/ℓ > 0.05), SK at Ca=0.05": (1.0, 0.0)}  # the bending-free disagreement
+    assert all(start is None and case.bending_modulus == 0 for case, start in starts)
+    starts.clear()
+    bent = {r["quantity"]: r for r in reproduction.fig3_bending(nodes=162)}
+    assert {r["case"] for r in bent.values()} == {"fig3-bending"}
+    assert bent["parachute (1: L_p/ℓ > 0.05), SK at Ca=0.05, k_b=0.01"]["measured"] == 0.0
+    continued = [(case, start) for case, start in starts if case.bending_modulus]
+    assert len(continued) == 4 and all(start.case == replace(case, bending_modulus=0.0) for case, start in continued)
+
+
+def test_an_overlay_figure_of_two_runs_is_a_non_trivial_png(tmp_path, monkeypatch):
+    monkeypatch.setenv("MESA_SHADER_CACHE_DIR", str(tmp_path))
+    coarse = {"nodes": 162, "wall_element_size": 0.5, "wall_half_length": 2.0}
+    first = Outcome(Case("nh", 0.8, 0.05, **coarse), {"steady": True, "time": 1.0},
+                    ck.icosphere(2, 0.8).with_points(ck.icosphere(2, 0.8).points * [1, 1, 1.3]))
+    second = Outcome(Case("sk", 0.8, 0.05, bending_modulus=0.01, **coarse), {"steady": False, "time": 2.0},
+                     ck.icosphere(2, 0.8))
+    path = reproduction.overlay_figure(first, second, tmp_path / "pair.png")
+    from PIL import Image
+
+    image = np.asarray(Image.open(path).convert("RGB"))
+    assert image.shape[0] > 200 and len(np.unique(image.reshape(-1, 3), axis=0)) > 10
+
+
+def test_paper_figures_draw_the_stored_pairs_with_and_without_bending(tmp_path, monkeypatch):
+    drawn = []
+    monkeypatch.setattr(RunStore, "get", lambda self, case, start=None: Outcome(case, {"steady": True}, ck.icosphere(1)))
+    monkeypatch.setattr(reproduction, "overlay_figure", lambda a, b, path: drawn.append((a.case, b.case)) or path)
+    stored = [Case(law, 1.1, 0.05) for law in ("nh", "sk")]
+    stored += [replace(c, bending_modulus=reproduction.FIG3_BENDING_MODULUS) for c in stored]
+    stored.append(Case("nh", 1.1, 0.01))  # its SK partner is missing: no figure
+    for case in stored:
+        (tmp_path / f"{case.key}.json").write_text(json.dumps({"case": asdict(case), "steady": True}))
+    written = reproduction.paper_figures(tmp_path, tmp_path / "figures")
+    assert [p.name for p in written if p.name.startswith("fig3")] == ["fig3_ca0.05.png", "fig3_ca0.05_kb0.01.png"]
+    assert drawn == [tuple(stored[:2]), tuple(stored[2:4])]
+
+
 def test_every_reproduction_case_is_registered():
     from capsulekit.validation import CASES
 
-    for name, func in (("fig3-profiles", reproduction.fig3_profiles), ("fig3-high-ca", reproduction.fig3_high_ca),
+    for name, func in (("fig3-profiles", reproduction.fig3_profiles), ("fig3-bending", reproduction.fig3_bending),
+                       ("fig3-high-ca", reproduction.fig3_high_ca),
                        ("ca-max", reproduction.ca_max), ("fig9-pairs", reproduction.fig9_pairs),
                        ("apparent-radius", reproduction.apparent_radius),
                        ("axisym-crosscheck", crosscheck.solver_crosscheck), ("tube-ca-max", crosscheck.tube_ca_max),
