@@ -207,7 +207,8 @@ def validate(
         kwargs = {"store": store} if store is not None and "store" in inspect.signature(CASES[name]).parameters else {}
         for r in CASES[name](**kwargs):
             rows.append(r)
-            console.print(f"{r['case']}: {r['quantity']} = {fmt(r['measured'])} (ref {fmt(r['reference'])})")
+            reference = "" if r["reference"] is None else f" (reference {fmt(r['reference'])})"
+            console.print(f"{r['case']}: {r['quantity']} = {fmt(r['measured'])}{reference}")
             table.add_row(*(fmt(r[k]) for k in ("case", "quantity", "measured", "reference", "rel_error", "note")))
             if json_out is not None:
                 write_json_atomic(json_out, {"rows": rows})

@@ -335,8 +335,10 @@ def fig3_profiles(nodes: int = 2562, store: Path | str | None = None, bending_mo
 
 
 def fig3_bending(nodes: int = 2562, store: Path | str | None = None) -> Iterator[Row]:
-    """``fig3-profiles`` with the membrane given a bending stiffness k_b = :data:`FIG3_BENDING_MODULUS`
-    G_s ℓ², continued from the bending-free states: what bending does to the parachutes of Fig. 3(a)."""
+    """Paper Fig. 3(a) with a bending stiffness k_b = 0.01 G_s ℓ² (the paper's model has none).
+
+    ``fig3-profiles`` with k_b = :data:`FIG3_BENDING_MODULUS`, every run continued from the
+    bending-free state: what bending does to the parachutes of Fig. 3(a)."""
     return fig3_profiles(nodes, store, FIG3_BENDING_MODULUS)
 
 
