@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import logging
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
@@ -10,6 +11,7 @@ from typing import cast
 
 import typer
 from rich.console import Console
+from rich.logging import RichHandler
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
@@ -23,6 +25,20 @@ app = typer.Typer(
     add_completion=False,
 )
 console = Console()
+
+
+WALL_LOG = "capsulekit.bem.wall"
+"""The logger saying that the wall matrix is being factored (minutes on a new machine) or was loaded."""
+
+
+def _log_to_console(level: int = logging.INFO) -> None:
+    """Show capsulekit's log from ``level`` up, and the wall's from INFO, on the console above any
+    progress bar: what a long run is doing while it prints nothing else."""
+    logger = logging.getLogger("capsulekit")
+    if not any(isinstance(h, RichHandler) for h in logger.handlers):
+        logger.addHandler(RichHandler(console=console, show_path=False, markup=False, log_time_format="%H:%M:%S"))
+    logger.setLevel(level)
+    logging.getLogger(WALL_LOG).setLevel(logging.INFO)
 
 
 def _version(value: bool) -> None:
@@ -126,6 +142,7 @@ def simulate(
         console.print(f"[red]error:[/red] {err}")
         raise typer.Exit(2) from None
     out.mkdir(parents=True, exist_ok=True)
+    _log_to_console(logging.WARNING)
     outputs: list[tuple[SnapshotSink, Path, str]] = []  # (sink, where to look, what it is)
     if vtk:
         series = VTKSeries(out / "vtk")
@@ -198,6 +215,7 @@ def validate(
     unknown = sorted(set(cases) - set(CASES))
     if unknown:
         raise typer.BadParameter(f"unknown case(s) {unknown}; available: {sorted(CASES)}", param_hint="CASES")
+    _log_to_console(logging.INFO)  # each run as it starts: a reproduction case runs for minutes to hours
     rows = []
     table = Table(title="validation")
     for column in ("case", "quantity", "measured", "reference", "rel. error", "note"):

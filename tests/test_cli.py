@@ -115,6 +115,7 @@ def test_make_demo_runs_from_a_clean_copy_of_the_repository(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["geometry"] == "SquareChannel" and summary["size_ratio"] == 1.05 and summary["law"] == "NeoHookean"
     assert "where to look" in run.stdout
+    assert "factoring the wall matrix" in " ".join(run.stdout.split())  # a fresh cache: the pause is explained
 
 
 def test_a_steady_state_with_a_stretched_tip_asks_for_a_finer_check():
@@ -129,3 +130,18 @@ def test_a_steady_state_with_a_stretched_tip_asks_for_a_finer_check():
     with cli.console.capture() as captured:
         cli._print_summary({**base, "steady": False, "tip_stretch": 6.33})  # not steady: nothing to check
     assert "rerun one resolution finer" not in captured.get()
+
+
+def test_validate_shows_each_run_as_it_starts_and_a_reference_only_where_there_is_one(monkeypatch):
+    from capsulekit import reproduction, validation
+
+    def case():
+        reproduction.log.info("running %s", "square-nh-fake")
+        yield {"case": "fake", "quantity": "q", "measured": 1.5, "reference": None, "rel_error": None, "note": ""}
+        yield {"case": "fake", "quantity": "p", "measured": 0.0, "reference": 1.0, "rel_error": 1.0, "note": ""}
+
+    monkeypatch.setitem(validation.CASES, "fake", case)
+    result = runner.invoke(app, ["validate", "fake"], env={"COLUMNS": "200"})
+    assert result.exit_code == 0, result.output
+    assert "running square-nh-fake" in result.output
+    assert "fake: q = 1.5\n" in result.output and "fake: p = 0 (reference 1)" in result.output

@@ -139,7 +139,8 @@ def wall_solver(mesh: SurfaceMesh, *, deflation: float = 1.0,
         if loaded is not None:
             log.info("wall factorisation loaded from %s", path)
             return WallSolver(mesh, deflation, *loaded)
-    log.info("assembling and factoring the wall matrix (%d unknowns)", size)
+    log.info("assembling and factoring the wall matrix (%d unknowns, %.1f GB; minutes for thousands of "
+             "nodes%s)", size, 8 * size**2 / 1e9, f", then cached in {path.parent}" if use_cache else "")
     lu, piv = _assemble(mesh, deflation, quadrature)
     if use_cache:
         path.parent.mkdir(parents=True, exist_ok=True)
