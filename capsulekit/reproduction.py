@@ -540,9 +540,8 @@ def overlay_figure(first: Outcome, second: Outcome, path: Path | str) -> Path:
 def paper_figures(store: Path | str, folder: Path | str, *, nodes: int = 2562,
                   ca_max_sizes: tuple[float, ...] = (0.9, 1.0, 1.1, 1.2)) -> list[Path]:
     """Overlay PNGs of the stored Fig. 3 (and ``fig3-bending``) and Fig. 9 runs (only those already in
-    ``store``), and the
-    Ca_max chart of the stored brackets (:func:`ca_max_case`), into ``folder``; returns the files
-    written."""
+    ``store``), and the Ca_max chart of the stored brackets (:func:`ca_max_case`), into ``folder``;
+    returns the files written."""
     from capsulekit.output.figures import save_figure
 
     runs, folder = RunStore(store), Path(folder)
