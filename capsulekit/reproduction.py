@@ -307,21 +307,31 @@ FIG3_BENDING_MODULUS = 0.01
 """k_b/(G_s ℓ²) of ``fig3-bending``: the smallest of the cross-checked values at which the 3D membrane
 stays free of folds (docs/validation.md, "Bending stiffness in the 3D solver")."""
 
+BENDING_SPEED_TOLERANCE = 2e-3
+"""Largest node speed [V] of a steady state with bending: the default 0.02 V stops a bending run
+early (NH a/ℓ 1.1, Ca 0.05, k_b 0.01: L_p 0.127 at 0.02 V, 0.118 at 2e-3 V; docs/validation.md)."""
+
+
+def with_bending(case: Case, bending_modulus: float = FIG3_BENDING_MODULUS) -> Case:
+    """``case`` with a Helfrich membrane of k_b/(G_s ℓ²) = ``bending_modulus``, settled to
+    :data:`BENDING_SPEED_TOLERANCE`."""
+    return replace(case, bending_modulus=bending_modulus, speed_tolerance=BENDING_SPEED_TOLERANCE)
+
 
 def fig3_profiles(nodes: int = 2562, store: Path | str | None = None, bending_modulus: float = 0.0) -> Iterator[Row]:
     """Paper Fig. 3(a): NH and SK at a/ℓ = 1.1, Ca = 0.01 and 0.05; each capsule's parachute (L_p/ℓ >
     :data:`PARACHUTE_DEPTH`) against the paper's (:data:`FIG3_PARACHUTES`).
 
     With ``bending_modulus`` k_b/(G_s ℓ²) > 0 (case ``fig3-bending``) every run continues the
-    bending-free steady state of the same capsule (the paper's model) with a Helfrich membrane.
+    bending-free steady state of the same capsule (the paper's model) with a Helfrich membrane, settled
+    to :data:`BENDING_SPEED_TOLERANCE`.
     """
     runs = RunStore(store)
     name = "fig3-bending" if bending_modulus else "fig3-profiles"
     with_kb = f", k_b={bending_modulus:g}" if bending_modulus else ""
     for ca in (0.01, 0.05):
         plain = [runs.get(Case(law, 1.1, ca, nodes=nodes)) for law in ("nh", "sk")]
-        nh, sk = (runs.get(replace(o.case, bending_modulus=bending_modulus), start=o) if bending_modulus else o
-                  for o in plain)
+        nh, sk = (runs.get(with_bending(o.case, bending_modulus), start=o) if bending_modulus else o for o in plain)
         for o in (nh, sk):
             tag = f"{o.case.law.upper()} at Ca={ca}{with_kb}"
             yield _row(name, f"parachute (1: L_p/ℓ > {PARACHUTE_DEPTH:g}), {tag}",
@@ -552,8 +562,7 @@ def paper_figures(store: Path | str, folder: Path | str, *, nodes: int = 2562,
 
     pairs = {f"fig3_ca{ca:g}": (Case("nh", 1.1, ca, nodes=nodes), Case("sk", 1.1, ca, nodes=nodes))
              for ca in (0.01, 0.05)}
-    pairs.update({f"{name}_kb{FIG3_BENDING_MODULUS:g}": (replace(a, bending_modulus=FIG3_BENDING_MODULUS),
-                                                          replace(b, bending_modulus=FIG3_BENDING_MODULUS))
+    pairs.update({f"{name}_kb{FIG3_BENDING_MODULUS:g}": (with_bending(a), with_bending(b))
                   for name, (a, b) in list(pairs.items())})
     pairs["fig3b_ca0.1"] = (Case("sk", 1.1, 0.1, nodes=nodes), Case("nh", 1.1, 0.1, nodes=nodes))
     pairs["fig9a"] = (Case("nh", 0.90, 0.08, nodes=nodes), Case("sk", 0.90, 0.17, nodes=nodes))

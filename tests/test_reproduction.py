@@ -78,7 +78,9 @@ def test_fig3_rows_judge_each_parachute_against_the_paper_and_bending_continues_
     assert {r["case"] for r in bent.values()} == {"fig3-bending"}
     assert bent["parachute (1: L_p/ℓ > 0.05), SK at Ca=0.05, k_b=0.01"]["measured"] == 0.0
     continued = [(case, start) for case, start in starts if case.bending_modulus]
-    assert len(continued) == 4 and all(start.case == replace(case, bending_modulus=0.0) for case, start in continued)
+    assert len(continued) == 4 and all(start.case == replace(case, bending_modulus=0.0, speed_tolerance=0.02)
+                                       and case.speed_tolerance == reproduction.BENDING_SPEED_TOLERANCE
+                                       for case, start in continued)
 
 
 def test_an_overlay_figure_of_two_runs_is_a_non_trivial_png(tmp_path, monkeypatch):
@@ -100,7 +102,7 @@ def test_paper_figures_draw_the_stored_pairs_with_and_without_bending(tmp_path, 
     monkeypatch.setattr(RunStore, "get", lambda self, case, start=None: Outcome(case, {"steady": True}, ck.icosphere(1)))
     monkeypatch.setattr(reproduction, "overlay_figure", lambda a, b, path: drawn.append((a.case, b.case)) or path)
     stored = [Case(law, 1.1, 0.05) for law in ("nh", "sk")]
-    stored += [replace(c, bending_modulus=reproduction.FIG3_BENDING_MODULUS) for c in stored]
+    stored += [reproduction.with_bending(c) for c in stored]
     stored.append(Case("nh", 1.1, 0.01))  # its SK partner is missing: no figure
     for case in stored:
         (tmp_path / f"{case.key}.json").write_text(json.dumps({"case": asdict(case), "steady": True}))
