@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import logging
+import re
 from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
@@ -39,6 +40,12 @@ def _log_to_console(level: int = logging.INFO) -> None:
         logger.addHandler(RichHandler(console=console, show_path=False, markup=False, log_time_format="%H:%M:%S"))
     logger.setLevel(level)
     logging.getLogger(WALL_LOG).setLevel(logging.INFO)
+
+
+def _first_paragraph(doc: str | None) -> str:
+    """A docstring's first paragraph on one line, Sphinx roles and literals as plain text."""
+    text = " ".join((doc or "").strip().split("\n\n")[0].split())
+    return re.sub(r"``([^`]+)``", r"\1", re.sub(r":\w+:`~?([^`]+)`", r"\1", text))
 
 
 def _version(value: bool) -> None:
@@ -210,7 +217,7 @@ def validate(
 
     if not cases:
         for name, func in CASES.items():
-            console.print(f"[bold]{name}[/bold]: {(func.__doc__ or '').splitlines()[0]}")
+            console.print(f"[bold]{name}[/bold]: {_first_paragraph(func.__doc__)}", highlight=False)
         return
     unknown = sorted(set(cases) - set(CASES))
     if unknown:

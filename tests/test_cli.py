@@ -145,3 +145,14 @@ def test_validate_shows_each_run_as_it_starts_and_a_reference_only_where_there_i
     assert result.exit_code == 0, result.output
     assert "running square-nh-fake" in result.output
     assert "fake: q = 1.5\n" in result.output and "fake: p = 0 (reference 1)" in result.output
+
+
+def test_validate_lists_every_case_with_its_whole_first_sentence_in_plain_text():
+    from capsulekit.validation import CASES
+
+    result = runner.invoke(app, ["validate"], env={"COLUMNS": "400"})
+    assert result.exit_code == 0
+    lines = {line.split(":")[0]: line for line in result.output.splitlines() if line}
+    assert set(lines) == set(CASES)
+    assert lines["fig3-profiles"].endswith("against the paper's (FIG3_PARACHUTES).")  # whole, the role gone
+    assert not any(":data:" in line or "``" in line for line in lines.values())
