@@ -18,7 +18,7 @@ $(STAMP): pyproject.toml plugins/capsulekit-yeoh/pyproject.toml
 setup: $(STAMP)
 
 demo: $(STAMP)
-	$(VENV)/bin/capsulekit simulate --out $(DEMO_OUT) $(DEMO_ARGS)
+	$(VENV)/bin/capsulekit simulate --overwrite --out $(DEMO_OUT) $(DEMO_ARGS)
 
 test: $(STAMP)
 	$(VENV)/bin/ruff check capsulekit tests examples benchmarks plugins

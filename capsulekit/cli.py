@@ -4,8 +4,12 @@ from __future__ import annotations
 
 import json
 import logging
+import math
+import os
 import re
-from collections.abc import Callable
+import signal
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
 from typing import cast
@@ -17,7 +21,11 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 import capsulekit as ck
-from capsulekit.simulation import Flow
+from capsulekit.axisym.solver import AxisymmetricResult
+from capsulekit.dynamics import ending
+from capsulekit.errors import RunInterrupted
+from capsulekit.outcomes import OUTCOMES, USAGE_EXIT_CODE
+from capsulekit.simulation import Flow, Simulation, SimulationResult
 
 app = typer.Typer(
     name="capsulekit",
@@ -110,6 +118,8 @@ def simulate(
     width: float = typer.Option(2.0, help="Rectangular channel width W (along y)."),
     depth: float = typer.Option(2.0, help="Rectangular channel depth h (along x)."),
     max_time: float = typer.Option(40.0, help="Stop at this time (ℓ/V) if not steady."),
+    max_length: float = typer.Option(8.0, help="Call it continuous elongation (no steady state) when the length "
+                                               "passes this (over ℓ)."),
     wall_element_size: float = typer.Option(None, help="Channel wall element size over ℓ [default: 0.1]."),
     solver: str = typer.Option("3d", help="3d, or axisymmetric (circular tube only: the meridian solver)."),
     bending_modulus: float = typer.Option(0.0, help="Helfrich bending stiffness k_b/(G_s ℓ²) (0: none, the paper's)."),
@@ -118,15 +128,19 @@ def simulate(
     rerun: bool = typer.Option(True, help="Write the rerun recording DIR/capsule.rrd."),
     figures: bool = typer.Option(True, help="Write DIR/figures/ (profile, histories, 3D tension, GIF)."),
     out: Path = typer.Option(Path("capsulekit-run"), help="Output folder."),
+    overwrite: bool = typer.Option(False, help="Replace a run already in the output folder (its summary.json, "
+                                               "vtk/, capsule.rrd, figures/) instead of refusing."),
 ) -> None:
     """Run one capsule to its steady state; write DIR/summary.json and the outputs asked for.
 
     The defaults are the demo case: NH capsule, square channel, a/ℓ = 1.05, Ca = 0.05, 2562 nodes.
+    Every run ends with DIR/summary.json, its ``outcome`` and the exit status: 0 steady or
+    no-steady-state, 3 max-time, 4 wall-crossed, 5 diverged, 130 interrupted (Ctrl-C or SIGTERM;
+    a second one exits at once), 2 a usage error before any computation (capsulekit.outcomes).
     """
     from capsulekit.axisym import AxisymmetricSolver
     from capsulekit.dynamics import StopCriteria
     from capsulekit.output import FigureSet, RerunRecording, SnapshotSink, VTKSeries
-    from capsulekit.simulation import Simulation
 
     if geometry not in GEOMETRIES:
         raise typer.BadParameter(f"unknown geometry {geometry!r}; choose from {sorted(GEOMETRIES)}",
@@ -144,11 +158,20 @@ def simulate(
                          flow=GEOMETRIES[geometry](width, depth), size_ratio=size_ratio,
                          capillary_number=ca, nodes=nodes, wall_element_size=wall_element_size,
                          bending_modulus=bending_modulus, solver=AxisymmetricSolver() if solver == "axisymmetric" else None)
-        sim = replace(sim, criteria=replace(cast(StopCriteria, sim.criteria), max_time=max_time))
+        sim = replace(sim, criteria=replace(cast(StopCriteria, sim.criteria), max_time=max_time,
+                                            max_length=max_length))
     except ValueError as err:
         console.print(f"[red]error:[/red] {err}")
-        raise typer.Exit(2) from None
-    out.mkdir(parents=True, exist_ok=True)
+        raise typer.Exit(USAGE_EXIT_CODE) from None
+    from capsulekit.output.folder import expected_run_bytes, prepare_run_folder
+
+    snapshots = (2 + math.ceil(max_time / save_interval)) if (vtk or rerun) else 0
+    try:
+        prepare_run_folder(out, overwrite=overwrite, expected_bytes=expected_run_bytes(
+            3 * cast(int, sim.nodes) if sim.axisymmetric else cast(int, sim.nodes), snapshots))
+    except ck.CapsulekitError as err:
+        console.print(f"[red]error:[/red] {err}")
+        raise typer.Exit(USAGE_EXIT_CODE) from None
     _log_to_console(logging.WARNING)
     outputs: list[tuple[SnapshotSink, Path, str]] = []  # (sink, where to look, what it is)
     if vtk:
@@ -159,17 +182,68 @@ def simulate(
     if figures:
         outputs.append((FigureSet(out / "figures"), out / "figures",
                         "profile.png, history.png, tension_3d.png, profile.gif"))
-    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("t = {task.completed:.3f}"),
-                  TimeElapsedColumn(), console=console) as bar:
-        task = bar.add_task(f"{geometry} {law} a/ℓ={size_ratio:g} Ca={ca:g}", total=max_time)
-        result = sim.run(progress=lambda t, mesh: bar.update(task, completed=t),
-                         outputs=[sink for sink, _, _ in outputs], save_interval=save_interval)
-    summary = result.summary()
-    write_json_atomic(out / "summary.json", summary)
-    _print_summary(summary)
-    console.print("where to look:")
-    for path, what in [(out / "summary.json", "every observable, JSON"), *((p, w) for _, p, w in outputs)]:
-        console.print(f"  {path}  ({what})")
+    with _interrupts_end_the_run_cleanly():
+        with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("t = {task.completed:.3f}"),
+                      TimeElapsedColumn(), console=console) as bar:
+            task = bar.add_task(f"{geometry} {law} a/ℓ={size_ratio:g} Ca={ca:g}", total=max_time)
+            try:
+                result = sim.run(progress=lambda t, mesh: bar.update(task, completed=t),
+                                 outputs=[sink for sink, _, _ in outputs], save_interval=save_interval)
+            except RunInterrupted as stop:
+                result = stop.result
+            except KeyboardInterrupt:  # before the first time step (e.g. while the wall is factored)
+                result = None
+        summary = ended_summary(sim, result)
+        write_json_atomic(out / "summary.json", summary)
+        _print_summary(summary)
+        console.print("where to look:")
+        for path, what in [(out / "summary.json", "every observable, JSON"), *((p, w) for _, p, w in outputs)]:
+            if path.exists():
+                console.print(f"  {path}  ({what})")
+        outcome = OUTCOMES[summary["outcome"]]
+        colour = "green" if outcome.exit_code == 0 else "yellow" if outcome.name == "interrupted" else "red"
+        console.print(f"[{colour}]{outcome.name}[/{colour}] at t = {summary.get('time', 0.0):.4g}: "
+                      f"{outcome.advice} ({summary['reason']})", highlight=False, soft_wrap=True)
+    raise typer.Exit(outcome.exit_code)
+
+
+def ended_summary(sim: Simulation, result: SimulationResult | AxisymmetricResult | None) -> dict:
+    """What ``summary.json`` says of a run however it ended: the result's summary (the observables of the
+    last accepted state when it is not steady), or, for a run interrupted before its first step, the
+    run's parameters and the outcome alone."""
+    if result is None:
+        return {**sim.description(), "steady": False, "outcome": "interrupted", "state": "none",
+                "reason": "interrupted before the first time step", "time": 0.0}
+    try:
+        return result.summary()
+    except ck.CapsulekitError as err:  # a failed run's last shape the observables cannot be taken of
+        if result.run.steady:
+            raise
+        return {**sim.description(), **ending(result.run), "time": result.run.time,
+                "observables_error": str(err)}
+
+
+@contextmanager
+def _interrupts_end_the_run_cleanly() -> Iterator[None]:
+    """While inside: the first SIGINT (Ctrl-C) or SIGTERM raises KeyboardInterrupt, which a run turns
+    into its clean ending (summary, closed outputs, outcome ``interrupted``); a second one exits at once
+    with status 130, whatever is being written."""
+
+    def again(signum: int, frame: object) -> None:
+        os.write(2, b"\ninterrupted again: exiting now, the outputs may be incomplete\n")
+        os._exit(OUTCOMES["interrupted"].exit_code)
+
+    def first(signum: int, frame: object) -> None:
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            signal.signal(sig, again)
+        raise KeyboardInterrupt
+
+    previous = {sig: signal.signal(sig, first) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def write_json_atomic(path: Path, data: dict) -> None:
@@ -186,10 +260,11 @@ states measured had λ_tip ≥ 3.2 at 2562 nodes, and 642-node tips moved by 8�
 
 
 def _print_summary(summary: dict) -> None:
-    table = Table(title="steady state" if summary["steady"] else "NOT steady")
+    table = Table(title="steady state" if summary["steady"] else
+                  f"NOT steady ({summary.get('outcome', '?')}): {summary.get('state', '')}")
     table.add_column("quantity")
     table.add_column("value", justify="right")
-    for key in ("reason", "L", "Lp", "La", "a_app", "perimeter", "Lambda", "vo_over_V", "delta_p",
+    for key in ("outcome", "reason", "L", "Lp", "La", "a_app", "perimeter", "Lambda", "vo_over_V", "delta_p",
                 "tip_stretch", "D12", "angle_deg", "volume_drift", "area", "steps", "wall_time_s"):
         if key in summary:
             value = summary[key]
@@ -228,15 +303,21 @@ def validate(
     for column in ("case", "quantity", "measured", "reference", "rel. error", "note"):
         table.add_column(column)
     fmt = lambda v: "" if v is None else f"{v:.6g}" if isinstance(v, float) else str(v)
-    for name in cases:
-        kwargs = {"store": store} if store is not None and "store" in inspect.signature(CASES[name]).parameters else {}
-        for r in CASES[name](**kwargs):
-            rows.append(r)
-            reference = "" if r["reference"] is None else f" (reference {fmt(r['reference'])})"
-            console.print(f"{r['case']}: {r['quantity']} = {fmt(r['measured'])}{reference}")
-            table.add_row(*(fmt(r[k]) for k in ("case", "quantity", "measured", "reference", "rel_error", "note")))
-            if json_out is not None:
-                write_json_atomic(json_out, {"rows": rows})
+    try:
+        for name in cases:
+            kwargs = {"store": store} if store is not None and "store" in inspect.signature(CASES[name]).parameters else {}
+            for r in CASES[name](**kwargs):
+                rows.append(r)
+                reference = "" if r["reference"] is None else f" (reference {fmt(r['reference'])})"
+                console.print(f"{r['case']}: {r['quantity']} = {fmt(r['measured'])}{reference}")
+                table.add_row(*(fmt(r[k]) for k in ("case", "quantity", "measured", "reference", "rel_error", "note")))
+                if json_out is not None:
+                    write_json_atomic(json_out, {"rows": rows})
+    except KeyboardInterrupt:
+        console.print(table)
+        kept = f"; the runs finished so far are kept in {store} and reused next time" if store is not None else ""
+        console.print(f"[yellow]interrupted[/yellow] after {len(rows)} row(s){kept}")
+        raise typer.Exit(OUTCOMES["interrupted"].exit_code) from None
     console.print(table)
     if figures is not None and store is not None:
         from capsulekit.reproduction import paper_figures

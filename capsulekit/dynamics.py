@@ -16,6 +16,11 @@ Two solvers share the bookkeeping: :class:`AdaptiveRK23` (Bogacki–Shampine 3(2
 error-per-step control on node positions, the default) and :class:`FixedStepEuler` (forward Euler
 at a fixed step, the paper's scheme of Δt V/ℓ = 5×10⁻⁵, kept for the benchmark). Other schemes
 (implicit, Newton–Krylov steady state) implement the same :class:`Solver` protocol.
+
+Every run ends with a :class:`RunResult` whose ``outcome`` (:mod:`capsulekit.outcomes`) says why: the
+solvers turn a :class:`~capsulekit.errors.ConvergenceError` met on the way (a non-finite velocity, a step
+underflow, a crossed wall reported by the progress callback) and a :class:`KeyboardInterrupt` into the
+outcome of the last accepted state, so that what was computed up to there is kept.
 """
 
 from __future__ import annotations
@@ -24,7 +29,7 @@ import logging
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import NamedTuple, Protocol
 
 import numpy as np
 
@@ -127,9 +132,21 @@ class History:
         self.angle_deg.append(shear_plane["angle_deg"])
 
 
+class Verdict(NamedTuple):
+    """Why a run stops: ``steady``, the human ``reason`` and the ``outcome`` name (:mod:`capsulekit.outcomes`)."""
+
+    steady: bool
+    reason: str
+    outcome: str
+
+
 @dataclass(frozen=True)
 class RunResult:
-    """Outcome of a run: final node positions and why it stopped."""
+    """End of a run: the last accepted node positions and why it stopped.
+
+    ``outcome`` is one of :data:`capsulekit.outcomes.OUTCOMES` (default: ``steady`` or
+    ``no-steady-state`` from ``steady``); ``points`` are the final steady shape only when ``steady``.
+    """
 
     points: Array
     steady: bool
@@ -139,13 +156,34 @@ class RunResult:
     velocity_evaluations: int
     history: History
     wall_time_s: float
+    outcome: str = ""
+
+    def __post_init__(self) -> None:
+        if not self.outcome:
+            object.__setattr__(self, "outcome", "steady" if self.steady else "no-steady-state")
 
 
-def stop_reason(history: History, criteria: StopCriteria, reference_area: float) -> tuple[bool, str] | None:
-    """(steady, reason) when the run should stop, None to go on."""
+def failure_verdict(error: BaseException) -> Verdict:
+    """The verdict of a run stopped by ``error``: a :class:`~capsulekit.errors.ConvergenceError` (its
+    ``outcome``) or a :class:`KeyboardInterrupt` (``interrupted``)."""
+    if isinstance(error, KeyboardInterrupt):
+        return Verdict(False, "interrupted (Ctrl-C or SIGTERM)", "interrupted")
+    return Verdict(False, str(error), getattr(error, "outcome", "diverged"))
+
+
+def ending(run: RunResult) -> dict:
+    """The summary keys that say how ``run`` ended: ``steady``, ``outcome``, ``reason`` and ``state``
+    (``"steady state"``, or the last accepted state and its time), JSON-ready."""
+    state = "steady state" if run.steady else f"last accepted state (t = {run.time:.4g})"
+    return {"steady": bool(run.steady), "outcome": run.outcome, "reason": run.reason, "state": state}
+
+
+def stop_reason(history: History, criteria: StopCriteria, reference_area: float) -> Verdict | None:
+    """The :class:`Verdict` when the run should stop, None to go on."""
     t = history.time[-1]
     if history.length[-1] > criteria.max_length:
-        return False, f"no steady state: continuous elongation (L = {history.length[-1]:.3g} > {criteria.max_length})"
+        return Verdict(False, f"no steady state: continuous elongation (L = {history.length[-1]:.3g} > "
+                              f"{criteria.max_length})", "no-steady-state")
     if t >= max(criteria.min_time, criteria.area_window):
         times = np.asarray(history.time)
         recent = times >= t - criteria.area_window
@@ -160,14 +198,15 @@ def stop_reason(history: History, criteria: StopCriteria, reference_area: float)
             if criteria.deformation_tolerance is not None or criteria.angle_tolerance_deg is not None:
                 reason += (f"; D12 varied by {_spread(history.deformation, recent):.1e}, "
                            f"the angle by {_spread(history.angle_deg, recent):.2f} deg")
-            return True, reason
+            return Verdict(True, reason, "steady")
     elongating = _steady_elongation(history, criteria)
     if elongating is not None:
-        return False, elongating
+        return Verdict(False, elongating, "no-steady-state")
     if t >= criteria.max_time:
         growth = history.length[-1] - np.interp(t - criteria.area_window, history.time, history.length)
         kind = "length still growing" if growth > 0 else "area still varying"
-        return False, f"no steady state by t = {t:.3g} ({kind}: dL = {growth:.2e} over the last window)"
+        return Verdict(False, f"no steady state by t = {t:.3g} ({kind}: dL = {growth:.2e} over the last window)",
+                       "max-time")
     return None
 
 
@@ -196,7 +235,8 @@ def _settled(series: list[float], recent: BoolArray, tolerance: float | None) ->
 
 
 class Solver(Protocol):
-    """Advances node positions with a velocity callable until a stop criterion is met."""
+    """Advances node positions with a velocity callable until a stop criterion is met; returns a
+    :class:`RunResult` for every ending, a failure (:func:`failure_verdict`) included."""
 
     def run(self, velocity: Velocity, mesh: SurfaceMesh, criteria: StopCriteria, *,
             progress: Callable[[float, SurfaceMesh], None] | None = None) -> RunResult: ...
@@ -212,11 +252,11 @@ def accept_step(history: History, mesh: SurfaceMesh, x: Array, u: Array, t: floa
     return stop_reason(history, criteria, mesh.area)
 
 
-def finish_run(points, verdict, t, steps, evals, history, start) -> RunResult:
-    """The RunResult of a run that stops with ``verdict = (steady, reason)``."""
-    steady, reason = verdict
-    return RunResult(points=points, steady=steady, reason=reason, time=t, steps=steps,
-                     velocity_evaluations=evals, history=history, wall_time_s=time.perf_counter() - start)
+def finish_run(points, verdict: Verdict, t, steps, evals, history, start) -> RunResult:
+    """The RunResult of a run that stops with ``verdict``."""
+    return RunResult(points=points, steady=verdict.steady, reason=verdict.reason, time=t, steps=steps,
+                     velocity_evaluations=evals, history=history, wall_time_s=time.perf_counter() - start,
+                     outcome=verdict.outcome)
 
 
 # Bogacki–Shampine 3(2) tableau (Bogacki & Shampine 1989), first same as last.
@@ -251,32 +291,36 @@ class AdaptiveRK23:
         x, t, dt = mesh.points.copy(), 0.0, self.first_step
         h_ref = float(mesh.edge_lengths.mean())
         history = History()
-        k1 = velocity(x)
-        evals, steps, rejected = 1, 0, 0
-        history.append(t, mesh, k1, 0.0)
-        while True:
-            k2 = velocity(x + dt * _BS_A[0][0] * k1)
-            k3 = velocity(x + dt * _BS_A[1][1] * k2)
-            x_new = x + dt * (_BS_A[2][0] * k1 + _BS_A[2][1] * k2 + _BS_A[2][2] * k3)
-            k4 = velocity(x_new)
-            evals += 3
-            err = dt * (_BS_E[0] * k1 + _BS_E[1] * k2 + _BS_E[2] * k3 + _BS_E[3] * k4)
-            ratio = float(np.abs(err).max() / (self.tolerance * h_ref))
-            if not np.isfinite(ratio):
-                raise ConvergenceError(f"non-finite velocity at t = {t:.4g}: the membrane blew up")
-            if ratio <= 1.0:
-                x, k1, t = x_new, k4, t + dt
-                steps += 1
-                verdict = accept_step(history, mesh, x, k1, t, dt, criteria, progress)
-                if verdict is not None:
-                    return finish_run(x, verdict, t, steps, evals, history, start)
-            else:
-                rejected += 1
-            factor = 0.9 * ratio ** (-1.0 / 3.0) if ratio > 0 else self.max_growth
-            dt = float(np.clip(dt * factor, 0.2 * dt, self.max_growth * dt))
-            dt = min(dt, self.max_step, criteria.max_time - t + 1e-12)
-            if dt < 1e-10:
-                raise ConvergenceError(f"step size underflow at t = {t:.4g} after {rejected} rejections")
+        evals, steps, rejected = 0, 0, 0
+        try:
+            k1 = velocity(x)
+            evals += 1
+            history.append(t, mesh, k1, 0.0)
+            while True:
+                k2 = velocity(x + dt * _BS_A[0][0] * k1)
+                k3 = velocity(x + dt * _BS_A[1][1] * k2)
+                x_new = x + dt * (_BS_A[2][0] * k1 + _BS_A[2][1] * k2 + _BS_A[2][2] * k3)
+                k4 = velocity(x_new)
+                evals += 3
+                err = dt * (_BS_E[0] * k1 + _BS_E[1] * k2 + _BS_E[2] * k3 + _BS_E[3] * k4)
+                ratio = float(np.abs(err).max() / (self.tolerance * h_ref))
+                if not np.isfinite(ratio):
+                    raise ConvergenceError(f"non-finite velocity at t = {t:.4g}: the membrane blew up")
+                if ratio <= 1.0:
+                    x, k1, t = x_new, k4, t + dt
+                    steps += 1
+                    verdict = accept_step(history, mesh, x, k1, t, dt, criteria, progress)
+                    if verdict is not None:
+                        return finish_run(x, verdict, t, steps, evals, history, start)
+                else:
+                    rejected += 1
+                factor = 0.9 * ratio ** (-1.0 / 3.0) if ratio > 0 else self.max_growth
+                dt = float(np.clip(dt * factor, 0.2 * dt, self.max_growth * dt))
+                dt = min(dt, self.max_step, criteria.max_time - t + 1e-12)
+                if dt < 1e-10:
+                    raise ConvergenceError(f"step size underflow at t = {t:.4g} after {rejected} rejections")
+        except (ConvergenceError, KeyboardInterrupt) as err:
+            return finish_run(x, failure_verdict(err), t, steps, evals, history, start)
 
 
 @dataclass(frozen=True)
@@ -298,15 +342,18 @@ class FixedStepEuler:
         start = time.perf_counter()
         x, t, steps = mesh.points.copy(), 0.0, 0
         history = History()
-        while True:
-            u = velocity(x)
-            if not np.all(np.isfinite(u)):
-                raise ConvergenceError(f"non-finite velocity at t = {t:.4g}")
-            if steps == 0:
-                history.append(t, mesh, u, 0.0)
-            x, t, steps = x + self.step * u, t + self.step, steps + 1
-            verdict = accept_step(history, mesh, x, u, t, self.step, criteria, progress)
-            if self.max_steps is not None and steps >= self.max_steps:
-                verdict = (False, f"stopped after {steps} fixed steps")
-            if verdict is not None:
-                return finish_run(x, verdict, t, steps, steps, history, start)
+        try:
+            while True:
+                u = velocity(x)
+                if not np.all(np.isfinite(u)):
+                    raise ConvergenceError(f"non-finite velocity at t = {t:.4g}")
+                if steps == 0:
+                    history.append(t, mesh, u, 0.0)
+                x, t, steps = x + self.step * u, t + self.step, steps + 1
+                verdict = accept_step(history, mesh, x, u, t, self.step, criteria, progress)
+                if self.max_steps is not None and steps >= self.max_steps:
+                    verdict = Verdict(False, f"stopped after {steps} fixed steps", "max-time")
+                if verdict is not None:
+                    return finish_run(x, verdict, t, steps, steps, history, start)
+        except (ConvergenceError, KeyboardInterrupt) as err:
+            return finish_run(x, failure_verdict(err), t, steps, steps, history, start)

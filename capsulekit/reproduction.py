@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import json
 import logging
-import time
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
@@ -35,10 +34,10 @@ import numpy as np
 
 from capsulekit.axisym.membrane import stretches
 from capsulekit.axisym.meridian import Meridian, MeridianBasis, sphere_nodes, uniform_theta
-from capsulekit.axisym.solver import AxisymmetricSolver, initial_meridian
+from capsulekit.axisym.solver import AxisymmetricSolver
 from capsulekit.axisym.surface import revolve
 from capsulekit.dynamics import StopCriteria
-from capsulekit.errors import ConvergenceError, ParameterError
+from capsulekit.errors import ParameterError
 from capsulekit.geometry.channel_mesh import MESH_DEFAULTS
 from capsulekit.geometry.channels import CircularChannel, SquareChannel
 from capsulekit.geometry.mesh import SurfaceMesh
@@ -162,21 +161,22 @@ class Outcome:
         return Meridian(MeridianBasis(uniform_theta(self.case.nodes)), np.asarray(self.points))
 
 
+FAILED_OUTCOMES = ("wall-crossed", "diverged")
+"""Run outcomes (:mod:`capsulekit.outcomes`) stored as failed runs (verdict "f")."""
+
+
 class LengthTrace:
-    """Progress callback keeping the last accepted shape of a run and its axial extent against time
-    (every ``interval`` [ℓ/V]): what a failed run leaves for its diagnosis (is it elongating?)."""
+    """Progress callback keeping a run's axial extent against time (every ``interval`` [ℓ/V]): what
+    a failed run leaves for its diagnosis (is it elongating?)."""
 
     def __init__(self, interval: float = 1.0):
-        self.interval, self.time = interval, float("nan")
-        self.points: np.ndarray | None = None
+        self.interval = interval
         self.history: list[tuple[float, float]] = []
 
     def __call__(self, t: float, shape: SurfaceMesh | Meridian) -> None:
-        points = shape.nodes.copy() if isinstance(shape, Meridian) else shape.points.copy()
-        z = points[:, 0] if isinstance(shape, Meridian) else points[:, 2]
-        self.time, self.points = float(t), points
+        z = shape.nodes[:, 0] if isinstance(shape, Meridian) else shape.points[:, 2]
         if not self.history or t >= self.history[-1][0] + self.interval:
-            self.history.append((self.time, float(z.max() - z.min())))
+            self.history.append((float(t), float(z.max() - z.min())))
 
 
 
@@ -206,20 +206,13 @@ class RunStore:
             return stored
         log.info("running %s%s", case.key, "" if start is None else f" from {start.case.key}")
         first = None if start is None else _start_shape(case, start)
-        sim, t0, trace = case.simulation(), time.perf_counter(), LengthTrace()
-        try:
-            result = sim.run(trace, start=first)
-            summary, points = result.summary(), result.run.points
-        except ConvergenceError as err:  # no steady state that this resolution can carry: say so, keep going
-            log.warning("%s failed: %s", case.key, err)
-            summary = {**sim.description(), "steady": False, "failed": True, "reason": f"run failed: {err}",
-                       "time": trace.time, "length_history": trace.history, "wall_time_s": time.perf_counter() - t0}
-            if trace.points is not None:
-                points = trace.points
-            elif first is None:
-                points = self._initial_points(case, sim)
-            else:
-                points = first.points if isinstance(first, SurfaceMesh) else first
+        sim, trace = case.simulation(), LengthTrace()
+        result = sim.run(trace, start=first)
+        summary, points = result.summary(), result.run.points
+        if result.run.outcome in FAILED_OUTCOMES:  # no steady state this resolution can carry: say so, keep going
+            log.warning("%s failed: %s", case.key, result.run.reason)
+            summary = {**summary, "failed": True, "reason": f"run failed: {result.run.reason}",
+                       "length_history": trace.history}
         summary = {**summary, "case": asdict(case), "start": None if start is None else start.case.key}
         outcome = Outcome(case, summary, case.shape(points), points)
         if self.folder is not None:
@@ -242,13 +235,6 @@ class RunStore:
             return None
         points = np.load(points_path)
         return Outcome(case, summary, case.shape(points), points)
-
-    @staticmethod
-    def _initial_points(case: Case, sim: Simulation) -> np.ndarray:
-        """Node positions a failed run started from (its stored shape: the run itself left none)."""
-        if case.solver == "axisymmetric":
-            return initial_meridian(MeridianBasis(uniform_theta(case.nodes)), case.size_ratio, True).nodes
-        return sim.initial_mesh().points
 
 
 def _start_shape(case: Case, start: Outcome) -> SurfaceMesh | np.ndarray:

@@ -24,7 +24,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from capsulekit._typing import Array
-from capsulekit.dynamics import History, RunResult, StopCriteria, accept_step, finish_run
+from capsulekit.dynamics import (
+    History,
+    RunResult,
+    StopCriteria,
+    Verdict,
+    accept_step,
+    failure_verdict,
+    finish_run,
+)
 from capsulekit.errors import ConvergenceError
 
 DAMPING = 2.0 / 13.0  # ε of Verwer et al.: keeps the stability polynomial strictly inside (−1, 1)
@@ -119,7 +127,7 @@ class RKC2:
         start = time.perf_counter()
         history = History()
 
-        def accept(x: Array, f: Array, t: float, dt: float) -> tuple[bool, str] | None:
+        def accept(x: Array, f: Array, t: float, dt: float) -> Verdict | None:
             return accept_step(history, mesh, x, f, t, dt, criteria, progress)
 
         x, verdict, t, steps, evals = self.integrate(
@@ -128,48 +136,52 @@ class RKC2:
         return finish_run(x, verdict, t, steps, evals, history, start)
 
     def integrate(self, velocity: Callable[[Array], Array], x: Array, *, h: float, max_time: float,
-                  accept: Callable[[Array, Array, float, float], tuple[bool, str] | None],
-                  first: Callable[[Array], None] | None = None) -> tuple[Array, tuple[bool, str], float, int, int]:
+                  accept: Callable[[Array, Array, float, float], Verdict | None],
+                  first: Callable[[Array], None] | None = None) -> tuple[Array, Verdict, float, int, int]:
         """The RKC2 loop on any node array ``x`` (3D mesh nodes, axisymmetric meridian nodes).
 
         ``first(u0)`` sees the initial velocity; ``accept(x, u, t, dt)`` is called after every
-        accepted step and returns the stop verdict ``(steady, reason)`` or None to go on; ``h`` is
+        accepted step and returns the stop :class:`~capsulekit.dynamics.Verdict` or None to go on (a
+        :class:`~capsulekit.errors.ConvergenceError` or an interrupt on the way ends the loop with its
+        :func:`~capsulekit.dynamics.failure_verdict` at the last accepted ``x``); ``h`` is
         the length the error tolerance is relative to. Returns (x, verdict, t, steps, evaluations).
         """
-        t, dt = 0.0, self.first_step
-        f0 = velocity(x)
-        if first is not None:
-            first(f0)
-        rho, vec, evals = spectral_radius(velocity, x, f0)
-        evals += 1
-        steps = 0
-        while True:
-            s = stages_for(rho * dt)
-            if s > self.max_stages:
-                s = self.max_stages
-                dt = stability_bound(s) / (1.2 * rho)
-            c = rkc_coefficients(s)
-            y_prev, y = x, x + c["mut"][1] * dt * f0
-            for j in range(2, s + 1):
-                y_new = ((1 - c["mu"][j] - c["nu"][j]) * x + c["mu"][j] * y + c["nu"][j] * y_prev
-                         + c["mut"][j] * dt * velocity(y) + c["gt"][j] * dt * f0)
-                y_prev, y = y, y_new
-            f1 = velocity(y)
-            evals += s
-            est = (12.0 * (x - y) + 6.0 * dt * (f0 + f1)) / 15.0
-            err = float(np.abs(est).max() / (self.tolerance * h))
-            if not math.isfinite(err):
-                raise ConvergenceError(f"non-finite velocity at t = {t:.4g}: the membrane blew up")
-            if err <= 1.0:
-                x, f0, t = y, f1, t + dt
-                steps += 1
-                verdict = accept(x, f0, t, dt)
-                if verdict is not None:
-                    return x, verdict, t, steps, evals
-                if steps % self.refresh_rho == 0:
-                    rho, vec, used = spectral_radius(velocity, x, f0, vec, iterations=3)
-                    evals += used
-            factor = 0.8 * err ** (-1.0 / 3.0) if err > 0 else 10.0
-            dt = float(min(dt * min(max(factor, 0.1), 10.0), self.max_step, max_time - t + 1e-12))
-            if dt < 1e-10:
-                raise ConvergenceError(f"step size underflow at t = {t:.4g}")
+        t, dt, steps, evals = 0.0, self.first_step, 0, 0
+        try:
+            f0 = velocity(x)
+            if first is not None:
+                first(f0)
+            rho, vec, used = spectral_radius(velocity, x, f0)
+            evals += used + 1
+            while True:
+                s = stages_for(rho * dt)
+                if s > self.max_stages:
+                    s = self.max_stages
+                    dt = stability_bound(s) / (1.2 * rho)
+                c = rkc_coefficients(s)
+                y_prev, y = x, x + c["mut"][1] * dt * f0
+                for j in range(2, s + 1):
+                    y_new = ((1 - c["mu"][j] - c["nu"][j]) * x + c["mu"][j] * y + c["nu"][j] * y_prev
+                             + c["mut"][j] * dt * velocity(y) + c["gt"][j] * dt * f0)
+                    y_prev, y = y, y_new
+                f1 = velocity(y)
+                evals += s
+                est = (12.0 * (x - y) + 6.0 * dt * (f0 + f1)) / 15.0
+                err = float(np.abs(est).max() / (self.tolerance * h))
+                if not math.isfinite(err):
+                    raise ConvergenceError(f"non-finite velocity at t = {t:.4g}: the membrane blew up")
+                if err <= 1.0:
+                    x, f0, t = y, f1, t + dt
+                    steps += 1
+                    verdict = accept(x, f0, t, dt)
+                    if verdict is not None:
+                        return x, verdict, t, steps, evals
+                    if steps % self.refresh_rho == 0:
+                        rho, vec, used = spectral_radius(velocity, x, f0, vec, iterations=3)
+                        evals += used
+                factor = 0.8 * err ** (-1.0 / 3.0) if err > 0 else 10.0
+                dt = float(min(dt * min(max(factor, 0.1), 10.0), self.max_step, max_time - t + 1e-12))
+                if dt < 1e-10:
+                    raise ConvergenceError(f"step size underflow at t = {t:.4g}")
+        except (ConvergenceError, KeyboardInterrupt) as err:
+            return x, failure_verdict(err), t, steps, evals

@@ -21,8 +21,8 @@ from capsulekit._typing import Array
 from capsulekit.axisym.solver import DEFAULT_NODES as AXISYMMETRIC_NODES
 from capsulekit.axisym.solver import AxisymmetricResult, AxisymmetricSolver
 from capsulekit.bem.wall import WallSolver, wall_solver
-from capsulekit.dynamics import RunResult, Solver, StopCriteria
-from capsulekit.errors import ConvergenceError, ParameterError
+from capsulekit.dynamics import RunResult, Solver, StopCriteria, ending
+from capsulekit.errors import ParameterError, WallCrossedError
 from capsulekit.fem import reference_configuration
 from capsulekit.flow import CapsuleFlow, centroid_velocity, pressure_drop
 from capsulekit.geometry.channel_mesh import MESH_DEFAULTS
@@ -36,6 +36,7 @@ from capsulekit.geometry.mesh import SurfaceMesh
 from capsulekit.geometry.shapes import icosphere, icosphere_level
 from capsulekit.laws.base import MembraneLaw
 from capsulekit.observables import profile_observables, taylor_deformation, tip_stretch
+from capsulekit.outcomes import unless_interrupted
 from capsulekit.output.snapshot import Snapshot, SnapshotRecorder, SnapshotSink, chain, take_snapshot
 from capsulekit.rkc import RKC2
 
@@ -180,7 +181,7 @@ class Simulation:
         wall or capsule mesh is too coarse for this confinement), and nothing after it is valid."""
         gap = float(_UNIT_FLOW[type(self.flow)](self.flow).wall_distance(mesh.points).min())
         if gap < 0.0:
-            raise ConvergenceError(
+            raise WallCrossedError(
                 f"the capsule crossed the channel wall at t = {t:.3g} (by {-gap:.3g}ℓ): the lubrication film "
                 f"is not resolved; refine the wall (wall_element_size, now "
                 f"{self.wall_element_size or MESH_DEFAULTS['element_size']:g}ℓ) or the capsule (nodes={self.nodes})")
@@ -211,6 +212,14 @@ class Simulation:
             save_interval: float = 0.25) -> SimulationResult | AxisymmetricResult:
         """Run to the steady state (or until the criteria say there is none).
 
+        One rule: every run that starts returns its result, whose ``run.outcome``
+        (:mod:`capsulekit.outcomes`) says why it ended — ``steady``, ``no-steady-state``, ``max-time``,
+        ``wall-crossed`` or ``diverged`` — with the last accepted state, and the outputs closed with
+        it; an interrupt (Ctrl-C, SIGTERM raising :class:`KeyboardInterrupt`) during the time steps
+        ends the same way and then raises :class:`~capsulekit.errors.RunInterrupted` carrying that
+        result. Invalid parameters raise :class:`~capsulekit.errors.ParameterError` before any
+        computation; anything else raised is a bug.
+
         Parameters
         ----------
         progress
@@ -222,8 +231,8 @@ class Simulation:
             meridian nodes ``(nodes, 2)`` as (z, r) (e.g. ``result.meridian.nodes``).
         outputs
             Sinks fed with snapshots (``capsulekit.output``: VTK series, rerun recording, figures).
-            If the run fails (blow-up, interrupt), they are closed with the snapshots saved so far
-            before the error propagates.
+            Whatever the outcome, they are closed with the last accepted state and the outcome
+            (:meth:`~capsulekit.output.SnapshotSink.close`).
         save_interval
             Time between snapshots [ℓ/V] (1/γ̇ in shear); the start and final states are always saved.
         """
@@ -248,12 +257,12 @@ class Simulation:
             result = solver.run(flow, mesh, criteria,
                                 progress=chain(guard, progress, recorder.progress if recorder else None))
         except BaseException:
-            if recorder is not None:  # keep what was saved: the outputs up to the failure are the diagnosis
-                recorder.close()
+            if recorder is not None:  # a bug: keep what was saved, the outputs up to it are the diagnosis
+                recorder.close("error")
             raise
         if recorder is not None:
-            recorder.finish(result.time, mesh.with_points(result.points))
-        return SimulationResult(self, flow, mesh, result)
+            recorder.finish(result.time, mesh.with_points(result.points), result.outcome)
+        return unless_interrupted(SimulationResult(self, flow, mesh, result), result.outcome)
 
     def description(self) -> dict:
         """The run's parameters, JSON-ready (law, geometry, a/ℓ, Ca, nodes, channel dimensions)."""
@@ -285,6 +294,10 @@ class SimulationResult:
     def summary(self) -> dict:
         """The observables of physics.md §5 and the run's bookkeeping, JSON-ready.
 
+        ``outcome``, ``reason`` and ``state`` say how the run ended (:func:`capsulekit.dynamics.ending`);
+        the observables are those of the steady state, or of the last accepted state when ``steady``
+        is False.
+
         Lengths over ℓ (over a for shear), v_o over V, ΔP over μV/ℓ (additional pressure drop due
         to the capsule, by the reciprocal theorem: ΔP Q = ∫_C u∞·q dS); in a channel also
         ``tip_stretch``, the membrane's stretch at the front tip (:func:`~capsulekit.observables.tip_stretch`).
@@ -295,7 +308,7 @@ class SimulationResult:
         u = self.flow.lab_velocity(mesh.points)
         v_o = centroid_velocity(mesh, u)
         out: dict = {
-            "steady": bool(self.run.steady), "reason": self.run.reason, **sim.description(),
+            **ending(self.run), **sim.description(),
             **obs.as_dict(),
             "vo_over_V": float(v_o[2]),
             "max_node_speed_capsule_frame": float(np.linalg.norm(self.flow(mesh.points), axis=1).max()),

@@ -60,7 +60,7 @@ class Frames:
     def write(self, snapshot: Snapshot) -> None:
         self.snapshots.append(snapshot)
 
-    def close(self) -> None:
+    def close(self, outcome: str | None = None) -> None:
         pass
 
 

@@ -8,6 +8,7 @@ from typer.testing import CliRunner
 
 import capsulekit as ck
 from capsulekit.cli import app
+from capsulekit.outcomes import OUTCOMES
 
 runner = CliRunner()
 
@@ -39,7 +40,7 @@ def test_simulate_writes_a_summary_and_every_output(tmp_path, monkeypatch):
     result = runner.invoke(app, ["simulate", "--geometry", "shear", "--law", "sk", "--law-param", "C=2",
                                  "--ca", "0.05", "--nodes", "162", "--max-time", "0.05",
                                  "--save-interval", "0.02", "--out", str(out)], env={"COLUMNS": "200"})
-    assert result.exit_code == 0, result.output
+    assert result.exit_code == OUTCOMES["max-time"].exit_code, result.output  # not settled by --max-time
     summary = json.loads((out / "summary.json").read_text())
     assert summary["law_parameters"] == {"shear_modulus": 1.0, "area_ratio": 2.0}
     assert summary["size_ratio"] == 1.0  # the shear default
@@ -51,7 +52,7 @@ def test_simulate_writes_a_summary_and_every_output(tmp_path, monkeypatch):
     bare = tmp_path / "bare"
     result = runner.invoke(app, ["simulate", "--geometry", "shear", "--nodes", "162", "--max-time", "0.02",
                                  "--no-vtk", "--no-rerun", "--no-figures", "--out", str(bare)])
-    assert result.exit_code == 0, result.output
+    assert result.exit_code == OUTCOMES["max-time"].exit_code, result.output
     assert sorted(p.name for p in bare.iterdir()) == ["summary.json"]
 
 
@@ -75,7 +76,7 @@ def test_simulate_with_the_axisymmetric_solver(tmp_path, monkeypatch):
     result = runner.invoke(app, ["simulate", "--geometry", "circular", "--solver", "axisymmetric", "--nodes", "17",
                                  "--size-ratio", "0.7", "--ca", "0.1", "--max-time", "0.5", "--out", str(out)],
                            env={"COLUMNS": "200"})
-    assert result.exit_code == 0, result.output
+    assert result.exit_code == OUTCOMES["max-time"].exit_code, result.output
     summary = json.loads((out / "summary.json").read_text())
     assert summary["method"] == "axisymmetric" and summary["nodes"] == 17 and 1.0 < summary["vo_over_V"] < 2.0
     for path in ("vtk/capsule.pvd", "vtk/channel.vtp", "capsule.rrd", "figures/profile.png", "figures/profile.gif"):
@@ -104,7 +105,7 @@ def test_make_demo_runs_from_a_clean_copy_of_the_repository(tmp_path):
     stamp.touch()
     env = {**os.environ, "HOME": str(tmp_path / "home"), "CAPSULEKIT_CACHE": str(tmp_path / "cache"),
            "MESA_SHADER_CACHE_DIR": str(tmp_path / "mesa")}
-    args = "--nodes 162 --max-time 0.1 --save-interval 0.05 --wall-element-size 0.5"
+    args = "--nodes 162 --size-ratio 0.6 --save-interval 0.5 --wall-element-size 0.5"  # steady at t = 3.3, seconds
     run = subprocess.run(["make", "demo", f"VENV={venv}", f"STAMP={stamp}", f"DEMO_ARGS={args}"], cwd=clone, env=env,
                          check=False,
                          capture_output=True, text=True, timeout=600)
@@ -113,7 +114,11 @@ def test_make_demo_runs_from_a_clean_copy_of_the_repository(tmp_path):
     for path in ("summary.json", "vtk/capsule.pvd", "vtk/channel.vtp", "capsule.rrd", "figures/profile.png"):
         assert (out / path).exists(), path
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["geometry"] == "SquareChannel" and summary["size_ratio"] == 1.05 and summary["law"] == "NeoHookean"
+    assert summary["geometry"] == "SquareChannel" and summary["size_ratio"] == 0.6 and summary["law"] == "NeoHookean"
+    assert summary["outcome"] == "steady"
+    again = subprocess.run(["make", "demo", f"VENV={venv}", f"STAMP={stamp}", f"DEMO_ARGS={args}"], cwd=clone,
+                           env=env, check=False, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0, again.stdout[-2000:]  # a second demo replaces the first (--overwrite)
     assert "where to look" in run.stdout
     assert "factoring the wall matrix" in " ".join(run.stdout.split())  # a fresh cache: the pause is explained
 

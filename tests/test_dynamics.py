@@ -111,10 +111,11 @@ def test_fixed_step_euler_is_first_order_and_stops_after_max_steps():
     assert errs[0] / errs[1] == pytest.approx(2.0, rel=0.05)
 
 
-def test_blow_up_raises_and_bad_criteria_are_refused():
+def test_a_blow_up_ends_the_run_diverged_at_the_last_accepted_state_and_bad_criteria_are_refused():
     sphere = ck.icosphere(1)
-    with pytest.raises(ck.ConvergenceError):
-        AdaptiveRK23().run(lambda x: np.full_like(x, np.nan), sphere, StopCriteria())
+    result = AdaptiveRK23().run(lambda x: np.full_like(x, np.nan), sphere, StopCriteria())
+    assert (result.outcome, result.steady, result.steps) == ("diverged", False, 0)
+    assert "non-finite velocity" in result.reason and np.array_equal(result.points, sphere.points)
     with pytest.raises(ck.ParameterError):
         StopCriteria(max_time=-1)
 

@@ -8,6 +8,7 @@ import pytest
 
 import capsulekit as ck
 from capsulekit.dynamics import StopCriteria
+from capsulekit.errors import WallCrossedError
 from capsulekit.flow import centroid_velocity, volume_flux
 from capsulekit.simulation import Simulation
 
@@ -115,8 +116,9 @@ def test_a_capsule_larger_than_the_channel_starts_as_a_spheroid_inside_it():
 
 
 def test_a_capsule_crossing_the_wall_stops_the_run_with_a_clear_error(monkeypatch):
-    """A run whose capsule leaves the channel (an unresolved lubrication film) is never reported:
-    the solver's progress callback raises ConvergenceError at the first step outside."""
+    """A run whose capsule leaves the channel (an unresolved lubrication film) is never reported as
+    steady: the solver's progress callback raises WallCrossedError at the first step outside (the
+    solvers turn it into the outcome ``wall-crossed``, tests/test_outcomes.py)."""
     from capsulekit.dynamics import RunResult
 
     sim = Simulation(law=ck.get_law("nh"), flow=ck.CircularChannel(), size_ratio=0.5, capillary_number=0.1,
@@ -129,5 +131,5 @@ def test_a_capsule_crossing_the_wall_stops_the_run_with_a_clear_error(monkeypatc
             return RunResult(mesh.points, True, "steady", 0.2, 2, 2, None, 0.0)
 
     sim = dataclasses.replace(sim, solver=Escaping())
-    with pytest.raises(ck.ConvergenceError, match="crossed the channel wall at t = 0.2"):
+    with pytest.raises(WallCrossedError, match="crossed the channel wall at t = 0.2"):
         sim.run()

@@ -32,7 +32,7 @@ def test_run_store_keeps_and_reuses_finished_runs(tmp_path, monkeypatch):
 
     class Result:
         mesh = ck.icosphere(2, 0.8).scaled(1.01)
-        run = SimpleNamespace(points=mesh.points)
+        run = SimpleNamespace(points=mesh.points, outcome="steady")
 
         def summary(self):
             return {"steady": True, "L": 1.7, "time": 2.0}
@@ -158,7 +158,7 @@ def test_a_3d_continuation_starts_from_the_stored_surface(tmp_path, monkeypatch)
 
     class Result:
         mesh = ck.icosphere(2, 0.8)
-        run = SimpleNamespace(points=mesh.points)
+        run = SimpleNamespace(points=mesh.points, outcome="steady")
 
         def summary(self):
             return {"steady": True, "L": 1.6, "time": 1.0}
@@ -177,7 +177,7 @@ def test_a_3d_run_continues_on_the_next_mesh_level_from_the_subdivided_surface(t
     def run(self, *args, start=None, **kwargs):
         starts.append(start)
         mesh = start if start is not None else ck.icosphere(2, 1.1).with_points(ck.icosphere(2, 1.1).points * [1, 1, 1.3])
-        return SimpleNamespace(run=SimpleNamespace(points=mesh.points), summary=lambda: {"steady": True, "time": 1.0})
+        return SimpleNamespace(run=SimpleNamespace(points=mesh.points, outcome="steady"), summary=lambda: {"steady": True, "time": 1.0})
 
     monkeypatch.setattr(ck.Simulation, "run", run)
     store = RunStore(tmp_path)
@@ -192,14 +192,15 @@ def test_a_3d_run_continues_on_the_next_mesh_level_from_the_subdivided_surface(t
     assert len(starts) == 2  # refused before running
 
 
-def test_a_failed_run_is_stored_as_not_steady_with_its_reason(tmp_path, monkeypatch):
-    def fail(self, *args, **kwargs):
-        raise ck.ConvergenceError("the capsule crossed the channel wall")
-
-    monkeypatch.setattr(ck.Simulation, "run", fail)
-    case = Case("nh", 1.2, 0.1, "circular", 17, solver="axisymmetric")
+def test_a_failed_run_is_stored_as_not_steady_with_its_reason_last_shape_and_length_history(tmp_path):
+    """A 9-node meridian at Ca 2 folds within t ≈ 1 (0.3 s): the run ends ``diverged`` and the store keeps it
+    as a failed run with its last accepted shape, not rerun."""
+    case = Case("nh", 0.9, 2.0, "circular", 9, solver="axisymmetric")
     o = RunStore(tmp_path).get(case)
-    assert not o.steady and o.summary["failed"] and "crossed the channel wall" in o.summary["reason"]
+    assert not o.steady and o.summary["failed"] and o.summary["outcome"] == "diverged"
+    assert o.summary["reason"].startswith("run failed: ") and "no longer resolved" in o.summary["reason"]
+    assert reproduction.verdict(o) == "f" and o.points.shape == (9, 2) and o.summary["time"] > 0
+    assert 0.0 < o.summary["length_history"][-1][0] <= o.summary["time"]
     assert RunStore(tmp_path).get(case).summary["reason"] == o.summary["reason"]  # kept, not rerun
 
 
@@ -267,21 +268,6 @@ def test_the_tip_stretch_chart_reads_each_resolution_from_the_store(tmp_path):
     assert reproduction.stored_ca_max_runs(tmp_path, template) == [(0.05, True), (0.07, False)]  # held
     path = save_figure(reproduction.tip_stretch_chart(series), tmp_path / "tip.png")
     assert path.stat().st_size > 10_000
-
-
-def test_a_failed_run_keeps_its_last_shape_and_length_history(tmp_path, monkeypatch):
-    def elongate_then_fail(self, progress=None, **kwargs):
-        mesh = ck.icosphere(2, 0.8)
-        for t in np.arange(0.0, 4.01, 0.25):
-            progress(t, mesh.with_points(mesh.points * [1, 1, 1 + 0.1 * t]))
-        raise ck.ConvergenceError("the capsule crossed the channel wall")
-
-    monkeypatch.setattr(ck.Simulation, "run", elongate_then_fail)
-    o = RunStore(tmp_path).get(Case("nh", 0.8, 0.3, "circular", 162))
-    assert o.summary["time"] == 4.0 and np.ptp(o.points[:, 2]) == pytest.approx(1.6 * 1.4)
-    assert [t for t, _ in o.summary["length_history"]] == [0.0, 1.0, 2.0, 3.0, 4.0]
-    assert reproduction.length_growth(o.summary["length_history"]) == \
-        "nodal z extent 1.600ℓ at t=0.0 → 2.240ℓ at t=4.0"
 
 
 def test_the_extrapolated_crosscheck_continues_each_case_on_two_walls_and_extrapolates_in_h2(monkeypatch):

@@ -23,8 +23,9 @@ class ListSink:
     def write(self, snapshot):
         self.snapshots.append(snapshot)
 
-    def close(self):
+    def close(self, outcome=None):
         self.events.append("close")
+        self.outcome = outcome
 
 
 def _shear_flow(mesh):

@@ -34,11 +34,12 @@ from capsulekit.axisym.meridian import Meridian, MeridianBasis, sphere_nodes, un
 from capsulekit.axisym.observables import axial_extent, profile_observables
 from capsulekit.axisym.surface import axisymmetric_snapshot, revolve
 from capsulekit.axisym.wall import TubeWall
-from capsulekit.dynamics import History, RunResult, StopCriteria, finish_run, stop_reason
-from capsulekit.errors import ConvergenceError, ParameterError
+from capsulekit.dynamics import History, RunResult, StopCriteria, Verdict, ending, finish_run, stop_reason
+from capsulekit.errors import ConvergenceError, ParameterError, WallCrossedError
 from capsulekit.geometry.channels import CircularChannel
 from capsulekit.geometry.mesh import SurfaceMesh
 from capsulekit.laws.base import MembraneLaw
+from capsulekit.outcomes import unless_interrupted
 from capsulekit.output.snapshot import Snapshot, SnapshotRecorder, SnapshotSink, chain
 from capsulekit.rkc import RKC2
 
@@ -79,7 +80,7 @@ def check_resolved(meridian: Meridian, radius: float | None) -> None:
                                f"{int(turning.argmax())} (a fold, or a grid-scale instability); more nodes or "
                                "bending_modulus > 0 may carry the run further")
     if radius is not None and meridian.nodes[:, 1].max() >= radius:
-        raise ConvergenceError("the capsule reached the tube wall")
+        raise WallCrossedError("the capsule reached the tube wall")
 
 
 def record(history: History, t: float, meridian: Meridian, u: Array, dt: float) -> None:
@@ -107,7 +108,7 @@ class AxisymmetricRKC(RKC2):
         t0 = time.perf_counter()
         history = History()
 
-        def accept(x: Array, f: Array, t: float, dt: float) -> tuple[bool, str] | None:
+        def accept(x: Array, f: Array, t: float, dt: float) -> Verdict | None:
             current = start.with_nodes(x)
             check_resolved(current, radius)
             record(history, t, current, f, dt)
@@ -178,7 +179,7 @@ class AxisymmetricResult:
         obs = profile_observables(m, length_scale=1.0, radius=self.size_ratio)
         u = f.lab_velocity(m.nodes)
         out: dict = {
-            "steady": bool(self.run.steady), "reason": self.run.reason, **self.description(), **obs.as_dict(),
+            **ending(self.run), **self.description(), **obs.as_dict(),
             "vo_over_V": m.centroid_velocity(u),
             "max_node_speed_capsule_frame": float(np.linalg.norm(f(m.nodes), axis=1).max()),
             "volume_drift": m.volume / self.initial.volume - 1.0,
@@ -238,8 +239,10 @@ def run_axisymmetric(law: MembraneLaw, size_ratio: float, capillary_number: floa
         Called as ``progress(t, meridian)`` after every accepted step.
     outputs, save_interval
         Sinks fed with snapshots of the revolved surface (:mod:`capsulekit.output`) every
-        ``save_interval`` [ℓ/V], with the start and final states; closed with what was saved if the
-        run fails (as :meth:`capsulekit.Simulation.run`).
+        ``save_interval`` [ℓ/V], with the start and final states, closed with the outcome.
+
+    Every run ends as :meth:`capsulekit.Simulation.run` says: a result whose ``run.outcome`` names the
+    ending, or :class:`~capsulekit.errors.RunInterrupted` carrying it.
 
     Examples
     --------
@@ -276,12 +279,13 @@ def run_axisymmetric(law: MembraneLaw, size_ratio: float, capillary_number: floa
                                 progress=chain(progress, recorder.progress if recorder else None),
                                 radius=None if tube is None else tube.radius)
     except BaseException:
-        if recorder is not None:  # what was saved up to the failure is the diagnosis
-            recorder.close()
+        if recorder is not None:  # a bug: what was saved up to it is the diagnosis
+            recorder.close("error")
         raise
     if recorder is not None:
-        recorder.finish(result.time, first.with_nodes(result.points))
-    return AxisymmetricResult(flow, first, result, size_ratio, type(integrator).__name__)
+        recorder.finish(result.time, first.with_nodes(result.points), result.outcome)
+    return unless_interrupted(AxisymmetricResult(flow, first, result, size_ratio, type(integrator).__name__),
+                              result.outcome)
 
 
 @dataclass(frozen=True)

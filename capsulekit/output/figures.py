@@ -155,6 +155,9 @@ def _title(snapshot: Snapshot, description: dict, shear: bool) -> str:
         tail = f"D12 = {_fmt(obs, 'D12', '.4f')}, θ = {_fmt(obs, 'angle_deg', '.1f')}°"
     else:
         tail = f"L = {_fmt(obs, 'L')}, Lp = {_fmt(obs, 'Lp')}"
+    outcome = description.get("outcome", "steady")
+    if outcome != "steady":
+        tail += f" — {outcome}: last accepted state"
     return f"{head}\n{tail}"
 
 
@@ -378,7 +381,11 @@ class FigureSet:
         keys = dict.fromkeys(k for obs in self._observables for k in obs)
         return {k: [obs.get(k, math.nan) for obs in self._observables] for k in keys}
 
-    def close(self) -> None:
+    def close(self, outcome: str | None = None) -> None:
+        """Write every figure of the last snapshot; unless ``outcome`` is None or ``steady``, the
+        titles say it (the last accepted state, not a steady shape)."""
+        if outcome is not None:
+            self.description["outcome"] = outcome
         if self._last is None:
             log.warning("FigureSet: no snapshot was written; no figure in %s", self.folder)
             return

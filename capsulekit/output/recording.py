@@ -192,8 +192,9 @@ class RerunRecording:
         strip = np.column_stack([np.zeros(len(profile)), profile[:, 1], profile[:, 0]])  # (0, y, z)
         stream.log("profile/mid_plane", rr.LineStrips3D([strip]))
 
-    def close(self) -> None:
-        """Finish the file and move it to :attr:`path` (a second call does nothing)."""
+    def close(self, outcome: str | None = None) -> None:
+        """Log the run's ``outcome`` (entity ``outcome``, static text), finish the file and move it to
+        :attr:`path` (a second call does nothing)."""
         stream, partial = self._stream, self._partial
         if stream is None or partial is None:
             return
@@ -201,6 +202,8 @@ class RerunRecording:
         if not rr.is_enabled(stream):
             partial.unlink(missing_ok=True)
             return
+        if outcome is not None:
+            stream.log("outcome", rr.TextDocument(outcome, media_type=rr.MediaType.TEXT), static=True)
         stream.flush()
         stream.disconnect()  # closes the file sink
         partial.chmod(0o644)  # mkstemp made it private; the recording is a result like the others

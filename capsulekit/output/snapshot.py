@@ -133,8 +133,10 @@ class SnapshotSink(Protocol):
     def write(self, snapshot: Snapshot) -> None:
         """Called for each saved snapshot, in time order."""
 
-    def close(self) -> None:
-        """Called once after the last snapshot (the final state); finish files here."""
+    def close(self, outcome: str | None = None) -> None:
+        """Called once after the last snapshot (the final state); finish files here. ``outcome`` is
+        how the run ended (:mod:`capsulekit.outcomes`; ``"error"`` for a bug), None when closed
+        outside a run; a sink that shows the state says when it is not a steady one."""
 
 
 @dataclass
@@ -186,16 +188,16 @@ class SnapshotRecorder:
         if t >= self._next - 1e-12:
             self._save(t, shape)
 
-    def finish(self, t: float, shape: Any) -> None:
-        """Save the final state (unless just saved) and close every sink."""
+    def finish(self, t: float, shape: Any, outcome: str | None = None) -> None:
+        """Save the final state (unless just saved) and close every sink with the run's ``outcome``."""
         if t > self._last_time:
             self._save(t, shape)
-        self.close()
+        self.close(outcome)
 
-    def close(self) -> None:
+    def close(self, outcome: str | None = None) -> None:
         """Close every sink (also after a failed run: what was saved stays readable)."""
         for sink in self.sinks:
-            sink.close()
+            sink.close(outcome)
         log.info("saved %d snapshots", self.saved)
 
 

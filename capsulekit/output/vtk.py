@@ -225,8 +225,9 @@ class VTKSeries:
         atomic_write(self.pvd_path, _write_text(text))
         log.debug("wrote %s (t = %g)", path.name, time)
 
-    def close(self) -> None:
-        """Finish the series (the ``.pvd`` is complete after every :meth:`write`); idempotent."""
+    def close(self, outcome: str | None = None) -> None:
+        """Finish the series (the ``.pvd`` is complete after every :meth:`write`, whatever the
+        ``outcome``: it is the run's summary's to say); idempotent."""
         if self._started and not self._closed:
-            log.info("VTK series %s: %d steps", self.pvd_path, len(self.files))
+            log.info("VTK series %s: %d steps (%s)", self.pvd_path, len(self.files), outcome or "closed")
         self._closed = True
