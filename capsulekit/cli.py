@@ -324,3 +324,145 @@ def validate(
 
         for path in paper_figures(store, figures):
             console.print(f"wrote {path}")
+
+
+chart_app = typer.Typer(name="chart", help="Build, list, query and plot charts (steady observables over a/ℓ, Ca).",
+                        no_args_is_help=True)
+app.add_typer(chart_app)
+
+
+def _grid(text: str, option: str) -> tuple[float, ...]:
+    """``0.85,0.9,1.0`` or ``START:STOP:STEP`` (STOP included) as increasing floats."""
+    try:
+        if ":" in text:
+            start, stop, step = (float(v) for v in text.split(":"))
+            if not step > 0:
+                raise ValueError
+            count = math.floor((stop - start) / step + 1e-9) + 1
+            return tuple(round(start + k * step, 10) for k in range(count))
+        return tuple(float(v) for v in text.split(",") if v.strip())
+    except ValueError:
+        raise typer.BadParameter(f"expected a list 0.85,0.9 or START:STOP:STEP, got {text!r}",
+                                 param_hint=option) from None
+
+
+@chart_app.command("build")
+def chart_build(
+    law: str = typer.Option(..., help="Membrane law name (see `capsulekit laws`)."),
+    law_param: list[str] = typer.Option([], help="Law parameter NAME=VALUE, repeatable (e.g. C=1)."),
+    geometry: str = typer.Option("square", help="square, rectangular or circular."),
+    width_over_depth: float = typer.Option(1.0, help="W/h of a rectangular channel (ℓ = √(Wh)/2)."),
+    size_ratios: str = typer.Option(..., help="a/ℓ values: 0.85,0.9,1.0 or 0.85:1.2:0.05."),
+    ca: str = typer.Option(..., help="Ca values: 0.01,0.02 or 0.01:0.1:0.01."),
+    nodes: int = typer.Option(None, help="Capsule nodes (default 2562; meridian nodes, default 33, in a tube)."),
+    solver: str = typer.Option(None, help="3d or axisymmetric (default: axisymmetric in a circular channel)."),
+    bending_modulus: float = typer.Option(0.0, help="Helfrich k_b/(G_s ℓ²)."),
+    max_time: float = typer.Option(40.0, help="Time limit of each case (ℓ/V)."),
+    workers: int = typer.Option(2, help="Local worker processes (ignored with --scheduler)."),
+    threads_per_worker: int = typer.Option(1, help="BLAS and numba threads per case."),
+    scheduler: str = typer.Option(None, help="Run on the dask.distributed cluster at this address (tcp://HOST:PORT)."),
+    continuation: bool = typer.Option(True, help="Start each case from its row's previous steady shape."),
+    out: Path = typer.Option(Path("charts.h5"), help="Chart file (created or extended; other charts kept)."),
+) -> None:
+    """Sweep a chart's grid into an HDF5 chart file; run the same command again to resume."""
+    from capsulekit.charts import ChartSpec, SweepProgress, build_chart, executor_for
+
+    try:
+        spec = ChartSpec(law=law, law_parameters=_law_parameter_names(law, _parse_law_params(law_param)),
+                         geometry=geometry, size_ratios=_grid(size_ratios, "--size-ratios"),
+                         capillary_numbers=_grid(ca, "--ca"), solver=solver, nodes=nodes,
+                         width_over_depth=width_over_depth, bending_modulus=bending_modulus, max_time=max_time)
+    except ValueError as err:
+        console.print(f"[red]error:[/red] {err}")
+        raise typer.Exit(USAGE_EXIT_CODE) from None
+    if not 1 <= workers <= 64 or not 1 <= threads_per_worker <= 64:
+        raise typer.BadParameter("workers and threads per worker must be 1 to 64", param_hint="--workers")
+    _log_to_console(logging.WARNING)
+    total = spec.shape[0] * spec.shape[1]
+    console.print(f"chart {spec.key}: {total} cases into {out}")
+    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
+                  TimeElapsedColumn(), console=console) as bar:
+        task = bar.add_task("starting", total=total)
+
+        def show(p: SweepProgress) -> None:
+            bar.update(task, completed=p.done, description=f"done {p.done}, failed {p.failed}, remaining "
+                                                           f"{p.remaining}, {p.seconds_per_case:.1f} s/case")
+
+        try:
+            with executor_for(workers, scheduler) as executor:
+                results = build_chart(spec, out, executor=executor, threads=threads_per_worker,
+                                      continuation=continuation, progress=show)
+        except KeyboardInterrupt:
+            console.print(f"[yellow]interrupted[/yellow]: the finished cases are in {out} (and {out}.parts/); "
+                          "run the same command again to resume")
+            raise typer.Exit(OUTCOMES["interrupted"].exit_code) from None
+    counts: dict[str, int] = {}
+    for r in results.values():
+        counts[r.outcome] = counts.get(r.outcome, 0) + 1
+    console.print(f"wrote {out}: " + ", ".join(f"{n} {k}" for k, n in sorted(counts.items())))
+
+
+def _law_parameter_names(law: str, params: dict[str, float]) -> dict[str, float]:
+    """CLI law parameters (aliases such as C) under the law's own field names."""
+    return ck.get_law(law, **params).parameters() if params else {}
+
+
+def _chart_file(file: Path | None) -> Path:
+    from capsulekit.charts import shipped_path
+
+    return shipped_path() if file is None else file
+
+
+@chart_app.command("show")
+def chart_show(file: Path = typer.Argument(None, help="Chart file (default: the charts shipped with capsulekit).")) -> None:
+    """List the charts of a file."""
+    from capsulekit.charts import ChartFileError, read_charts
+
+    try:
+        charts = read_charts(_chart_file(file))
+    except ChartFileError as err:
+        console.print(f"[red]error:[/red] {err}")
+        raise typer.Exit(USAGE_EXIT_CODE) from None
+    for c in charts:
+        console.print(f"[bold]{c.key}[/bold]: {c.describe()}", highlight=False)
+
+
+@chart_app.command("query")
+def chart_query(
+    file: Path = typer.Argument(None, help="Chart file (default: the charts shipped with capsulekit)."),
+    law: str = typer.Option(..., help="Law of the chart."),
+    geometry: str = typer.Option("square", help="Channel of the chart."),
+    size_ratio: float = typer.Option(..., help="a/ℓ."),
+    ca: float = typer.Option(..., help="Ca."),
+    nodes: int = typer.Option(None, help="Pick the chart of this resolution when several match."),
+) -> None:
+    """Print the observables interpolated at (a/ℓ, Ca) as JSON (summary.json's keys)."""
+    from capsulekit.charts import ChartFileError, OutsideChartError, find_chart, read_charts
+
+    try:
+        chart = find_chart(read_charts(_chart_file(file)), law=law, geometry=geometry,
+                           **({"nodes": nodes} if nodes is not None else {}))
+        values = chart.query(size_ratio, ca)
+    except (ChartFileError, OutsideChartError) as err:
+        console.print(f"[red]error:[/red] {err}")
+        raise typer.Exit(USAGE_EXIT_CODE) from None
+    typer.echo(json.dumps({"chart": chart.key, "size_ratio": size_ratio, "capillary_number": ca, **values},
+                          indent=2))
+
+
+@chart_app.command("plot")
+def chart_plot(
+    file: Path = typer.Argument(None, help="Chart file (default: the charts shipped with capsulekit)."),
+    out: Path = typer.Option(Path("chart-figures"), help="Folder for one PNG per chart."),
+) -> None:
+    """Draw the paper's Fig. 6/7 panels (L/ℓ, L_p/ℓ, a_app/ℓ, v_o/V against Ca, one curve per a/ℓ)."""
+    from capsulekit.charts import ChartFileError, read_charts
+    from capsulekit.charts.figures import save_chart_figures
+
+    try:
+        charts = read_charts(_chart_file(file))
+    except ChartFileError as err:
+        console.print(f"[red]error:[/red] {err}")
+        raise typer.Exit(USAGE_EXIT_CODE) from None
+    for path in save_chart_figures(charts, out):
+        console.print(f"wrote {path}")

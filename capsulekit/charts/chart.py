@@ -1,0 +1,239 @@
+"""Reading a chart: its observables interpolated at any (a/ℓ, Ca) where steady states exist.
+
+A :class:`Chart` is one chart group of a file (:mod:`capsulekit.charts.store`) in memory. Its domain
+is, at each a/ℓ row, the Ca range from the row's first to its last steady case with no gap; between
+rows the bounds are interpolated linearly in a/ℓ. Inside it an observable is interpolated in two
+steps, each exact on the nodes: along every row a cubic spline in Ca through its steady cases (not-a-
+knot; linear with two cases), then across rows a Lagrange polynomial in a/ℓ through the nearest rows
+(the two that bracket it, and the nearest others whose Ca range holds the point, up to four: cubic). Outside it :meth:`Chart.interpolate` raises
+:class:`OutsideChartError` naming the bounds, e.g. "Ca 0.09 is above this chart's Ca_max ≈ 0.083 at
+a/ℓ 1.1".
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+from scipy.interpolate import CubicSpline
+
+from capsulekit._typing import Array
+from capsulekit.charts.cases import OBSERVABLES
+from capsulekit.charts.store import ChartFileError, chart_keys, read_group
+from capsulekit.errors import CapsulekitError
+
+DOMAIN_TOLERANCE = 1e-9
+"""Relative slack on the domain bounds (a point on a node is inside)."""
+
+
+LAGRANGE_ROWS = 4
+"""Rows the interpolation across a/ℓ goes through (a cubic)."""
+
+
+class OutsideChartError(CapsulekitError, ValueError):
+    """A point outside the domain where the chart has steady states."""
+
+
+@dataclass(frozen=True, eq=False)
+class Chart:
+    """One chart in memory.
+
+    Attributes
+    ----------
+    key
+        Its group name in the file.
+    attrs
+        The group's attributes: law, law_parameters, geometry, solver, nodes, bending_modulus, ...,
+        provenance.
+    size_ratios, capillary_numbers
+        The grid, ``(n_a,)`` and ``(n_ca,)``.
+    observables
+        Each observable on the grid, ``(n_a, n_ca)``, NaN where not run or not steady-valid.
+    steady
+        ``(n_a, n_ca)`` bool.
+    outcome
+        ``(n_a, n_ca)`` str.
+    data
+        Every dataset of the group (profiles, sections, shapes, bookkeeping), by name.
+    source
+        The file it was read from.
+    """
+
+    key: str
+    attrs: dict
+    size_ratios: Array
+    capillary_numbers: Array
+    observables: dict[str, Array]
+    steady: np.ndarray
+    outcome: np.ndarray
+    data: dict = field(repr=False)
+    source: Path | None = None
+
+    @classmethod
+    def from_group(cls, data: dict, key: str, source: Path | None = None) -> Chart:
+        attrs = dict(data["attrs"])
+        for name in ("law_parameters", "physics", "criteria"):
+            if isinstance(attrs.get(name), str):
+                attrs[name] = json.loads(attrs[name])
+        return cls(key=key, attrs=attrs, size_ratios=np.asarray(data["size_ratio"], dtype=float),
+                   capillary_numbers=np.asarray(data["capillary_number"], dtype=float),
+                   observables={k: np.asarray(data[f"observables/{k}"], dtype=float) for k in OBSERVABLES},
+                   steady=np.asarray(data["steady"]) == 1,
+                   outcome=np.vectorize(lambda b: b.decode())(data["outcome"]).astype(str),
+                   data=data, source=source)
+
+    @property
+    def law(self) -> str:
+        return str(self.attrs["law"])
+
+    @property
+    def geometry(self) -> str:
+        return str(self.attrs["geometry"])
+
+    def describe(self) -> str:
+        """One line: law, parameters, channel, solver, resolution, grid and steady count."""
+        params = ", ".join(f"{k}={v:g}" for k, v in self.attrs.get("law_parameters", {}).items() if k != "shear_modulus")
+        extra = f", W/h {self.attrs['width_over_depth']:g}" if self.geometry == "rectangular" else ""
+        kb = f", k_b {self.attrs['bending_modulus']:g}" if self.attrs.get("bending_modulus") else ""
+        return (f"{self.law}{f' ({params})' if params else ''} in a {self.geometry} channel{extra}{kb}, "
+                f"{self.attrs['solver']} solver, {self.attrs['nodes']} nodes: a/ℓ {self.size_ratios.min():g}–"
+                f"{self.size_ratios.max():g} ({len(self.size_ratios)}), Ca {self.capillary_numbers.min():g}–"
+                f"{self.capillary_numbers.max():g} ({len(self.capillary_numbers)}), "
+                f"{int(self.steady.sum())}/{self.steady.size} steady")
+
+    @cached_property
+    def row_ranges(self) -> Array:
+        """Per a/ℓ row, the Ca range ``(n_a, 2)`` of its contiguous steady cases from the first steady
+        one (NaN for a row with fewer than two)."""
+        out = np.full((len(self.size_ratios), 2), np.nan)
+        for i, row in enumerate(self.steady):
+            idx = np.flatnonzero(row)
+            if len(idx) == 0:
+                continue
+            first = idx[0]
+            last = first
+            while last + 1 < len(row) and row[last + 1]:
+                last += 1
+            if last > first:
+                out[i] = self.capillary_numbers[first], self.capillary_numbers[last]
+        return out
+
+    def ca_bounds(self, size_ratio: float) -> tuple[float, float]:
+        """The domain's Ca range at ``size_ratio`` (rows' bounds interpolated linearly in a/ℓ)."""
+        a = self.size_ratios
+        ok = ~np.isnan(self.row_ranges[:, 0])
+        if ok.sum() == 0:
+            raise OutsideChartError(f"chart {self.key} has no row with two or more steady cases")
+        lo, hi = a[ok].min(), a[ok].max()
+        span = DOMAIN_TOLERANCE * max(1.0, abs(hi))
+        if not (lo - span <= size_ratio <= hi + span):
+            raise OutsideChartError(f"a/ℓ {size_ratio:g} is outside this chart's a/ℓ range [{lo:g}, {hi:g}] "
+                                    f"({self.describe()})")
+        return (float(np.interp(size_ratio, a[ok], self.row_ranges[ok, 0])),
+                float(np.interp(size_ratio, a[ok], self.row_ranges[ok, 1])))
+
+    def check_inside(self, size_ratio: float, capillary_number: float) -> None:
+        """Raise :class:`OutsideChartError` unless (a/ℓ, Ca) is in the domain."""
+        low, high = self.ca_bounds(size_ratio)
+        span = DOMAIN_TOLERANCE * high
+        if capillary_number > high + span:
+            raise OutsideChartError(f"Ca {capillary_number:g} is above this chart's Ca_max ≈ {high:.3g} at a/ℓ "
+                                    f"{size_ratio:g} (the largest steady Ca there; {self.law} {self.geometry})")
+        if capillary_number < low - span:
+            raise OutsideChartError(f"Ca {capillary_number:g} is below this chart's smallest Ca ≈ {low:.3g} at a/ℓ "
+                                    f"{size_ratio:g} ({self.law} {self.geometry})")
+
+    @cached_property
+    def _row_splines(self) -> dict[str, list[CubicSpline | None]]:
+        splines: dict[str, list[CubicSpline | None]] = {}
+        for name, values in self.observables.items():
+            rows: list[CubicSpline | None] = []
+            for i, (low, high) in enumerate(self.row_ranges):
+                if math.isnan(low):
+                    rows.append(None)
+                    continue
+                cols = (self.capillary_numbers >= low) & (self.capillary_numbers <= high)
+                x, y = self.capillary_numbers[cols], values[i, cols]
+                rows.append(None if np.isnan(y).any() else
+                            CubicSpline(x, y, bc_type="not-a-knot" if len(x) > 3 else "natural"))
+            splines[name] = rows
+        return splines
+
+    def interpolate(self, name: str, size_ratio: float, capillary_number: float) -> float:
+        """Observable ``name`` (one of :data:`~capsulekit.charts.cases.OBSERVABLES`) at (a/ℓ, Ca).
+
+        Raises
+        ------
+        OutsideChartError
+            Outside the domain (module docstring).
+        """
+        if name not in self.observables:
+            raise KeyError(f"unknown observable {name!r}; the chart has {sorted(self.observables)}")
+        self.check_inside(size_ratio, capillary_number)
+        rows = self._row_splines[name]
+        a = self.size_ratios
+        have = [i for i, spline in enumerate(rows) if spline is not None]
+        exact = [i for i in have if abs(a[i] - size_ratio) <= 1e-12 * max(1.0, abs(size_ratio))]
+        if exact:
+            return float(rows[exact[0]](capillary_number))  # type: ignore[misc]
+        below = [i for i in have if a[i] < size_ratio]
+        above = [i for i in have if a[i] > size_ratio]
+        if not below or not above:
+            raise OutsideChartError(f"{name} is not known on both sides of a/ℓ {size_ratio:g} in chart {self.key}")
+
+        def covers(i: int) -> bool:
+            low, high = self.row_ranges[i]
+            return bool(low * (1 - 1e-9) <= capillary_number <= high * (1 + 1e-9))
+
+        # the bracketing rows always (a short row's spline reaches past its last case by less than
+        # the domain's linear bound allows), then the nearest other rows covering Ca, up to four: cubic
+        pick = [below[-1], above[0]]
+        others = sorted((i for i in have if i not in pick and covers(i)), key=lambda i: abs(a[i] - size_ratio))
+        pick += others[: LAGRANGE_ROWS - 2]
+        x = a[pick]
+        y = np.array([rows[i](capillary_number) for i in pick])  # type: ignore[misc]
+        return float(_lagrange(x, y, size_ratio))
+
+    def query(self, size_ratio: float, capillary_number: float) -> dict[str, float]:
+        """Every observable at (a/ℓ, Ca), with the keys of ``summary.json``."""
+        self.check_inside(size_ratio, capillary_number)
+        return {name: self.interpolate(name, size_ratio, capillary_number) for name in OBSERVABLES
+                if not np.isnan(self.observables[name][self.steady]).all()}
+
+
+def _lagrange(x: Array, y: Array, at: float) -> float:
+    total = 0.0
+    for k in range(len(x)):
+        weight = np.prod([(at - x[m]) / (x[k] - x[m]) for m in range(len(x)) if m != k])
+        total += weight * y[k]
+    return float(total)
+
+
+def read_charts(path: str | Path) -> list[Chart]:
+    """Every chart of a file."""
+    path = Path(path)
+    return [Chart.from_group(read_group(path, key), key, path) for key in chart_keys(path)]
+
+
+def find_chart(charts: list[Chart], *, law: str, geometry: str, **attrs) -> Chart:
+    """The one chart of ``charts`` with this law, geometry and attributes (e.g. ``nodes=33``).
+
+    Raises
+    ------
+    ChartFileError
+        None matches, naming what there is; or several match.
+    """
+    found = [c for c in charts if c.law == law and c.geometry == geometry and
+             all(c.attrs.get(k) == v for k, v in attrs.items())]
+    if len(found) == 1:
+        return found[0]
+    have = "; ".join(c.describe() for c in charts) or "no chart"
+    if not found:
+        raise ChartFileError(f"no {law} chart in the {geometry} channel{f' with {attrs}' if attrs else ''}; "
+                             f"there is: {have}")
+    raise ChartFileError(f"{len(found)} {law} charts in the {geometry} channel match; pick one by its "
+                         f"attributes: {have}")

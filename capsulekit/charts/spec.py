@@ -1,0 +1,142 @@
+"""What a chart is: one membrane law in one channel at one resolution, over a grid of (a/ℓ, Ca).
+
+A :class:`ChartSpec` holds everything that makes two charts comparable — the law and its parameters,
+the channel and its aspect ratio, the solver, the capsule resolution, the bending modulus — and the
+grid. Its :attr:`~ChartSpec.key` (the HDF5 group name) is made of the physics only, not of the grid,
+so that a sweep over more Ca values extends the same chart. Each grid point is run by
+:meth:`ChartSpec.simulation`, the same :class:`~capsulekit.Simulation` as ``capsulekit simulate``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from capsulekit.axisym.solver import AxisymmetricSolver
+from capsulekit.dynamics import StopCriteria
+from capsulekit.errors import ParameterError
+from capsulekit.geometry.channels import CircularChannel, RectangularChannel, SquareChannel
+from capsulekit.laws.base import MembraneLaw
+from capsulekit.laws.registry import available_laws, get_law
+from capsulekit.simulation import Simulation
+
+GEOMETRIES = ("square", "rectangular", "circular")
+SOLVERS = ("3d", "axisymmetric")
+DEFAULT_NODES = {"3d": 2562, "axisymmetric": 33}
+"""The default resolution of each solver (:data:`capsulekit.simulation.DEFAULT_NODES`, the meridian's
+:data:`capsulekit.axisym.solver.DEFAULT_NODES`)."""
+
+
+@dataclass(frozen=True)
+class ChartSpec:
+    """One chart: a law, a channel, a resolution and the (a/ℓ, Ca) grid.
+
+    Parameters
+    ----------
+    law
+        Registered law name (``capsulekit laws``).
+    law_parameters
+        The law's parameters other than its defaults, e.g. ``{"area_ratio": 1.0}`` (SK's C).
+    geometry
+        ``square``, ``rectangular`` (then ``width_over_depth``) or ``circular``.
+    size_ratios, capillary_numbers
+        The grid: a/ℓ and Ca values, each strictly increasing.
+    solver
+        ``3d`` or ``axisymmetric`` (circular only); None: the axisymmetric solver in a tube, 3D otherwise.
+    nodes
+        Capsule nodes (meridian nodes for the axisymmetric solver); None: :data:`DEFAULT_NODES`.
+    width_over_depth
+        W/h of a rectangular channel (ℓ = √(Wh)/2); 1 otherwise.
+    bending_modulus
+        Helfrich k_b/(G_s ℓ²), 0 for the paper's bending-free membrane.
+    max_time
+        Time limit [ℓ/V] of each case's run (its outcome ``max-time`` past it).
+    """
+
+    law: str
+    size_ratios: tuple[float, ...]
+    capillary_numbers: tuple[float, ...]
+    geometry: str = "square"
+    law_parameters: dict[str, float] = field(default_factory=dict)
+    solver: str | None = None
+    nodes: int | None = None
+    width_over_depth: float = 1.0
+    bending_modulus: float = 0.0
+    max_time: float = 40.0
+
+    def __post_init__(self) -> None:
+        if self.law not in available_laws():
+            raise ParameterError(f"unknown law {self.law!r}; available: {available_laws()}")
+        if self.geometry not in GEOMETRIES:
+            raise ParameterError(f"unknown geometry {self.geometry!r}; choose from {list(GEOMETRIES)}")
+        solver = self.solver or ("axisymmetric" if self.geometry == "circular" else "3d")
+        if solver not in SOLVERS:
+            raise ParameterError(f"unknown solver {solver!r}; choose from {list(SOLVERS)}")
+        if solver == "axisymmetric" and self.geometry != "circular":
+            raise ParameterError("the axisymmetric solver needs the circular geometry")
+        object.__setattr__(self, "solver", solver)
+        object.__setattr__(self, "nodes", self.nodes or DEFAULT_NODES[solver])
+        for name in ("size_ratios", "capillary_numbers"):
+            values = tuple(float(v) for v in getattr(self, name))
+            if not values or not all(math.isfinite(v) and v > 0 for v in values):
+                raise ParameterError(f"{name} must be positive numbers, got {values!r}")
+            if any(b <= a for a, b in itertools.pairwise(values)):
+                raise ParameterError(f"{name} must be strictly increasing, got {values!r}")
+            object.__setattr__(self, name, values)
+        if self.geometry != "rectangular" and self.width_over_depth != 1.0:
+            raise ParameterError("width_over_depth is for the rectangular geometry")
+        if not (self.width_over_depth > 0 and self.bending_modulus >= 0 and self.max_time > 0):
+            raise ParameterError("width_over_depth and max_time must be positive, bending_modulus ≥ 0")
+        object.__setattr__(self, "law_parameters", {k: float(v) for k, v in sorted(self.law_parameters.items())})
+        self.membrane_law()  # the law's own checks of its parameters
+        for a in self.size_ratios:  # the run's own checks, before any case runs
+            self.simulation(a, self.capillary_numbers[0])
+
+    def membrane_law(self) -> MembraneLaw:
+        return get_law(self.law, **self.law_parameters)
+
+    @property
+    def physics(self) -> dict:
+        """What makes two charts the same chart, JSON-ready (the HDF5 group's attributes)."""
+        law = self.membrane_law()
+        return {"law": self.law, "law_parameters": law.parameters(), "geometry": self.geometry,
+                "width_over_depth": self.width_over_depth, "solver": self.solver, "nodes": self.nodes,
+                "bending_modulus": self.bending_modulus, "max_time": self.max_time}
+
+    @property
+    def key(self) -> str:
+        """HDF5 group name: readable, with a digest of :attr:`physics` (e.g. ``nh-circular-axisymmetric-n33-1a2b3c4d``)."""
+        digest = hashlib.sha256(json.dumps(self.physics, sort_keys=True).encode()).hexdigest()[:8]
+        return f"{self.law}-{self.geometry}-{self.solver}-n{self.nodes}-{digest}"
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        """Grid shape (number of a/ℓ, number of Ca)."""
+        return len(self.size_ratios), len(self.capillary_numbers)
+
+    def flow(self) -> SquareChannel | RectangularChannel | CircularChannel:
+        if self.geometry == "square":
+            return SquareChannel()
+        if self.geometry == "circular":
+            return CircularChannel()
+        r = math.sqrt(self.width_over_depth)  # ℓ = √(W h)/2 = 1: W = 2√r, h = 2/√r
+        return RectangularChannel(2.0 * r, 2.0 / r)
+
+    def simulation(self, size_ratio: float, capillary_number: float) -> Simulation:
+        """The run of one grid point (the same as ``capsulekit simulate`` with these settings)."""
+        sim = Simulation(law=self.membrane_law(), flow=self.flow(), size_ratio=size_ratio,
+                         capillary_number=capillary_number, nodes=self.nodes,
+                         solver=AxisymmetricSolver() if self.solver == "axisymmetric" else None,
+                         bending_modulus=self.bending_modulus)
+        criteria = sim.criteria if sim.criteria is not None else StopCriteria()
+        return replace(sim, criteria=replace(criteria, max_time=self.max_time))
+
+    def grid(self) -> np.ndarray:
+        """All grid points as ``(n_a, n_ca, 2)`` (a/ℓ, Ca)."""
+        a, ca = np.meshgrid(self.size_ratios, self.capillary_numbers, indexing="ij")
+        return np.stack([a, ca], axis=-1)

@@ -1,0 +1,191 @@
+"""Sweeps: every grid point of a chart run on an executor, continued along its row, resumable.
+
+The grid is run row by row (one a/ℓ per row): a row is a chain in increasing Ca, each case started
+from the steady shape of the one before it (continuation: a steady neighbour is much closer to the
+new steady state than the sphere is), the first from rest. Rows are independent, so as many run at
+once as the executor has workers. The driver submits the next case of a chain when its predecessor
+ends, so any ``concurrent.futures`` executor works: local processes by default
+(:class:`~concurrent.futures.ProcessPoolExecutor`, spawned), or a dask.distributed cluster's
+(``Client(address).get_executor()``), which then schedules the chains' cases on its workers.
+
+Each finished case is written to the journal at once (atomically), and the chart file is rewritten
+(atomically) after it: a sweep killed at any moment and run again recomputes nothing finished. A
+case with no steady state is stored with its outcome and last shape; the larger Ca of its row are
+then recorded as ``skipped`` (no steady state at a smaller Ca of the row: NH above Ca_max) rather
+than run for minutes each; a case that raises is stored as ``error`` with its text and its row goes
+on from rest.
+"""
+
+from __future__ import annotations
+
+import logging
+import multiprocessing
+import shutil
+import time
+from collections.abc import Callable, Iterator
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import cast
+
+import numpy as np
+
+from capsulekit.charts.cases import PROFILE_POINTS, CaseResult, run_case
+from capsulekit.charts.spec import ChartSpec
+from capsulekit.charts.store import (
+    journal_folder,
+    read_group,
+    read_journal,
+    results_from_group,
+    write_chart,
+    write_journal_entry,
+)
+from capsulekit.dynamics import StopCriteria
+
+log = logging.getLogger(__name__)
+
+STOPS_A_ROW = ("no-steady-state",)
+"""Outcomes after which the larger Ca of the same row are not run (recorded as ``skipped``)."""
+
+
+@dataclass(frozen=True)
+class SweepProgress:
+    """What a sweep reports after each case: counts, the running cost and the case that ended."""
+
+    done: int
+    failed: int
+    remaining: int
+    seconds_per_case: float
+    last: CaseResult | None
+
+
+@contextmanager
+def executor_for(workers: int = 2, scheduler: str | None = None) -> Iterator[Executor]:
+    """Local worker processes (spawned, ``workers`` of them), or the executor of the dask.distributed
+    cluster at ``scheduler`` (``tcp://HOST:PORT``), closed on exit."""
+    if scheduler is None:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+            yield pool
+        return
+    from distributed import Client
+
+    with Client(scheduler) as client:
+        yield client.get_executor(pure=False)
+
+
+def _skipped(index: tuple[int, int], blocker: CaseResult, spec: ChartSpec) -> CaseResult:
+    nan = np.full((PROFILE_POINTS, 2), np.nan)
+    ca = spec.capillary_numbers[blocker.index[1]]
+    return CaseResult(index, "skipped", f"not run: no steady state at Ca = {ca:g} in this row ({blocker.reason})",
+                      {k: np.nan for k in blocker.observables}, nan, nan.copy(), None)
+
+
+def build_chart(spec: ChartSpec, path: str | Path, *, executor: Executor | None = None, workers: int = 2,
+                threads: int = 1, continuation: bool = True,
+                progress: Callable[[SweepProgress], None] | None = None) -> dict[tuple[int, int], CaseResult]:
+    """Run every grid point of ``spec`` not yet finished and store the chart in the HDF5 file ``path``.
+
+    Parameters
+    ----------
+    spec
+        The chart.
+    path
+        The chart file (created; its other charts are kept). Finished cases found in it or in its
+        journal (``<path>.parts/``) are not run again.
+    executor
+        Where the cases run (any ``concurrent.futures.Executor``); None: ``workers`` local processes.
+    threads
+        BLAS and numba threads per case.
+    continuation
+        Start each case from its row's previous steady shape (False: every case from rest).
+    progress
+        Called after each case with a :class:`SweepProgress`.
+
+    Returns
+    -------
+    Every case of the grid by index, ``skipped`` ones included.
+    """
+    path = Path(path)
+    journal = journal_folder(path, spec)
+    results: dict[tuple[int, int], CaseResult] = {}
+    if path.exists():
+        try:
+            results.update(results_from_group(read_group(path, spec.key), spec))
+        except Exception as err:  # noqa: BLE001 -- a missing chart or another file: its cases run
+            log.info("no finished cases of %s in %s (%s)", spec.key, path, err)
+    results.update(read_journal(journal, spec))
+    started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+    provenance = {"criteria": asdict(cast(StopCriteria, spec.simulation(spec.size_ratios[0], spec.capillary_numbers[0]).criteria)),
+                  "continuation": continuation, "sweep_started": started}
+    rows = [[j for j in range(spec.shape[1])] for _ in range(spec.shape[0])]
+    if executor is None:
+        with executor_for(workers) as pool:
+            return _drive(spec, path, journal, results, rows, pool, threads, continuation, provenance, progress)
+    return _drive(spec, path, journal, results, rows, executor, threads, continuation, provenance, progress)
+
+
+def _drive(spec, path, journal, results, rows, executor, threads, continuation, provenance, progress):
+    cursor = [0] * len(rows)  # next Ca index of each row
+    running: dict[Future, tuple[int, int]] = {}
+    costs = [r.wall_time_s for r in results.values() if r.outcome not in ("skipped",)]
+    total = spec.shape[0] * spec.shape[1]
+
+    def advance(i: int) -> None:
+        """Submit row i's next unfinished case (recording skipped ones), if any."""
+        while cursor[i] < len(rows[i]):
+            j = rows[i][cursor[i]]
+            cursor[i] += 1
+            previous = results.get((i, j - 1)) if j > 0 else None
+            if (i, j) in results:
+                continue
+            if previous is not None and previous.outcome in ("skipped", *STOPS_A_ROW):
+                blocker = previous if previous.outcome != "skipped" else _blocker(results, i, j)
+                results[i, j] = _skipped((i, j), blocker, spec)
+                write_journal_entry(journal, spec, results[i, j])
+                continue
+            start = previous if continuation and previous is not None and previous.steady else None
+            future = executor.submit(run_case, spec, (i, j), None if start is None else start.shape,
+                                     None if start is None else start.index, threads)
+            running[future] = (i, j)
+            return
+
+    try:
+        for i in range(len(rows)):
+            advance(i)
+        if len(results) > 0 and not running:
+            write_chart(path, spec, results, provenance=provenance)
+        while running:
+            finished, _ = wait(list(running), return_when=FIRST_COMPLETED)
+            for future in finished:
+                i, j = running.pop(future)
+                result = future.result()
+                results[i, j] = result
+                write_journal_entry(journal, spec, result)
+                costs.append(result.wall_time_s)
+                log.info("%s a/ℓ %g Ca %g: %s in %.1f s", spec.key, spec.size_ratios[i], spec.capillary_numbers[j],
+                         result.outcome, result.wall_time_s)
+                advance(i)
+            write_chart(path, spec, results, provenance=provenance)
+            if progress is not None:
+                failed = sum(r.outcome not in ("steady", "no-steady-state", "skipped") for r in results.values())
+                progress(SweepProgress(done=len(results), failed=failed, remaining=total - len(results),
+                                       seconds_per_case=float(np.mean(costs)) if costs else float("nan"),
+                                       last=results[i, j]))
+    except BaseException:
+        for future in running:
+            future.cancel()
+        raise
+    write_chart(path, spec, results, provenance=provenance)
+    shutil.rmtree(journal, ignore_errors=True)  # everything is in the file now
+    if journal.parent.is_dir() and not any(journal.parent.iterdir()):
+        journal.parent.rmdir()
+    return results
+
+
+def _blocker(results: dict[tuple[int, int], CaseResult], i: int, j: int) -> CaseResult:
+    """The case whose missing steady state skipped (i, j): the last run case before it in its row."""
+    for k in range(j - 1, -1, -1):
+        if results[i, k].outcome != "skipped":
+            return results[i, k]
+    raise KeyError((i, j))

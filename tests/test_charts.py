@@ -1,0 +1,225 @@
+"""Charts (capsulekit.charts): the interpolator, the HDF5 store, resumable sweeps on local processes and
+on dask, and the CLI verbs. The sweeps are tiny tube charts on the axisymmetric solver (13 meridian
+nodes, about 1 s a case)."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+import capsulekit as ck
+from capsulekit.charts import (
+    OBSERVABLES,
+    Chart,
+    ChartFileError,
+    ChartSpec,
+    OutsideChartError,
+    build_chart,
+    read_charts,
+    run_case,
+)
+from capsulekit.charts.store import journal_folder
+from capsulekit.cli import app
+
+TINY = {"law": "nh", "geometry": "circular", "nodes": 13, "size_ratios": (0.8, 0.9),
+        "capillary_numbers": (0.03, 0.06, 0.09)}
+TINY_ARGS = ["chart", "build", "--law", "nh", "--geometry", "circular", "--nodes", "13", "--size-ratios", "0.8,0.9",
+             "--ca", "0.03:0.09:0.03", "--workers", "2"]
+CONTINUATION_TOLERANCE = {"L": 2e-3, "vo_over_V": 1e-3}  # relative, the issue's; L_p absolute 0.003ℓ below
+
+
+def synthetic_chart(f, size_ratios, capillary_numbers, steady=None) -> Chart:
+    """A chart whose every observable is f(a, Ca) on the grid (steady where ``steady`` says)."""
+    a, ca = np.meshgrid(size_ratios, capillary_numbers, indexing="ij")
+    steady = np.ones(a.shape, bool) if steady is None else steady
+    values = np.where(steady, f(a, ca), np.nan)
+    data = {"attrs": {"law": "nh", "geometry": "square", "solver": "3d", "nodes": 642, "law_parameters": "{}"},
+            "size_ratio": np.asarray(size_ratios, float), "capillary_number": np.asarray(capillary_numbers, float),
+            "steady": steady.astype(np.int8), "outcome": np.where(steady, b"steady", b"no-steady-state"),
+            **{f"observables/{k}": values for k in OBSERVABLES}}
+    return Chart.from_group(data, "synthetic")
+
+
+def test_the_interpolator_is_exact_on_nodes_and_on_cubics_inside_the_domain():
+    def cubic(a, ca):
+        return 1 + a**3 - 2 * a * ca + 5 * ca**3 - ca**2 * a
+
+    chart = synthetic_chart(cubic, [0.8, 0.85, 0.9, 1.0, 1.1, 1.2], [0.01, 0.03, 0.05, 0.08, 0.1, 0.14])
+    for a in chart.size_ratios:
+        for ca in chart.capillary_numbers:
+            assert chart.interpolate("L", a, ca) == pytest.approx(cubic(a, ca), rel=1e-12)
+    rng = np.random.default_rng(1)
+    for a, ca in zip(rng.uniform(0.8, 1.2, 50), rng.uniform(0.01, 0.14, 50), strict=True):
+        assert chart.interpolate("L", a, ca) == pytest.approx(cubic(a, ca), rel=1e-10)  # cubic in each direction
+
+
+def test_outside_the_steady_domain_the_chart_says_where_the_domain_ends():
+    steady = np.ones((3, 5), bool)
+    steady[2, 3:] = False  # a/ℓ 1.1: no steady state above Ca 0.06
+    chart = synthetic_chart(lambda a, ca: a + ca, [0.9, 1.0, 1.1], [0.02, 0.04, 0.06, 0.08, 0.10], steady)
+    with pytest.raises(OutsideChartError, match=r"Ca 0.09 is above this chart's Ca_max ≈ 0.06 at a/ℓ 1.1"):
+        chart.interpolate("L", 1.1, 0.09)
+    with pytest.raises(OutsideChartError, match=r"Ca 0.01 is below"):
+        chart.interpolate("L", 1.0, 0.01)
+    with pytest.raises(OutsideChartError, match=r"a/ℓ 1.3 is outside this chart's a/ℓ range \[0.9, 1.1\]"):
+        chart.query(1.3, 0.05)
+    assert chart.ca_bounds(1.05) == pytest.approx((0.02, 0.08))  # Ca_max interpolated between the rows
+    assert chart.interpolate("L", 1.05, 0.07) == pytest.approx(1.12, rel=1e-9)  # linear data, exact
+
+
+@pytest.fixture(scope="module")
+def tiny_chart(tmp_path_factory) -> Path:
+    """The tiny chart built without interruption on two local processes."""
+    path = tmp_path_factory.mktemp("chart") / "tiny.h5"
+    results = build_chart(ChartSpec(**TINY), path, workers=2)
+    assert all(r.steady for r in results.values()) and len(results) == 6
+    return path
+
+
+def read_numbers(path: Path) -> dict[str, np.ndarray]:
+    (chart,) = read_charts(path)
+    return {**chart.observables, "profile": chart.data["profile"], "shape": chart.data["shape"],
+            "steady": chart.steady, "start": chart.data["start"]}
+
+
+def test_a_chart_file_holds_every_case_continued_along_its_rows_and_readable_with_h5py(tiny_chart):
+    with h5py.File(tiny_chart) as f:
+        (key,) = f["charts"]
+        group = f["charts"][key]
+        assert group.attrs["law"] == "nh" and group.attrs["nodes"] == 13 and group.attrs["capsulekit_version"]
+        assert group["observables/L"].shape == (2, 3) and group["shape"].shape == (2, 3, 13, 2)
+        assert group["profile"].shape == (2, 3, 256, 2)
+        starts = group["start"][()]
+    assert starts[:, 0].tolist() == [[-1, -1], [-1, -1]]  # each row's first case from rest
+    assert starts[0, 1].tolist() == [0, 0] and starts[1, 2].tolist() == [1, 1]  # the others from their neighbour
+    assert not journal_folder(tiny_chart, ChartSpec(**TINY)).exists()  # done: the journal is gone
+
+
+def test_a_continued_case_lands_on_the_steady_state_of_a_run_from_rest():
+    """At the default 33 meridian nodes (at 13 nodes v_o differs by 0.14 %: too coarse to hold one
+    steady state to the issue's 0.1 %; measured 2026-12-17)."""
+    spec = ChartSpec(**dict(TINY, nodes=None, size_ratios=(0.9,), capillary_numbers=(0.06, 0.09)))
+    before = run_case(spec, (0, 0))
+    continued, rest = run_case(spec, (0, 1), before.shape, (0, 0)), run_case(spec, (0, 1))
+    assert continued.steady and rest.steady and continued.start == (0, 0) and rest.start is None
+    for name, tol in CONTINUATION_TOLERANCE.items():
+        assert continued.observables[name] == pytest.approx(rest.observables[name], rel=tol)
+    assert abs(continued.observables["Lp"] - rest.observables["Lp"]) < 0.003
+    assert continued.evaluations < rest.evaluations / 2  # measured: 247 against 859
+
+
+def test_a_sweep_killed_midway_resumes_to_the_same_chart(tiny_chart, tmp_path):
+    path = tmp_path / "killed.h5"
+    env = {**os.environ, "HOME": str(tmp_path / "home"), "COLUMNS": "200"}
+    proc = subprocess.Popen([sys.executable, "-m", "capsulekit", *TINY_ARGS, "--out", str(path)], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    journal = journal_folder(path, ChartSpec(**TINY))
+    deadline = time.monotonic() + 120
+    while not (journal.is_dir() and len(list(journal.glob("*.npz"))) >= 2):
+        assert proc.poll() is None and time.monotonic() < deadline
+        time.sleep(0.02)
+    os.killpg(proc.pid, signal.SIGKILL)  # the whole sweep, workers too, at an arbitrary moment
+    proc.wait()
+    assert len(list(journal.glob("*.npz"))) < 6  # killed midway
+    result = CliRunner().invoke(app, [*TINY_ARGS, "--out", str(path)], env={"COLUMNS": "200"})
+    assert result.exit_code == 0, result.output
+    assert "6 steady" in result.output
+    resumed, whole = read_numbers(path), read_numbers(tiny_chart)
+    for name, values in whole.items():
+        np.testing.assert_array_equal(resumed[name], values, err_msg=name)
+
+
+def test_the_same_sweep_on_a_dask_cluster_gives_the_same_numbers(tiny_chart, tmp_path):
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster, \
+            Client(cluster) as client:
+        build_chart(ChartSpec(**TINY), tmp_path / "dask.h5", executor=client.get_executor(pure=False))
+    on_dask, local = read_numbers(tmp_path / "dask.h5"), read_numbers(tiny_chart)
+    for name, values in local.items():
+        np.testing.assert_array_equal(on_dask[name], values, err_msg=name)
+
+
+def test_a_case_that_raises_is_recorded_and_the_sweep_goes_on(tmp_path, monkeypatch):
+    run = ck.Simulation.run
+
+    def broken_at_ca_006(self, *args, **kwargs):
+        if self.capillary_number == 0.06:
+            raise RuntimeError("a bug in the run")
+        return run(self, *args, **kwargs)
+
+    monkeypatch.setattr(ck.Simulation, "run", broken_at_ca_006)
+    with ThreadPoolExecutor(2) as pool:
+        results = build_chart(ChartSpec(**TINY), tmp_path / "c.h5", executor=pool)
+    assert [results[0, j].outcome for j in range(3)] == ["steady", "error", "steady"]
+    assert "a bug in the run" in results[0, 1].reason and results[0, 2].start is None  # from rest after it
+    (chart,) = read_charts(tmp_path / "c.h5")
+    assert chart.outcome[0, 1] == "error" and np.isnan(chart.observables["L"][0, 1])
+    assert chart.row_ranges[0].tolist() == [0.03, 0.03] or np.isnan(chart.row_ranges[0, 0])  # no gap bridged
+
+
+def test_a_truncated_or_corrupt_chart_file_gives_a_clear_error_never_numbers(tiny_chart, tmp_path):
+    truncated = tmp_path / "truncated.h5"
+    truncated.write_bytes(tiny_chart.read_bytes()[: tiny_chart.stat().st_size // 2])
+    with pytest.raises(ChartFileError, match="truncated or corrupt"):
+        read_charts(truncated)
+    corrupt = tmp_path / "corrupt.h5"
+    corrupt.write_bytes(tiny_chart.read_bytes())
+    with h5py.File(corrupt) as f:
+        (key,) = f["charts"]
+        info = f["charts"][key]["observables/L"].id.get_chunk_info(0)
+    with open(corrupt, "r+b") as handle:  # flip bits inside the L values
+        handle.seek(info.byte_offset + 3)
+        byte = handle.read(1)
+        handle.seek(info.byte_offset + 3)
+        handle.write(bytes([byte[0] ^ 0xFF]))
+    with pytest.raises(ChartFileError, match="damaged"):
+        read_charts(corrupt)
+    other = tmp_path / "other.h5"
+    with h5py.File(other, "w") as f:
+        f["x"] = 1
+    with pytest.raises(ChartFileError, match="not a capsulekit chart file"):
+        read_charts(other)
+
+
+def test_chart_cli_shows_queries_and_plots(tiny_chart, tmp_path):
+    runner = CliRunner()
+    result = runner.invoke(app, ["chart", "show", str(tiny_chart)], env={"COLUMNS": "200"})
+    assert result.exit_code == 0 and "6/6 steady" in result.output
+    result = runner.invoke(app, ["chart", "query", str(tiny_chart), "--law", "nh", "--geometry", "circular",
+                                 "--size-ratio", "0.9", "--ca", "0.06"])
+    assert result.exit_code == 0, result.output
+    values = json.loads(result.output)
+    assert set(values) >= {"L", "Lp", "La", "a_app", "perimeter", "Lambda", "vo_over_V", "delta_p"}
+    (chart,) = read_charts(tiny_chart)
+    assert values["L"] == chart.observables["L"][1, 1]  # on a node: the node's value
+    result = runner.invoke(app, ["chart", "query", str(tiny_chart), "--law", "nh", "--geometry", "circular",
+                                 "--size-ratio", "0.9", "--ca", "0.2"], env={"COLUMNS": "200"})
+    assert result.exit_code == 2 and "above this chart's Ca_max ≈ 0.09 at a/ℓ 0.9" in " ".join(result.output.split())
+    result = runner.invoke(app, ["chart", "query", str(tiny_chart), "--law", "sk", "--geometry", "circular",
+                                 "--size-ratio", "0.9", "--ca", "0.05"], env={"COLUMNS": "200"})
+    assert result.exit_code == 2 and "no sk chart" in result.output
+    result = runner.invoke(app, ["chart", "plot", str(tiny_chart), "--out", str(tmp_path / "fig")])
+    assert result.exit_code == 0 and next((tmp_path / "fig").glob("*.png")).stat().st_size > 20_000
+
+
+def test_bad_chart_parameters_are_refused_before_any_run(tmp_path):
+    for bad, message in ((dict(TINY, capillary_numbers=(0.06, 0.03)), "strictly increasing"),
+                         (dict(TINY, law="mooney"), "unknown law"),
+                         (dict(TINY, geometry="square", solver="axisymmetric"), "circular"),
+                         (dict(TINY, size_ratios=(0.8, 1.7)), "lubrication film")):
+        with pytest.raises(ck.ParameterError, match=message):
+            ChartSpec(**bad)
+    result = CliRunner().invoke(app, ["chart", "build", "--law", "nh", "--size-ratios", "0.9", "--ca", "a,b"])
+    assert result.exit_code == 2 and "START:STOP:STEP" in result.output
