@@ -288,7 +288,7 @@ def validate(
     """Run named validation cases at production resolution; print measured, reference, error."""
     import inspect
 
-    from capsulekit.validation import CASES
+    from capsulekit.verification import CASES
 
     if not cases:
         for name, func in CASES.items():
@@ -320,7 +320,7 @@ def validate(
         raise typer.Exit(OUTCOMES["interrupted"].exit_code) from None
     console.print(table)
     if figures is not None and store is not None:
-        from capsulekit.reproduction import paper_figures
+        from capsulekit.verification.paper_figures import paper_figures
 
         for path in paper_figures(store, figures):
             console.print(f"wrote {path}")

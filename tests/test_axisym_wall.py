@@ -10,7 +10,7 @@ from scipy.linalg import lu_factor, lu_solve
 
 from capsulekit.axisym.rigid import rigid_sphere_velocity
 from capsulekit.axisym.wall import TubeWall, graded_wall
-from capsulekit.validation import haberman_sayre
+from capsulekit.verification.limits import haberman_sayre
 
 HABERMAN_SAYRE_RTOL = 0.02  # the reflection formula is accurate to about 1 % at a/R = 0.5
 RESOLUTION_RTOL = 1e-5  # v_o/V at 17 vs 33 nodes, and L_t = 4 vs 6

@@ -223,3 +223,21 @@ def test_bad_chart_parameters_are_refused_before_any_run(tmp_path):
             ChartSpec(**bad)
     result = CliRunner().invoke(app, ["chart", "build", "--law", "nh", "--size-ratios", "0.9", "--ca", "a,b"])
     assert result.exit_code == 2 and "START:STOP:STEP" in result.output
+
+
+def test_leave_one_out_errors_vanish_on_cubics_and_fall_at_the_cubic_rate():
+    from capsulekit.charts.accuracy import error_table, leave_one_out
+
+    cubic = synthetic_chart(lambda a, ca: 1 + a**3 + ca**3 - a * ca, [0.8, 0.9, 1.0, 1.1, 1.2], [0.02, 0.04, 0.06, 0.08, 0.1])
+    assert error_table(cubic)["L"]["ca"]["max"] < 1e-12 and error_table(cubic)["L"]["a"]["max"] < 1e-12
+
+    def smooth(a, ca):
+        return np.exp(2 * a) * np.cos(8 * ca)
+
+    worst = []
+    for n in (9, 17):
+        chart = synthetic_chart(smooth, np.linspace(0.8, 1.2, n), np.linspace(0.02, 0.2, n))
+        errors = leave_one_out(chart, "L")
+        worst.append([np.nanmax(np.abs(errors[d][2:-2, 2:-2])) for d in ("ca", "a")])
+    rates = np.log2(np.asarray(worst[0]) / np.asarray(worst[1]))
+    assert np.all(rates > 3.5), rates  # fourth order for cubic interpolation (rate 4)

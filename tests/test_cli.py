@@ -138,14 +138,15 @@ def test_a_steady_state_with_a_stretched_tip_asks_for_a_finer_check():
 
 
 def test_validate_shows_each_run_as_it_starts_and_a_reference_only_where_there_is_one(monkeypatch):
-    from capsulekit import reproduction, validation
+    from capsulekit import verification
+    from capsulekit.verification import runs
 
     def case():
-        reproduction.log.info("running %s", "square-nh-fake")
+        runs.log.info("running %s", "square-nh-fake")
         yield {"case": "fake", "quantity": "q", "measured": 1.5, "reference": None, "rel_error": None, "note": ""}
         yield {"case": "fake", "quantity": "p", "measured": 0.0, "reference": 1.0, "rel_error": 1.0, "note": ""}
 
-    monkeypatch.setitem(validation.CASES, "fake", case)
+    monkeypatch.setitem(verification.CASES, "fake", case)
     result = runner.invoke(app, ["validate", "fake"], env={"COLUMNS": "200"})
     assert result.exit_code == 0, result.output
     assert "running square-nh-fake" in result.output
@@ -153,7 +154,7 @@ def test_validate_shows_each_run_as_it_starts_and_a_reference_only_where_there_i
 
 
 def test_validate_lists_every_case_with_its_whole_first_sentence_in_plain_text():
-    from capsulekit.validation import CASES
+    from capsulekit.verification import CASES
 
     result = runner.invoke(app, ["validate"], env={"COLUMNS": "400"})
     assert result.exit_code == 0

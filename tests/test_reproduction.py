@@ -8,8 +8,9 @@ import numpy as np
 import pytest
 
 import capsulekit as ck
-from capsulekit import crosscheck, reproduction
-from capsulekit.reproduction import Case, Outcome, RunStore, bracket_ca_max, compare_profiles
+from capsulekit.verification import crosscheck, paper, paper_figures
+from capsulekit.verification.paper import bracket_ca_max, compare_profiles
+from capsulekit.verification.runs import Case, Outcome, RunStore
 
 
 def _fake_outcome(case, ca_max=0.1234):
@@ -66,7 +67,7 @@ def test_fig3_rows_judge_each_parachute_against_the_paper_and_bending_continues_
                        ck.icosphere(2, case.size_ratio))
 
     monkeypatch.setattr(RunStore, "get", get)
-    plain = {r["quantity"]: r for r in reproduction.fig3_profiles(nodes=162)}
+    plain = {r["quantity"]: r for r in paper.fig3_profiles(nodes=162)}
     verdict = {q: (r["measured"], r["reference"]) for q, r in plain.items() if q.startswith("parachute")}
     assert verdict == {"parachute (1: L_p/ℓ > 0.05), NH at Ca=0.01": (0.0, 0.0),
                        "parachute (1: L_p/ℓ > 0.05), SK at Ca=0.01": (0.0, 0.0),
@@ -74,12 +75,12 @@ def test_fig3_rows_judge_each_parachute_against_the_paper_and_bending_continues_
                        "parachute (1: L_p/ℓ > 0.05), SK at Ca=0.05": (1.0, 0.0)}  # the bending-free disagreement
     assert all(start is None and case.bending_modulus == 0 for case, start in starts)
     starts.clear()
-    bent = {r["quantity"]: r for r in reproduction.fig3_bending(nodes=162)}
+    bent = {r["quantity"]: r for r in paper.fig3_bending(nodes=162)}
     assert {r["case"] for r in bent.values()} == {"fig3-bending"}
     assert bent["parachute (1: L_p/ℓ > 0.05), SK at Ca=0.05, k_b=0.01"]["measured"] == 0.0
     continued = [(case, start) for case, start in starts if case.bending_modulus]
     assert len(continued) == 4 and all(start.case == replace(case, bending_modulus=0.0, speed_tolerance=0.02)
-                                       and case.speed_tolerance == reproduction.BENDING_SPEED_TOLERANCE
+                                       and case.speed_tolerance == paper.BENDING_SPEED_TOLERANCE
                                        for case, start in continued)
 
 
@@ -90,7 +91,7 @@ def test_an_overlay_figure_of_two_runs_is_a_non_trivial_png(tmp_path, monkeypatc
                     ck.icosphere(2, 0.8).with_points(ck.icosphere(2, 0.8).points * [1, 1, 1.3]))
     second = Outcome(Case("sk", 0.8, 0.05, bending_modulus=0.01, **coarse), {"steady": False, "time": 2.0},
                      ck.icosphere(2, 0.8))
-    path = reproduction.overlay_figure(first, second, tmp_path / "pair.png")
+    path = paper_figures.overlay_figure(first, second, tmp_path / "pair.png")
     from PIL import Image
 
     image = np.asarray(Image.open(path).convert("RGB"))
@@ -100,24 +101,24 @@ def test_an_overlay_figure_of_two_runs_is_a_non_trivial_png(tmp_path, monkeypatc
 def test_paper_figures_draw_the_stored_pairs_with_and_without_bending(tmp_path, monkeypatch):
     drawn = []
     monkeypatch.setattr(RunStore, "get", lambda self, case, start=None: Outcome(case, {"steady": True}, ck.icosphere(1)))
-    monkeypatch.setattr(reproduction, "overlay_figure", lambda a, b, path: drawn.append((a.case, b.case)) or path)
+    monkeypatch.setattr(paper_figures, "overlay_figure", lambda a, b, path: drawn.append((a.case, b.case)) or path)
     stored = [Case(law, 1.1, 0.05) for law in ("nh", "sk")]
-    stored += [reproduction.with_bending(c) for c in stored]
+    stored += [paper.with_bending(c) for c in stored]
     stored.append(Case("nh", 1.1, 0.01))  # its SK partner is missing: no figure
     for case in stored:
         (tmp_path / f"{case.key}.json").write_text(json.dumps({"case": asdict(case), "steady": True}))
-    written = reproduction.paper_figures(tmp_path, tmp_path / "figures")
+    written = paper_figures.paper_figures(tmp_path, tmp_path / "figures")
     assert [p.name for p in written if p.name.startswith("fig3")] == ["fig3_ca0.05.png", "fig3_ca0.05_kb0.01.png"]
     assert drawn == [tuple(stored[:2]), tuple(stored[2:4])]
 
 
 def test_every_reproduction_case_is_registered():
-    from capsulekit.validation import CASES
+    from capsulekit.verification import CASES
 
-    for name, func in (("fig3-profiles", reproduction.fig3_profiles), ("fig3-bending", reproduction.fig3_bending),
-                       ("fig3-high-ca", reproduction.fig3_high_ca),
-                       ("ca-max", reproduction.ca_max), ("fig9-pairs", reproduction.fig9_pairs),
-                       ("apparent-radius", reproduction.apparent_radius),
+    for name, func in (("fig3-profiles", paper.fig3_profiles), ("fig3-bending", paper.fig3_bending),
+                       ("fig3-high-ca", paper.fig3_high_ca),
+                       ("ca-max", paper.ca_max), ("fig9-pairs", paper.fig9_pairs),
+                       ("apparent-radius", paper.apparent_radius),
                        ("axisym-crosscheck", crosscheck.solver_crosscheck), ("tube-ca-max", crosscheck.tube_ca_max),
                        ("axisym-limits", crosscheck.axisymmetric_limits),
                        ("fixed-shape-crosscheck", crosscheck.fixed_shape_crosscheck),
@@ -199,7 +200,7 @@ def test_a_failed_run_is_stored_as_not_steady_with_its_reason_last_shape_and_len
     o = RunStore(tmp_path).get(case)
     assert not o.steady and o.summary["failed"] and o.summary["outcome"] == "diverged"
     assert o.summary["reason"].startswith("run failed: ") and "no longer resolved" in o.summary["reason"]
-    assert reproduction.verdict(o) == "f" and o.points.shape == (9, 2) and o.summary["time"] > 0
+    assert paper.verdict(o) == "f" and o.points.shape == (9, 2) and o.summary["time"] > 0
     assert 0.0 < o.summary["length_history"][-1][0] <= o.summary["time"]
     assert RunStore(tmp_path).get(case).summary["reason"] == o.summary["reason"]  # kept, not rerun
 
@@ -207,7 +208,7 @@ def test_a_failed_run_is_stored_as_not_steady_with_its_reason_last_shape_and_len
 def test_ca_max_brackets_the_square_in_3d_and_the_tube_axisymmetrically(monkeypatch):
     monkeypatch.setattr(RunStore, "get", lambda self, case, start=None: _fake_outcome(
         case, 0.1234 if case.geometry == "square" else 0.1111))
-    rows = list(reproduction.ca_max(size_ratios=(1.0, 1.2), precision=0.05))
+    rows = list(paper.ca_max(size_ratios=(1.0, 1.2), precision=0.05))
     by_name = {r["quantity"]: r for r in rows}
     for a, nodes in ((1.0, 2562), (1.2, 2562)):
         square, tube = by_name[f"Ca_max square at a/ℓ={a}, bracket midpoint"], by_name[f"Ca_max circular at a/ℓ={a}, bracket midpoint"]
@@ -222,22 +223,22 @@ def test_the_ca_max_chart_is_drawn_from_the_stored_runs_of_each_bracket(tmp_path
     runs = {"square": [(0.07, True), (0.105, False), (0.0744, True), (0.0788, False)],
             "circular": [(0.0667, True), (0.0683, False), (0.02, True)]}
     for geometry, cases in runs.items():
-        template = reproduction.ca_max_case(1.1, geometry)
+        template = paper.ca_max_case(1.1, geometry)
         for ca, steady in cases:
             key = Case(**{**template.__dict__, "capillary_number": ca}).key
             (tmp_path / f"{key}.json").write_text(
                 json.dumps({"case": {"capillary_number": ca}, "steady": steady}))
     (tmp_path / "square-nh-a1.1000-ca0.09000-n642-h0.100-L3.json").write_text("{}")  # another resolution
-    found = {g: reproduction.stored_ca_max_runs(tmp_path, reproduction.ca_max_case(1.1, g)) for g in runs}
+    found = {g: paper_figures.stored_ca_max_runs(tmp_path, paper.ca_max_case(1.1, g)) for g in runs}
     unchecked = {g: sorted((ca, None if ok else False) for ca, ok in r) for g, r in runs.items()}
     assert found == unchecked  # no run one resolution finer is stored: steady ones are unchecked
-    assert reproduction.ca_max_bracket(found["square"]) == (0.0744, 0.0788)
-    assert reproduction.ca_max_bracket(found["circular"]) == (0.0667, 0.0683)
-    assert reproduction.ca_max_bracket([(0.05, True)]) is None
+    assert paper_figures.ca_max_bracket(found["square"]) == (0.0744, 0.0788)
+    assert paper_figures.ca_max_bracket(found["circular"]) == (0.0667, 0.0683)
+    assert paper_figures.ca_max_bracket([(0.05, True)]) is None
     # a resolved run is the lower end; unchecked ones above a held or unsteady run say nothing
-    assert reproduction.ca_max_bracket([(0.05, True), (0.07, None), (0.08, False), (0.09, None)]) == (0.05, 0.08)
-    assert reproduction.ca_max_bracket([(0.05, None), (0.1, False), (0.12, None), (0.15, False)]) == (0.05, 0.1)
-    path = save_figure(reproduction.ca_max_chart({g: {1.1: r} for g, r in found.items()}), tmp_path / "fig4.png")
+    assert paper_figures.ca_max_bracket([(0.05, True), (0.07, None), (0.08, False), (0.09, None)]) == (0.05, 0.08)
+    assert paper_figures.ca_max_bracket([(0.05, None), (0.1, False), (0.12, None), (0.15, False)]) == (0.05, 0.1)
+    path = save_figure(paper_figures.ca_max_chart({g: {1.1: r} for g, r in found.items()}), tmp_path / "fig4.png")
     assert path.stat().st_size > 10_000
 
 
@@ -246,27 +247,27 @@ def test_the_tip_stretch_chart_reads_each_resolution_from_the_store(tmp_path):
     from capsulekit.output.figures import save_figure
 
     for geometry, inflation in (("square", 1.2), ("circular", 1.5)):
-        template = reproduction.ca_max_case(1.1, geometry)
+        template = paper.ca_max_case(1.1, geometry)
         for case in (template, template.refined()):
             points = sphere_nodes(uniform_theta(case.nodes), 1.1 * inflation) if geometry == "circular" \
                 else ck.icosphere(ck.icosphere_level(case.nodes), 1.1 * inflation).points
             c = replace(case, capillary_number=0.05)
             (tmp_path / f"{c.key}.json").write_text(json.dumps({"case": c.__dict__, "steady": True}))
             np.save(tmp_path / f"{c.key}.npy", points)
-    series = reproduction.tip_series(tmp_path, (1.1,))
+    series = paper_figures.tip_series(tmp_path, (1.1,))
     assert list(series[1.1]) == ["square, 2562 nodes", "square, 10242 nodes", "tube, 65 meridian nodes",
                                  "tube, 129 meridian nodes"]
     for label, points in series[1.1].items():  # an inflated sphere: the tip stretch is the inflation
         assert points == [(0.05, pytest.approx(1.2 if label.startswith("square") else 1.5, rel=1e-9), True)]
     for geometry in ("circular", "square"):  # each stored with its finer run, which keeps the tip stretch
-        assert reproduction.stored_ca_max_runs(tmp_path, reproduction.ca_max_case(1.1, geometry)) == [(0.05, True)]
-    template = reproduction.ca_max_case(1.1, "square")
+        assert paper_figures.stored_ca_max_runs(tmp_path, paper.ca_max_case(1.1, geometry)) == [(0.05, True)]
+    template = paper.ca_max_case(1.1, "square")
     for case, inflation in ((template, 1.2), (template.refined(), 1.5)):  # the finer tip stretches further
         c = replace(case, capillary_number=0.07)
         (tmp_path / f"{c.key}.json").write_text(json.dumps({"case": c.__dict__, "steady": True}))
         np.save(tmp_path / f"{c.key}.npy", ck.icosphere(ck.icosphere_level(c.nodes), 1.1 * inflation).points)
-    assert reproduction.stored_ca_max_runs(tmp_path, template) == [(0.05, True), (0.07, False)]  # held
-    path = save_figure(reproduction.tip_stretch_chart(series), tmp_path / "tip.png")
+    assert paper_figures.stored_ca_max_runs(tmp_path, template) == [(0.05, True), (0.07, False)]  # held
+    path = save_figure(paper_figures.tip_stretch_chart(series), tmp_path / "tip.png")
     assert path.stat().st_size > 10_000
 
 
@@ -298,8 +299,8 @@ def test_each_run_of_a_bracket_says_why_it_is_not_steady():
             outcome(0.15, False, "no steady state by t = 40 (length still growing: dL = 9e-2)"),
             outcome(0.125, False, "no steady state by t = 40 (area still varying: dL = -2.5e-3)"),
             outcome(0.3, False, "run failed: the capsule crossed the channel wall at t = 19.4")]
-    assert reproduction.bracket_runs(runs) == "0.1s(λ 2), 0.2e, 0.15g, 0.125u, 0.3f"
-    assert set(reproduction.VERDICTS) == {"s", "e", "g", "u", "f", "r"}
+    assert paper.bracket_runs(runs) == "0.1s(λ 2), 0.2e, 0.15g, 0.125u, 0.3f"
+    assert set(paper.VERDICTS) == {"s", "e", "g", "u", "f", "r"}
 
 
 def _tip_outcome(case, tip, steady=True):
@@ -313,20 +314,20 @@ def test_a_steady_state_whose_tip_stretch_moves_under_refinement_is_held_by_the_
     coarse = _tip_outcome(case, 2.82)
     for finer, letter in ((_tip_outcome(case.refined(), 2.81), "s"), (_tip_outcome(case.refined(), 3.69), "r"),
                           (_tip_outcome(case.refined(), 2.82, steady=False), "r")):
-        assert reproduction.verdict(replace(coarse, refined=finer)) == letter
-    assert reproduction.verdict(coarse) == "s"  # unchecked
-    assert reproduction.bracket_runs([replace(coarse, refined=_tip_outcome(case.refined(), 3.69))]) == "0.1r(λ 2.82/3.69)"
+        assert paper.verdict(replace(coarse, refined=finer)) == letter
+    assert paper.verdict(coarse) == "s"  # unchecked
+    assert paper.bracket_runs([replace(coarse, refined=_tip_outcome(case.refined(), 3.69))]) == "0.1r(λ 2.82/3.69)"
 
 
 def test_fig3b_counts_the_nh_state_whose_tip_runs_away_under_refinement_as_not_steady(monkeypatch):
     tips = {("sk", 2562): 1.17, ("sk", 10242): 1.17, ("nh", 2562): 6.33, ("nh", 10242): 12.1}  # measured
     monkeypatch.setattr(RunStore, "get", lambda self, case, start=None: _tip_outcome(case, tips[case.law, case.nodes]))
-    rows = {r["quantity"].split()[0]: r for r in reproduction.fig3_high_ca(refine=True)}
+    rows = {r["quantity"].split()[0]: r for r in paper.fig3_high_ca(refine=True)}
     assert rows["SK"]["measured"] == rows["SK"]["reference"] == 1.0
     assert rows["NH"]["measured"] == rows["NH"]["reference"] == 0.0
     assert "10242 nodes: steady=True, tip stretch 12.1" in rows["NH"]["note"]
     monkeypatch.setattr(RunStore, "load", lambda self, case: None)
-    unchecked = {r["quantity"].split()[0]: r for r in reproduction.fig3_high_ca()}
+    unchecked = {r["quantity"].split()[0]: r for r in paper.fig3_high_ca()}
     assert unchecked["NH"]["measured"] == 1.0 and "not checked on 10242 nodes" in unchecked["NH"]["note"]
 
 
@@ -341,7 +342,7 @@ def test_a_refined_bracket_counts_only_resolved_steady_states(monkeypatch):
     lo, hi, runs = bracket_ca_max(1.0, "circular", nodes=65, guess=0.05, precision=0.05, solver="axisymmetric",
                                   refine=True)
     assert lo <= 0.1 < hi and (hi - lo) / lo <= 0.05
-    assert {reproduction.verdict(o) for o in runs} >= {"s", "r"}
+    assert {paper.verdict(o) for o in runs} >= {"s", "r"}
     assert all(o.refined is not None and o.refined.case == o.case.refined() for o in runs if o.steady)
     unrefined = bracket_ca_max(1.0, "circular", nodes=65, guess=0.05, precision=0.05, solver="axisymmetric")
     assert unrefined[0] <= 0.1234 < unrefined[1]
@@ -355,6 +356,6 @@ def test_an_axisymmetric_run_continues_on_the_finer_meridian(tmp_path):
     assert fine.points.shape == (33, 2) and fine.summary["start"] == coarse.case.key and fine.steady
     assert fine.summary["L"] == pytest.approx(cold.summary["L"], rel=2e-3)  # the same steady state
     assert fine.summary["time"] < cold.summary["time"]  # reached sooner: the spline carried the shape
-    assert reproduction.tip_converged(coarse, fine)  # a resolved tip: λ 1.0657 and 1.0632 (measured)
+    assert paper.tip_converged(coarse, fine)  # a resolved tip: λ 1.0657 and 1.0632 (measured)
     legacy = replace(fine, summary={k: v for k, v in fine.summary.items() if k != "tip_stretch"})
     assert legacy.tip_stretch == pytest.approx(fine.summary["tip_stretch"], rel=1e-12)  # from the stored nodes

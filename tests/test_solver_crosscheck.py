@@ -55,7 +55,7 @@ def test_uniform_3d_wall_induces_the_axisymmetric_tube_velocity(a):
 
 
 def test_order_and_richardson_recover_a_power_law():
-    from capsulekit.crosscheck import observed_order, richardson
+    from capsulekit.verification.crosscheck import observed_order, richardson
 
     h = (0.12, 0.1, 0.08)
     v = tuple(1.5 - 3.0 * x**2.5 for x in h)
@@ -83,8 +83,8 @@ def test_the_3d_operator_converges_to_the_axisymmetric_one_at_a_fixed_shape_in_t
     """NH a/ℓ = 1.0, Ca = 0.02 (steady, 33 meridian nodes) on 642 nodes: the 3D wall's error in v_o/V
     falls as h² (0.2ℓ → 0.15ℓ: −2.35 % → −1.29 %, ratio 0.55 against 0.5625), and the Richardson value
     is within 7e-4 of the axisymmetric operator (0.12ℓ/0.15ℓ: 2e-5; docs/validation.md, fixed-shape)."""
-    from capsulekit.crosscheck import fixed_shape_velocities, richardson
-    from capsulekit.reproduction import Case, RunStore
+    from capsulekit.verification.crosscheck import fixed_shape_velocities, richardson
+    from capsulekit.verification.runs import Case, RunStore
 
     monkeypatch.setenv("CAPSULEKIT_CACHE", str(tmp_path))
     o = RunStore(None).get(Case("nh", 1.0, 0.02, "circular", 33, solver="axisymmetric"))
@@ -98,13 +98,13 @@ def test_the_3d_operator_converges_to_the_axisymmetric_one_at_a_fixed_shape_in_t
 
 
 def test_no_order_is_claimed_for_increments_that_no_power_law_fits():
-    from capsulekit.crosscheck import observed_order
+    from capsulekit.verification.crosscheck import observed_order
 
     assert np.isnan(observed_order((0.12, 0.1, 0.08), (1.0768, 1.08108, 1.08617)))  # measured, a/ℓ 1.1
 
 
 def test_azimuthal_asymmetry_finds_folds_and_wrinkles_and_not_an_axisymmetric_shape():
-    from capsulekit.crosscheck import azimuthal_asymmetry
+    from capsulekit.verification.crosscheck import azimuthal_asymmetry
 
     p = ck.icosphere(4).points * [0.85, 0.85, 1.4]
     assert max(azimuthal_asymmetry(p)[1:]) < 1e-3  # measured 7e-5, 8e-4

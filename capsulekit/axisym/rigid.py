@@ -6,7 +6,7 @@ jump, φ: the tube density of :class:`~capsulekit.axisym.wall.TubeWall`), and �
 single layer of the closed surface C has the normal as null vector (a uniform pressure moves nothing),
 so ∫_C q·n dS = 0 is added; the 2n + 2 equations in the 2n + 1 unknowns (q at the nodes, U) are solved
 by least squares (their residual is round-off). Reference: the reflection formula of Haberman & Sayre
-(1958), :func:`capsulekit.validation.haberman_sayre`, accurate to about 1 % up to a/R ≈ 0.5.
+(1958), :func:`capsulekit.verification.limits.haberman_sayre`, accurate to about 1 % up to a/R ≈ 0.5.
 """
 
 from __future__ import annotations

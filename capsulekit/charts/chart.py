@@ -158,8 +158,7 @@ class Chart:
                     continue
                 cols = (self.capillary_numbers >= low) & (self.capillary_numbers <= high)
                 x, y = self.capillary_numbers[cols], values[i, cols]
-                rows.append(None if np.isnan(y).any() else
-                            CubicSpline(x, y, bc_type="not-a-knot" if len(x) > 3 else "natural"))
+                rows.append(None if np.isnan(y).any() else row_spline(x, y))
             splines[name] = rows
         return splines
 
@@ -203,6 +202,12 @@ class Chart:
         self.check_inside(size_ratio, capillary_number)
         return {name: self.interpolate(name, size_ratio, capillary_number) for name in OBSERVABLES
                 if not np.isnan(self.observables[name][self.steady]).all()}
+
+
+def row_spline(capillary_numbers: Array, values: Array) -> CubicSpline:
+    """The interpolant of one row in Ca: a not-a-knot cubic spline (natural with three cases or fewer:
+    linear through two)."""
+    return CubicSpline(capillary_numbers, values, bc_type="not-a-knot" if len(capillary_numbers) > 3 else "natural")
 
 
 def _lagrange(x: Array, y: Array, at: float) -> float:

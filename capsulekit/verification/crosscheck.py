@@ -11,7 +11,7 @@ wrinkled limit of the bending-free 3D elements); the carried-compression model i
 
 ``axisym-limits`` measures the axisymmetric solver against its analytic limits; ``tube-ca-max``
 brackets the NH tube's Ca_max with the axisymmetric solver (runs from rest, as
-:func:`capsulekit.reproduction.bracket_ca_max`).
+:func:`capsulekit.verification.paper.bracket_ca_max`).
 """
 
 from __future__ import annotations
@@ -35,23 +35,21 @@ from capsulekit.flow import CapsuleFlow, centroid_velocity
 from capsulekit.geometry.channels import CircularChannel
 from capsulekit.geometry.shapes import icosphere_nodes
 from capsulekit.laws.registry import get_law
-from capsulekit.reproduction import (
-    CA_MAX_GUESS,
-    TUBE_CA_MAX_NODES,
-    Case,
-    Outcome,
-    Row,
-    RunStore,
-    _row,
-    bracket_ca_max,
-    bracket_cost,
-    bracket_runs,
-)
 
 CROSSCHECK_CA: dict[float, tuple[float, ...]] = {0.9: (0.02, 0.05, 0.1), 1.0: (0.02, 0.04, 0.07),
                                                  1.1: (0.01, 0.03, 0.05)}
 """Capillary numbers per a/ℓ: from a nearly spherical capsule to a parachute, below the NH tube's
 Ca_max (about 0.19, 0.10, 0.06 at a/ℓ = 0.9, 1.0, 1.1)."""
+from capsulekit.verification.limits import haberman_sayre
+from capsulekit.verification.paper import (
+    CA_MAX_GUESS,
+    TUBE_CA_MAX_NODES,
+    bracket_ca_max,
+    bracket_cost,
+    bracket_runs,
+)
+from capsulekit.verification.rows import Row, row
+from capsulekit.verification.runs import Case, Outcome, RunStore
 
 
 def _describe(o: Outcome) -> str:
@@ -80,7 +78,7 @@ def solver_crosscheck(nodes: int = 2562, wall_element_size: float = 0.1, meridia
                 for key in ("L", "Lp", "vo_over_V"):
                     value = [o.summary.get(key, math.nan) for o in (three_d, *axi, carried)]  # nan: failed
                     coarse = ", ".join(f"{v:.4f} ({o.case.nodes})" for v, o in zip(value[1:-1], axi, strict=True))
-                    yield _row("axisym-crosscheck", f"{key} {law.upper()} a/ℓ={a} Ca={ca}: 3D vs axisymmetric",
+                    yield row("axisym-crosscheck", f"{key} {law.upper()} a/ℓ={a} Ca={ca}: 3D vs axisymmetric",
                                value[0], value[-2],
                                f"3D {_describe(three_d)}, wall {wall_element_size:g}ℓ; axisymmetric (relaxed) "
                                f"{coarse}, {_describe(axi[-1])}; carried compression {value[-1]:.4f}; "
@@ -128,7 +126,7 @@ def extrapolated_crosscheck(nodes: int = 2562, wall_sizes: tuple[float, float] =
         for key in ("L", "Lp", "vo_over_V"):
             coarse, fine = (o.summary.get(key, math.nan) for o in levels)
             value = richardson(wall_sizes, (coarse, fine), 2.0)
-            yield _row("axisym-crosscheck-extrapolated", f"{key} {law.upper()} a/ℓ={a} Ca={ca}{membrane}: 3D (h → 0) "
+            yield row("axisym-crosscheck-extrapolated", f"{key} {law.upper()} a/ℓ={a} Ca={ca}{membrane}: 3D (h → 0) "
                        "vs axisymmetric", value, axi.summary[key],
                        f"3D walls {wall_sizes[0]:g}ℓ / {wall_sizes[1]:g}ℓ over L_t = {wall_half_length:g}ℓ: "
                        f"{coarse:.4f} / {fine:.4f} ({_describe(levels[0])}; {_describe(levels[1])}); "
@@ -251,7 +249,7 @@ def fixed_shape_crosscheck(wall_sizes: tuple[float, float, float] = (0.12, 0.1, 
             v3, reference = fixed_shape_velocities(law, a, ca, meridian, level=level, wall_element_size=h,
                                                    wall_half_length=wall_half_length)
             values.append(v3)
-            yield _row("fixed-shape", f"3D operator v_o/V, {tag}, wall {h:g}ℓ", v3, reference,
+            yield row("fixed-shape", f"3D operator v_o/V, {tag}, wall {h:g}ℓ", v3, reference,
                        f"{icosphere_nodes(level)} capsule nodes, L_t = {wall_half_length:g}ℓ; "
                        f"reference: axisymmetric operator, {meridian_nodes} nodes")
         coarse, middle, fine = values
@@ -259,10 +257,10 @@ def fixed_shape_crosscheck(wall_sizes: tuple[float, float, float] = (0.12, 0.1, 
         pair = (wall_sizes[1], wall_sizes[2])
         local = [math.log((a - reference) / (b - reference)) / math.log(h0 / h1)
                  for a, b, h0, h1 in zip(values, values[1:], wall_sizes, wall_sizes[1:], strict=False)]
-        yield _row("fixed-shape", f"observed order in the wall element size, {tag}", p, 2.0,
+        yield row("fixed-shape", f"observed order in the wall element size, {tag}", p, 2.0,
                    "from the three walls alone (NaN: not one power law); local orders of the error against the "
                    "reference: " + ", ".join(f"{x:.2f}" for x in local))
-        yield _row("fixed-shape", f"3D v_o/V extrapolated to h → 0 (order 2), {tag}",
+        yield row("fixed-shape", f"3D v_o/V extrapolated to h → 0 (order 2), {tag}",
                    richardson(pair, (middle, fine), 2.0), reference,
                    f"from walls {pair[0]:g}ℓ and {pair[1]:g}ℓ; with the observed order {p:.2f}: "
                    f"{richardson(pair, (middle, fine), p):.5f}")
@@ -276,7 +274,7 @@ def tube_ca_max(size_ratios: tuple[float, ...] = (0.9, 1.0, 1.1, 1.2), nodes: in
     for a in size_ratios:
         lo, hi, outcomes = bracket_ca_max(a, "circular", nodes=nodes, guess=CA_MAX_GUESS.get(a, 0.1),
                                           precision=precision, solver="axisymmetric", refine=refine, store=store)
-        yield _row("tube-ca-max", f"Ca_max tube at a/ℓ={a}, bracket midpoint", 0.5 * (lo + hi), None,
+        yield row("tube-ca-max", f"Ca_max tube at a/ℓ={a}, bracket midpoint", 0.5 * (lo + hi), None,
                    f"[{lo:.4g}, {hi:.4g}] from runs {bracket_runs(outcomes)}, {nodes} meridian nodes"
                    f"{f' (checked on {2 * nodes - 1})' if refine else ''}, {bracket_cost(outcomes)}")
 
@@ -292,15 +290,13 @@ def axisymmetric_limits(nodes: tuple[int, ...] = (9, 17, 33, 65)) -> Iterator[Ro
         f[:, 0] = 1.5
         u = capsule_self_weights(Meridian(b, sphere_nodes(b.theta, 1.0))).apply(f)
         errors.append(float(np.abs(u - [1.0, 0.0]).max()))
-        yield _row("axisym-limits", f"Stokes' law, largest velocity error at {n} nodes", errors[-1], None,
+        yield row("axisym-limits", f"Stokes' law, largest velocity error at {n} nodes", errors[-1], None,
                    "uniform density 3μU/2a on the unit sphere, U = 1")
     order = -np.polyfit(np.log([n - 1 for n in nodes]), np.log(errors), 1)[0]
-    yield _row("axisym-limits", "Stokes' law, observed order in h", float(order), 4.0, "spline meridian")
-    from capsulekit.validation import haberman_sayre  # here: validation imports this module
-
+    yield row("axisym-limits", "Stokes' law, observed order in h", float(order), 4.0, "spline meridian")
     for a in (0.5, 0.7, 0.9):
         coarse = rigid_sphere_velocity(a, nodes=33)
         fine = rigid_sphere_velocity(a, nodes=65, wall=TubeWall(element_size=0.05))
-        yield _row("axisym-limits", f"rigid sphere v_o/V at a/ℓ={a}, 65 nodes, tube elements 0.05ℓ", fine,
+        yield row("axisym-limits", f"rigid sphere v_o/V at a/ℓ={a}, 65 nodes, tube elements 0.05ℓ", fine,
                    haberman_sayre(a) if a == 0.5 else None,
                    f"33 nodes, 0.1ℓ: {coarse:.6f} (change {abs(fine - coarse):.1e}); Haberman–Sayre valid at 0.5 only")

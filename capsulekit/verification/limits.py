@@ -1,20 +1,18 @@
-"""Named validation cases at production resolution (``capsulekit validate NAME``).
+"""Analytic limits and convergence of the 3D solver (``capsulekit validate``: stokes-drag, wall-length,
+wall-noslip, shear, rigid-tube, confined-convergence).
 
-Each case returns rows ``{"case", "quantity", "measured", "reference", "rel_error", "note"}``;
-the command prints them as a table and writes them as JSON. The results of a run by hand are
-recorded in ``docs/validation.md`` with the machine and date. Fast, coarse versions of the same
-checks run in ``make test``.
+Each case yields :mod:`~capsulekit.verification.rows`; fast, coarse versions of the same checks run
+in ``make test``.
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from dataclasses import replace
 
 import numpy as np
 
-from capsulekit import crosscheck, reproduction
 from capsulekit.bem.kernels import stokeslet_sum
 from capsulekit.bem.operators import single_layer_apply
 from capsulekit.bem.wall import wall_solver
@@ -24,14 +22,7 @@ from capsulekit.geometry.mesh import SurfaceMesh
 from capsulekit.geometry.shapes import icosphere
 from capsulekit.laws.neo_hookean import NeoHookean
 from capsulekit.simulation import SHEAR_CRITERIA, Simulation
-
-Row = dict[str, object]
-
-
-def row(case: str, quantity: str, measured: float, reference: float | None = None, note: str = "") -> Row:
-    rel = None if reference in (None, 0.0) else abs(measured - reference) / abs(reference)  # type: ignore[operator]
-    return {"case": case, "quantity": quantity, "measured": measured, "reference": reference,
-            "rel_error": rel, "note": note}
+from capsulekit.verification.rows import Row, row
 
 
 def stokes_drag(levels: tuple[int, ...] = (1, 2, 3, 4, 5)) -> Iterator[Row]:
@@ -175,28 +166,3 @@ def confined_convergence(nodes: tuple[int, ...] = (642, 2562, 10242)) -> Iterato
         for key in ("L", "Lp", "vo_over_V"):
             yield row("confined-convergence", f"{key} error at {n} nodes vs {nodes[-1]}",
                       abs(results[n][key] - finest[key]) / finest[key], None, "relative")
-
-
-CASES: dict[str, Callable[..., Iterator[Row]]] = {
-    "stokes-drag": stokes_drag,
-    "wall-length": wall_length,
-    "wall-noslip": wall_noslip,
-    "shear": shear,
-    "rigid-tube": rigid_tube,
-    "confined-convergence": confined_convergence,
-    "fig3-profiles": reproduction.fig3_profiles,
-    "fig3-bending": reproduction.fig3_bending,
-    "fig3-high-ca": reproduction.fig3_high_ca,
-    "ca-max": reproduction.ca_max,
-    "fig9-pairs": reproduction.fig9_pairs,
-    "apparent-radius": reproduction.apparent_radius,
-    "axisym-limits": crosscheck.axisymmetric_limits,
-    "axisym-crosscheck": crosscheck.solver_crosscheck,
-    "tube-ca-max": crosscheck.tube_ca_max,
-    "fixed-shape-crosscheck": crosscheck.fixed_shape_crosscheck,
-    "axisym-crosscheck-extrapolated": crosscheck.extrapolated_crosscheck,
-    "axisym-crosscheck-bending": crosscheck.bending_crosscheck,
-}
-"""Every case by name. The paper-reproduction cases (:mod:`capsulekit.reproduction`) and the solver
-cross-check (:mod:`capsulekit.crosscheck`) also take ``store=DIR`` to keep and reuse their runs."""
-

@@ -1,0 +1,77 @@
+"""How well a chart interpolates: leave-one-out errors of its observables.
+
+Each interior steady case is left out of its row and predicted from the others (the Ca direction),
+and each interior row is left out and predicted from the other rows at its steady Ca (the a/ℓ
+direction), with the chart's own interpolation (:class:`~capsulekit.charts.chart.Chart`). Leaving a
+point out doubles the local grid spacing, so for a cubic interpolant these errors overestimate the
+chart's own interpolation error by up to 2⁴ = 16: they are an upper bound, the one the charts issue
+asks for (0.5 % on L/ℓ and v_o/V, 0.005ℓ on L_p/ℓ).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+
+from capsulekit._typing import Array
+from capsulekit.charts.chart import Chart, OutsideChartError, row_spline
+
+
+def _without(chart: Chart, steady: np.ndarray) -> Chart:
+    data = dict(chart.data)
+    data["steady"] = steady.astype(np.int8)
+    return replace(Chart.from_group(data, chart.key, chart.source), attrs=chart.attrs)
+
+
+def leave_one_out(chart: Chart, name: str) -> dict[str, Array]:
+    """Errors (predicted − stored) of observable ``name`` at the chart's interior steady cases.
+
+    Returns
+    -------
+    ``{"ca": (n_a, n_ca), "a": (n_a, n_ca)}``: leaving the case out of its row, and leaving its row out
+    of the chart; NaN where the case is not interior (a row's ends, the first and last rows, cases
+    next to an unsteady one).
+    """
+    values = chart.observables[name]
+    along_ca = np.full(values.shape, math.nan)
+    along_a = np.full(values.shape, math.nan)
+    for i in range(len(chart.size_ratios)):
+        low, high = chart.row_ranges[i]
+        if math.isnan(low):
+            continue
+        cols = np.flatnonzero((chart.capillary_numbers >= low) & (chart.capillary_numbers <= high))
+        for j in cols[1:-1]:  # leave case j out of row i: the row's spline through the others
+            keep = cols[cols != j]
+            x, y = chart.capillary_numbers[keep], values[i, keep]
+            along_ca[i, j] = float(row_spline(x, y)(chart.capillary_numbers[j])) - values[i, j]
+    for i in range(1, len(chart.size_ratios) - 1):  # leave row i out: the other rows at its Ca
+        steady = chart.steady.copy()
+        steady[i] = False
+        reduced = _without(chart, steady)
+        for j in np.flatnonzero(chart.steady[i]):
+            try:
+                along_a[i, j] = reduced.interpolate(name, float(chart.size_ratios[i]),
+                                                    float(chart.capillary_numbers[j])) - values[i, j]
+            except OutsideChartError:
+                continue
+    return {"ca": along_ca, "a": along_a}
+
+
+def error_table(chart: Chart, names: tuple[str, ...] = ("L", "Lp", "a_app", "vo_over_V")) -> dict[str, dict]:
+    """Largest and RMS leave-one-out errors per observable and direction (relative for all but L_p,
+    absolute in ℓ for L_p, whose relative error means nothing near 0)."""
+    table: dict[str, dict] = {}
+    for name in names:
+        errors = leave_one_out(chart, name)
+        scale = 1.0 if name == "Lp" else np.abs(chart.observables[name])
+        row = {}
+        for direction, e in errors.items():
+            rel = np.abs(e) / scale
+            finite = rel[np.isfinite(rel)]
+            row[direction] = {"max": float(finite.max()) if finite.size else math.nan,
+                              "rms": float(np.sqrt(np.mean(finite**2))) if finite.size else math.nan,
+                              "count": int(finite.size)}
+        table[name] = row
+    return table
