@@ -52,11 +52,6 @@ from capsulekit.verification.rows import Row, row
 from capsulekit.verification.runs import Case, Outcome, RunStore
 
 
-def _describe(o: Outcome) -> str:
-    s = o.summary
-    return f"{o.case.nodes} nodes: steady={s['steady']} t={s['time']:.1f} {s['wall_time_s']:.0f} s"
-
-
 def solver_crosscheck(nodes: int = 2562, wall_element_size: float = 0.1, meridian_nodes: tuple[int, ...] = (33, 65),
                       laws: tuple[str, ...] = ("nh", "sk"), size_ratios: tuple[float, ...] = (0.9, 1.0, 1.1),
                       store: Path | str | None = None) -> Iterator[Row]:
@@ -80,8 +75,8 @@ def solver_crosscheck(nodes: int = 2562, wall_element_size: float = 0.1, meridia
                     coarse = ", ".join(f"{v:.4f} ({o.case.nodes})" for v, o in zip(value[1:-1], axi, strict=True))
                     yield row("axisym-crosscheck", f"{key} {law.upper()} a/ℓ={a} Ca={ca}: 3D vs axisymmetric",
                                value[0], value[-2],
-                               f"3D {_describe(three_d)}, wall {wall_element_size:g}ℓ; axisymmetric (relaxed) "
-                               f"{coarse}, {_describe(axi[-1])}; carried compression {value[-1]:.4f}; "
+                               f"3D {three_d.note}, wall {wall_element_size:g}ℓ; axisymmetric (relaxed) "
+                               f"{coarse}, {axi[-1].note}; carried compression {value[-1]:.4f}; "
                                f"3D − relaxed {value[0] - value[-2]:+.4f}")
 
 
@@ -129,9 +124,9 @@ def extrapolated_crosscheck(nodes: int = 2562, wall_sizes: tuple[float, float] =
             yield row("axisym-crosscheck-extrapolated", f"{key} {law.upper()} a/ℓ={a} Ca={ca}{membrane}: 3D (h → 0) "
                        "vs axisymmetric", value, axi.summary[key],
                        f"3D walls {wall_sizes[0]:g}ℓ / {wall_sizes[1]:g}ℓ over L_t = {wall_half_length:g}ℓ: "
-                       f"{coarse:.4f} / {fine:.4f} ({_describe(levels[0])}; {_describe(levels[1])}); "
+                       f"{coarse:.4f} / {fine:.4f} ({levels[0].note}; {levels[1].note}); "
                        f"axisymmetric ({'carried' if bending_modulus else 'relaxed'}, node speeds < "
-                       f"{speed_tolerance:g} V) {_describe(axi)}; 3D − axisymmetric {value - axi.summary[key]:+.4f}; "
+                       f"{speed_tolerance:g} V) {axi.note}; 3D − axisymmetric {value - axi.summary[key]:+.4f}; "
                        f"3D azimuthal mode {mode} of {amplitude:.3f}ℓ, roughness {roughness:.3f}ℓ")
 
 

@@ -37,11 +37,6 @@ from capsulekit.verification.rows import Row, row
 from capsulekit.verification.runs import Case, Outcome, RunStore, length_growth
 
 
-def _note(o: Outcome) -> str:
-    s = o.summary
-    return f"{o.case.nodes} nodes, steady={s['steady']} at t={s['time']:.1f}, {s['wall_time_s']:.0f} s"
-
-
 def compare_profiles(name: str, first: Outcome, second: Outcome) -> Iterator[Row]:
     """Rows comparing two steady profiles: RMS normal distance, L and L_p differences (over ℓ)."""
     label = f"{first.case.law.upper()}({first.case.capillary_number:g}, {first.case.size_ratio:g}) vs " \
@@ -94,8 +89,8 @@ def fig3_profiles(nodes: int = 2562, store: Path | str | None = None, bending_mo
             yield row(name, f"parachute (1: L_p/ℓ > {PARACHUTE_DEPTH:g}), {tag}",
                        float(o.summary["Lp"] > PARACHUTE_DEPTH), FIG3_PARACHUTES[ca, o.case.law],
                        f"L_p/ℓ {o.summary['Lp']:.4f}")
-            yield row(name, f"L_p/ℓ, {tag}", o.summary["Lp"], None, _note(o))
-            yield row(name, f"L/ℓ, {tag}", o.summary["L"], None, _note(o))
+            yield row(name, f"L_p/ℓ, {tag}", o.summary["Lp"], None, o.note)
+            yield row(name, f"L/ℓ, {tag}", o.summary["L"], None, o.note)
             yield row(name, f"corner filling (diagonal/axial extent), {tag}",
                        corner_filling(widest_cross_section(o.mesh)), None, "1: circle, 1.414: fills the square")
         yield from compare_profiles(name, nh, sk)
@@ -127,7 +122,7 @@ def fig3_high_ca(nodes: int = 2562, refine: bool = False, store: Path | str | No
             f"; {finer.case.nodes} nodes: steady={finer.steady}, tip stretch {finer.tip_stretch:.3g}"
         yield row("fig3-high-ca", f"{law.upper()} resolved steady state (1 = yes) at a/ℓ=1.1, Ca=0.1",
                    float(verdict(o) == "s"), 1.0 if law == "sk" else 0.0,
-                   f"{_note(o)}, tip stretch {o.tip_stretch:.3g}{checked}; {o.summary['reason']}{growth}")
+                   f"{o.note}, tip stretch {o.tip_stretch:.3g}{checked}; {o.summary['reason']}{growth}")
 
 
 VERDICTS = {"s": "steady", "e": "continuous elongation", "g": "still growing at the time limit",
@@ -278,4 +273,4 @@ def apparent_radius(nodes: int = 2562, store: Path | str | None = None) -> Itera
     for a, ca, paper in ((0.9, 0.08, "≈ 17 % (small capsules)"), (1.2, 0.03, "< 10 % (largest)")):
         o = runs.get(Case("nh", a, ca, nodes=nodes))
         yield row("apparent-radius", f"a_app/a − 1 at a/ℓ={a}, NH Ca={ca}", o.summary["a_app"] / a - 1.0, None,
-                   f"paper: {paper}; {_note(o)}")
+                   f"paper: {paper}; {o.note}")

@@ -112,6 +112,12 @@ class Outcome:
             object.__setattr__(self, "points", self.mesh.points)
 
     @property
+    def note(self) -> str:
+        """The run in a few words, for a validation row's note: nodes, steady, time, seconds."""
+        s = self.summary
+        return f"{self.case.nodes} nodes, steady={s['steady']} at t={s['time']:.1f}, {s['wall_time_s']:.0f} s"
+
+    @property
     def steady(self) -> bool:
         return bool(self.summary["steady"])
 
