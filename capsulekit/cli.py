@@ -24,6 +24,7 @@ import capsulekit as ck
 from capsulekit.axisym.solver import AxisymmetricResult
 from capsulekit.dynamics import ending
 from capsulekit.errors import RunInterrupted
+from capsulekit.observables import TIP_CHECK_STRETCH
 from capsulekit.outcomes import OUTCOMES, USAGE_EXIT_CODE
 from capsulekit.simulation import Flow, Simulation, SimulationResult
 
@@ -251,12 +252,6 @@ def write_json_atomic(path: Path, data: dict) -> None:
     tmp = path.with_name(f".{path.name}.tmp")
     tmp.write_text(json.dumps(data, indent=2, sort_keys=True))
     tmp.replace(path)
-
-
-TIP_CHECK_STRETCH = 2.0
-"""Front-tip stretch above which the CLI asks for a check one resolution finer: the mesh-held NH
-states measured had λ_tip ≥ 3.2 at 2562 nodes, and 642-node tips moved by 8–35 % from λ ≈ 2 on
-(docs/validation.md, "The front-tip stretch")."""
 
 
 def _print_summary(summary: dict) -> None:

@@ -109,6 +109,19 @@ def profile_observables(mesh: SurfaceMesh, *, length_scale: float = 1.0,
     )
 
 
+TIP_CHECK_STRETCH = 2.0
+"""Front-tip stretch above which a steady state is checked for a check one resolution finer: the mesh-held NH
+states measured had λ_tip ≥ 3.2 at 2562 nodes, and 642-node tips moved by 8–35 % from λ ≈ 2 on
+(docs/validation.md, "The front-tip stretch")."""
+
+TIP_TOLERANCE = 0.1
+"""Largest relative change of the front-tip stretch under one refinement for a steady NH state to
+count as resolved. Below Ca_max the tip stretch converges (tube, a/ℓ 1.1, Ca 0.0642: 2.819 → 2.807
+from 65 to 129 meridian nodes); near and above it the mesh sets it (Ca 0.0671: 5.71 → 3.69; square,
+Ca 0.1: 4.0 → 6.3 → 12.1 from 642 to 10242 nodes), because the NH isotropic tension cannot exceed
+G_s (:func:`tip_stretch`)."""
+
+
 def tip_stretch(mesh: SurfaceMesh, reference: SurfaceMesh) -> float:
     """Stretch λ of the membrane at the capsule's front tip: √(A/A⁰) over the triangles around the
     most downstream node (largest z), ``reference`` the stress-free mesh (same connectivity).

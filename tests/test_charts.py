@@ -21,6 +21,7 @@ from typer.testing import CliRunner
 import capsulekit as ck
 from capsulekit.charts import (
     OBSERVABLES,
+    CaseResult,
     Chart,
     ChartFileError,
     ChartSpec,
@@ -241,3 +242,31 @@ def test_leave_one_out_errors_vanish_on_cubics_and_fall_at_the_cubic_rate():
         worst.append([np.nanmax(np.abs(errors[d][2:-2, 2:-2])) for d in ("ca", "a")])
     rates = np.log2(np.asarray(worst[0]) / np.asarray(worst[1]))
     assert np.all(rates > 3.5), rates  # fourth order for cubic interpolation (rate 4)
+
+
+def test_a_strongly_stretched_tip_is_checked_one_resolution_finer(monkeypatch, tmp_path):
+    """A steady state with tip stretch > 2 counts only if one resolution finer agrees within 10 %; an
+    unresolved case ends its row (the larger Ca are skipped, not run)."""
+    from capsulekit.charts import cases
+
+    tips = {13: 3.0, 25: 3.1}
+
+    def fake_run(spec, index, start_shape, start, threads):
+        nan = np.full((cases.PROFILE_POINTS, 2), np.nan)
+        return CaseResult(index, "steady", "steady", {**dict.fromkeys(OBSERVABLES, 1.0), "tip_stretch": tips[spec.nodes]},
+                          nan, nan, np.zeros((spec.nodes, 2)), wall_time_s=1.0)
+
+    monkeypatch.setattr(cases, "_run", fake_run)
+    spec = ChartSpec(**TINY)
+    resolved = cases.run_case(spec, (0, 0))
+    assert resolved.steady and "3 at 13 nodes, 3.1 at 25" in resolved.reason and resolved.wall_time_s == 2.0
+    tips[25] = 4.0
+    held = cases.run_case(spec, (0, 0))
+    assert held.outcome == "unresolved" and "held by the mesh" in held.reason
+    tips[13] = 1.5  # below the threshold: no check
+    assert cases.run_case(spec, (0, 0)).steady
+    tips[13] = 3.0
+    with ThreadPoolExecutor(1) as pool:
+        results = build_chart(spec, tmp_path / "tips.h5", executor=pool)
+    assert [results[0, j].outcome for j in range(3)] == ["unresolved", "skipped", "skipped"]
+    assert "unresolved at Ca = 0.03" in results[0, 1].reason

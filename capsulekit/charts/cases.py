@@ -12,7 +12,8 @@ from __future__ import annotations
 import math
 import time
 import traceback
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
+from typing import cast
 
 import numpy as np
 
@@ -22,7 +23,7 @@ from capsulekit.axisym.solver import AxisymmetricResult
 from capsulekit.charts.spec import ChartSpec
 from capsulekit.errors import CapsulekitError, RunInterrupted
 from capsulekit.geometry.mesh import SurfaceMesh
-from capsulekit.observables import mid_plane_profile, widest_cross_section
+from capsulekit.observables import TIP_CHECK_STRETCH, TIP_TOLERANCE, mid_plane_profile, widest_cross_section
 from capsulekit.simulation import SimulationResult
 
 OBSERVABLES = ("L", "Lp", "La", "a_app", "perimeter", "Lambda", "vo_over_V", "delta_p", "tip_stretch",
@@ -106,9 +107,35 @@ def _blank(index: tuple[int, int], outcome: str, reason: str, start, wall_time_s
 
 
 def run_case(spec: ChartSpec, index: tuple[int, int], start_shape: Array | None = None,
-             start: tuple[int, int] | None = None, threads: int = 1) -> CaseResult:
+             start: tuple[int, int] | None = None, threads: int = 1, check_tip: bool = True) -> CaseResult:
     """Run grid point ``index`` of ``spec`` (from ``start_shape``, the final shape of grid point
-    ``start``, or from rest) with ``threads`` BLAS and numba threads; never raises but for an interrupt."""
+    ``start``, or from rest) with ``threads`` BLAS and numba threads; never raises but for an interrupt.
+
+    With ``check_tip``, a steady state whose front tip is stretched more than
+    :data:`~capsulekit.observables.TIP_CHECK_STRETCH` is run again one resolution finer, continued
+    from it: unless that run is steady with a tip stretch within
+    :data:`~capsulekit.observables.TIP_TOLERANCE`, the case is ``unresolved`` (a strain-softening
+    tip the mesh holds up: no steady state this chart can claim; docs/validation.md, "The front-tip
+    stretch").
+    """
+    result = _run(spec, index, start_shape, start, threads)
+    tip = result.observables["tip_stretch"]
+    if not (check_tip and result.steady and tip > TIP_CHECK_STRETCH):
+        return result
+    finer = spec.refined()
+    check = _run(finer, index, spec.refined_shape(cast(Array, result.shape)), index, threads)
+    finer_tip = check.observables["tip_stretch"]
+    resolved = check.steady and abs(finer_tip / tip - 1.0) <= TIP_TOLERANCE
+    words = (f"tip stretch {tip:.3g} at {spec.nodes} nodes, {finer_tip:.3g} at {finer.nodes} "
+             f"({check.outcome}, {check.wall_time_s:.0f} s)")
+    return replace(result, outcome="steady" if resolved else "unresolved",
+                   reason=(f"{result.reason}; {words}: resolved" if resolved else
+                           f"steady on its mesh only: {words}, not within {TIP_TOLERANCE:.0%} (a tip held by the mesh)"),
+                   wall_time_s=result.wall_time_s + check.wall_time_s)
+
+
+def _run(spec: ChartSpec, index: tuple[int, int], start_shape: Array | None, start: tuple[int, int] | None,
+         threads: int) -> CaseResult:
     from threadpoolctl import threadpool_limits
 
     t0 = time.perf_counter()

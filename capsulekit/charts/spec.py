@@ -14,13 +14,17 @@ import itertools
 import json
 import math
 from dataclasses import dataclass, field, replace
+from typing import cast
 
 import numpy as np
 
+from capsulekit._typing import Array
+from capsulekit.axisym.meridian import Meridian, MeridianBasis, uniform_theta
 from capsulekit.axisym.solver import AxisymmetricSolver
 from capsulekit.dynamics import StopCriteria
 from capsulekit.errors import ParameterError
 from capsulekit.geometry.channels import CircularChannel, RectangularChannel, SquareChannel
+from capsulekit.geometry.mesh import SurfaceMesh
 from capsulekit.laws.base import MembraneLaw
 from capsulekit.laws.registry import available_laws, get_law
 from capsulekit.simulation import Simulation
@@ -135,6 +139,20 @@ class ChartSpec:
                          bending_modulus=self.bending_modulus)
         criteria = sim.criteria if sim.criteria is not None else StopCriteria()
         return replace(sim, criteria=replace(criteria, max_time=self.max_time))
+
+    def refined(self) -> ChartSpec:
+        """The same chart one resolution finer: 2n − 1 meridian nodes, or the next icosphere (4n − 6)."""
+        nodes = cast(int, self.nodes)
+        return replace(self, nodes=2 * nodes - 1 if self.solver == "axisymmetric" else 4 * nodes - 6)
+
+    def refined_shape(self, shape: Array) -> Array:
+        """A final shape of this chart carried to :meth:`refined`'s nodes: the meridian spline evaluated
+        at the finer nodes' parameters, or the surface subdivided."""
+        if self.solver == "axisymmetric":
+            basis = MeridianBasis(uniform_theta(cast(int, self.nodes)))
+            return Meridian(basis, np.asarray(shape)).evaluate(uniform_theta(cast(int, self.refined().nodes)))
+        reference = self.simulation(self.size_ratios[0], self.capillary_numbers[0]).reference_mesh()
+        return SurfaceMesh(np.asarray(shape), reference.triangles).refined().points
 
     def grid(self) -> np.ndarray:
         """All grid points as ``(n_a, n_ca, 2)`` (a/ℓ, Ca)."""

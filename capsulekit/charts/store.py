@@ -12,8 +12,9 @@ File layout (format ``capsulekit-charts``, version 1; readable with h5py alone):
                              delta_p, tip_stretch, area, volume_drift (summary.json's names, over ℓ,
                              V, μV/ℓ); NaN where not run or not available
         steady               (n_a, n_ca) int8: 1 steady, 0 ended otherwise, -1 not run
-        outcome              (n_a, n_ca) bytes: the run's outcome (capsulekit.outcomes), "error",
-                             "skipped" (not run: a smaller Ca of its row had no steady state) or ""
+        outcome              (n_a, n_ca) bytes: the run's outcome (capsulekit.outcomes), "unresolved"
+                             (steady on its mesh only: the tip check failed), "error", "skipped" (not
+                             run: a smaller Ca of its row had no steady state) or "" (not run)
         reason               (n_a, n_ca) str: the human reason
         profile              (n_a, n_ca, K, 2): mid-plane (z, y) profile, K points equally spaced in arc
                              length from the front tip, counter-clockwise, over ℓ

@@ -11,8 +11,8 @@ ends, so any ``concurrent.futures`` executor works: local processes by default
 Each finished case is written to the journal at once (atomically), and the chart file is rewritten
 (atomically) after it: a sweep killed at any moment and run again recomputes nothing finished. A
 case with no steady state is stored with its outcome and last shape; the larger Ca of its row are
-then recorded as ``skipped`` (no steady state at a smaller Ca of the row: NH above Ca_max) rather
-than run for minutes each; a case that raises is stored as ``error`` with its text and its row goes
+then recorded as ``skipped`` (:data:`STOPS_A_ROW`: NH above Ca_max) rather than run for minutes
+each; a case that raises is stored as ``error`` with its text and its row goes
 on from rest.
 """
 
@@ -45,8 +45,10 @@ from capsulekit.dynamics import StopCriteria
 
 log = logging.getLogger(__name__)
 
-STOPS_A_ROW = ("no-steady-state",)
-"""Outcomes after which the larger Ca of the same row are not run (recorded as ``skipped``)."""
+STOPS_A_ROW = ("no-steady-state", "wall-crossed", "unresolved")
+"""Outcomes after which the larger Ca of the same row are not run (recorded as ``skipped``): no steady
+state, a capsule that reached the wall (the film closes: in the tube, how NH fails above Ca_max), or a
+steady state held by the mesh (:func:`~capsulekit.charts.cases.run_case`)."""
 
 
 @dataclass(frozen=True)
@@ -77,12 +79,12 @@ def executor_for(workers: int = 2, scheduler: str | None = None) -> Iterator[Exe
 def _skipped(index: tuple[int, int], blocker: CaseResult, spec: ChartSpec) -> CaseResult:
     nan = np.full((PROFILE_POINTS, 2), np.nan)
     ca = spec.capillary_numbers[blocker.index[1]]
-    return CaseResult(index, "skipped", f"not run: no steady state at Ca = {ca:g} in this row ({blocker.reason})",
+    return CaseResult(index, "skipped", f"not run: {blocker.outcome} at Ca = {ca:g} in this row ({blocker.reason})",
                       {k: np.nan for k in blocker.observables}, nan, nan.copy(), None)
 
 
 def build_chart(spec: ChartSpec, path: str | Path, *, executor: Executor | None = None, workers: int = 2,
-                threads: int = 1, continuation: bool = True,
+                threads: int = 1, continuation: bool = True, check_tips: bool = True,
                 progress: Callable[[SweepProgress], None] | None = None) -> dict[tuple[int, int], CaseResult]:
     """Run every grid point of ``spec`` not yet finished and store the chart in the HDF5 file ``path``.
 
@@ -99,6 +101,8 @@ def build_chart(spec: ChartSpec, path: str | Path, *, executor: Executor | None 
         BLAS and numba threads per case.
     continuation
         Start each case from its row's previous steady shape (False: every case from rest).
+    check_tips
+        Check strongly stretched steady tips one resolution finer (:func:`~capsulekit.charts.cases.run_case`).
     progress
         Called after each case with a :class:`SweepProgress`.
 
@@ -117,24 +121,24 @@ def build_chart(spec: ChartSpec, path: str | Path, *, executor: Executor | None 
     results.update(read_journal(journal, spec))
     started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
     provenance = {"criteria": asdict(cast(StopCriteria, spec.simulation(spec.size_ratios[0], spec.capillary_numbers[0]).criteria)),
-                  "continuation": continuation, "sweep_started": started}
-    rows = [[j for j in range(spec.shape[1])] for _ in range(spec.shape[0])]
+                  "continuation": continuation, "check_tips": check_tips, "sweep_started": started}
     if executor is None:
         with executor_for(workers) as pool:
-            return _drive(spec, path, journal, results, rows, pool, threads, continuation, provenance, progress)
-    return _drive(spec, path, journal, results, rows, executor, threads, continuation, provenance, progress)
+            return _drive(spec, path, journal, results, pool, (threads, check_tips), continuation, provenance, progress)
+    return _drive(spec, path, journal, results, executor, (threads, check_tips), continuation, provenance, progress)
 
 
-def _drive(spec, path, journal, results, rows, executor, threads, continuation, provenance, progress):
-    cursor = [0] * len(rows)  # next Ca index of each row
+def _drive(spec, path, journal, results, executor, options, continuation, provenance, progress):
+    n_a, n_ca = spec.shape
+    cursor = [0] * n_a  # next Ca index of each row
     running: dict[Future, tuple[int, int]] = {}
     costs = [r.wall_time_s for r in results.values() if r.outcome not in ("skipped",)]
-    total = spec.shape[0] * spec.shape[1]
+    total = n_a * n_ca
 
     def advance(i: int) -> None:
         """Submit row i's next unfinished case (recording skipped ones), if any."""
-        while cursor[i] < len(rows[i]):
-            j = rows[i][cursor[i]]
+        while cursor[i] < n_ca:
+            j = cursor[i]
             cursor[i] += 1
             previous = results.get((i, j - 1)) if j > 0 else None
             if (i, j) in results:
@@ -146,12 +150,12 @@ def _drive(spec, path, journal, results, rows, executor, threads, continuation, 
                 continue
             start = previous if continuation and previous is not None and previous.steady else None
             future = executor.submit(run_case, spec, (i, j), None if start is None else start.shape,
-                                     None if start is None else start.index, threads)
+                                     None if start is None else start.index, *options)
             running[future] = (i, j)
             return
 
     try:
-        for i in range(len(rows)):
+        for i in range(n_a):
             advance(i)
         if len(results) > 0 and not running:
             write_chart(path, spec, results, provenance=provenance)
@@ -168,7 +172,7 @@ def _drive(spec, path, journal, results, rows, executor, threads, continuation, 
                 advance(i)
             write_chart(path, spec, results, provenance=provenance)
             if progress is not None:
-                failed = sum(r.outcome not in ("steady", "no-steady-state", "skipped") for r in results.values())
+                failed = sum(r.outcome in ("error", "diverged") for r in results.values())
                 progress(SweepProgress(done=len(results), failed=failed, remaining=total - len(results),
                                        seconds_per_case=float(np.mean(costs)) if costs else float("nan"),
                                        last=results[i, j]))

@@ -28,6 +28,7 @@ from pathlib import Path
 
 from capsulekit.geometry.channel_mesh import MESH_DEFAULTS
 from capsulekit.observables import (
+    TIP_TOLERANCE,
     corner_filling,
     mid_plane_profile,
     profile_distance,
@@ -129,14 +130,6 @@ VERDICTS = {"s": "steady", "e": "continuous elongation", "g": "still growing at 
             "u": "still changing at the time limit, not growing", "f": "run failed (wall crossed, fold)",
             "r": "steady on its mesh, but not on the finer one or with another tip stretch (held by the mesh)"}
 """The letters :func:`verdict` gives a run, as the Ca_max rows list them."""
-
-TIP_TOLERANCE = 0.1
-"""Largest relative change of the front-tip stretch under one refinement for a steady NH state to
-count as resolved. Below Ca_max the tip stretch converges (tube, a/ℓ 1.1, Ca 0.0642: 2.819 → 2.807
-from 65 to 129 meridian nodes); near and above it the mesh sets it (Ca 0.0671: 5.71 → 3.69; square,
-Ca 0.1: 4.0 → 6.3 → 12.1 from 642 to 10242 nodes), because the NH isotropic tension cannot exceed
-G_s (:func:`~capsulekit.observables.tip_stretch`)."""
-
 
 def tip_converged(o: Outcome, finer: Outcome) -> bool:
     """Whether the steady ``o`` is resolved: ``finer`` (the case one resolution finer) is steady too,
