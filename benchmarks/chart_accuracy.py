@@ -41,7 +41,8 @@ def spec_of(chart: Chart) -> ChartSpec:
     return ChartSpec(law=a["law"], law_parameters=law_parameters, geometry=a["geometry"],
                      size_ratios=tuple(chart.size_ratios), capillary_numbers=tuple(chart.capillary_numbers),
                      solver=a["solver"], nodes=int(a["nodes"]), width_over_depth=float(a["width_over_depth"]),
-                     bending_modulus=float(a["bending_modulus"]), max_time=float(a["max_time"]))
+                     bending_modulus=float(a["bending_modulus"]), max_time=float(a["max_time"]),
+                     area_tolerance=float(a["area_tolerance"]))
 
 
 def spread_sample(chart: Chart, count: int) -> list[tuple[int, int]]:

@@ -353,6 +353,7 @@ def chart_build(
     solver: str = typer.Option(None, help="3d or axisymmetric (default: axisymmetric in a circular channel)."),
     bending_modulus: float = typer.Option(0.0, help="Helfrich k_b/(G_s ℓ²)."),
     max_time: float = typer.Option(40.0, help="Time limit of each case (ℓ/V)."),
+    area_tolerance: float = typer.Option(1e-4, help="Steady-state area tolerance of each case (the paper's: 5e-4)."),
     workers: int = typer.Option(2, help="Local worker processes (ignored with --scheduler)."),
     threads_per_worker: int = typer.Option(1, help="BLAS and numba threads per case."),
     scheduler: str = typer.Option(None, help="Run on the dask.distributed cluster at this address (tcp://HOST:PORT)."),
@@ -366,7 +367,8 @@ def chart_build(
         spec = ChartSpec(law=law, law_parameters=_law_parameter_names(law, _parse_law_params(law_param)),
                          geometry=geometry, size_ratios=_grid(size_ratios, "--size-ratios"),
                          capillary_numbers=_grid(ca, "--ca"), solver=solver, nodes=nodes,
-                         width_over_depth=width_over_depth, bending_modulus=bending_modulus, max_time=max_time)
+                         width_over_depth=width_over_depth, bending_modulus=bending_modulus, max_time=max_time,
+                         area_tolerance=area_tolerance)
     except ValueError as err:
         console.print(f"[red]error:[/red] {err}")
         raise typer.Exit(USAGE_EXIT_CODE) from None

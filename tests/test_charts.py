@@ -270,3 +270,24 @@ def test_a_strongly_stretched_tip_is_checked_one_resolution_finer(monkeypatch, t
         results = build_chart(spec, tmp_path / "tips.h5", executor=pool)
     assert [results[0, j].outcome for j in range(3)] == ["unresolved", "skipped", "skipped"]
     assert "unresolved at Ca = 0.03" in results[0, 1].reason
+
+
+def test_the_shipped_tube_charts_answer_queries_with_no_file_and_agree_with_the_physics():
+    """NH and SK (C = 1) agree at small strain (the same small-deformation limit, physics.md §2); the
+    NH domain ends below the tube's resolved Ca_max brackets (docs/validation.md: 0.9 [0.120, 0.1233],
+    1.1 [0.0667, 0.0671], 1.2 [0.050, 0.0516]); v_o/V of the tube lies between the rigid sphere's and
+    the Poiseuille maximum of 2."""
+    from capsulekit.charts import find_chart, shipped_charts
+
+    charts = shipped_charts()
+    nh = find_chart(charts, law="nh", geometry="circular")
+    sk = find_chart(charts, law="sk", geometry="circular")
+    for a in (0.9, 1.0, 1.1):
+        assert nh.interpolate("L", a, 0.01) == pytest.approx(sk.interpolate("L", a, 0.01), rel=0.01)
+    for a, bracket_low in ((0.9, 0.120), (1.1, 0.0667), (1.2, 0.050)):
+        assert nh.ca_bounds(a)[1] <= bracket_low
+    assert all(1.0 < v < 2.0 for v in nh.observables["vo_over_V"][nh.steady])
+    result = CliRunner().invoke(app, ["chart", "query", "--law", "sk", "--geometry", "circular", "--size-ratio",
+                                      "1.03", "--ca", "0.061"])
+    assert result.exit_code == 0, result.output
+    assert json.loads(result.output)["L"] == pytest.approx(sk.interpolate("L", 1.03, 0.061))

@@ -31,6 +31,13 @@ from capsulekit.simulation import Simulation
 
 GEOMETRIES = ("square", "rectangular", "circular")
 SOLVERS = ("3d", "axisymmetric")
+CHART_AREA_TOLERANCE = 1e-4
+"""Steady-state area tolerance of a chart's runs (over the initial area, per unit time; the paper's
+criterion, and ``capsulekit simulate``'s, is 5e-4). Measured on the tube chart at 33 meridian nodes,
+NH a/ℓ 1.1, Ca 0.02: with 5e-4 the run from rest stops at tV/ℓ 3.5 still contracting, L 0.67 % and
+v_o 0.36 % away from the run continued from Ca 0.01; with 1e-4 the two agree to 9e-5 and 7e-5 (2e-5:
+5e-6), for 20–40 % more evaluations. A chart must not depend on where its cases started from."""
+
 DEFAULT_NODES = {"3d": 2562, "axisymmetric": 33}
 """The default resolution of each solver (:data:`capsulekit.simulation.DEFAULT_NODES`, the meridian's
 :data:`capsulekit.axisym.solver.DEFAULT_NODES`)."""
@@ -60,6 +67,8 @@ class ChartSpec:
         Helfrich k_b/(G_s ℓ²), 0 for the paper's bending-free membrane.
     max_time
         Time limit [ℓ/V] of each case's run (its outcome ``max-time`` past it).
+    area_tolerance
+        Steady-state area tolerance of each run (:data:`CHART_AREA_TOLERANCE`).
     """
 
     law: str
@@ -72,6 +81,7 @@ class ChartSpec:
     width_over_depth: float = 1.0
     bending_modulus: float = 0.0
     max_time: float = 40.0
+    area_tolerance: float = CHART_AREA_TOLERANCE
 
     def __post_init__(self) -> None:
         if self.law not in available_laws():
@@ -94,8 +104,9 @@ class ChartSpec:
             object.__setattr__(self, name, values)
         if self.geometry != "rectangular" and self.width_over_depth != 1.0:
             raise ParameterError("width_over_depth is for the rectangular geometry")
-        if not (self.width_over_depth > 0 and self.bending_modulus >= 0 and self.max_time > 0):
-            raise ParameterError("width_over_depth and max_time must be positive, bending_modulus ≥ 0")
+        if not (self.width_over_depth > 0 and self.bending_modulus >= 0 and self.max_time > 0
+                and self.area_tolerance > 0):
+            raise ParameterError("width_over_depth, max_time and area_tolerance must be positive, bending_modulus ≥ 0")
         object.__setattr__(self, "law_parameters", {k: float(v) for k, v in sorted(self.law_parameters.items())})
         self.membrane_law()  # the law's own checks of its parameters
         for a in self.size_ratios:  # the run's own checks, before any case runs
@@ -110,7 +121,8 @@ class ChartSpec:
         law = self.membrane_law()
         return {"law": self.law, "law_parameters": law.parameters(), "geometry": self.geometry,
                 "width_over_depth": self.width_over_depth, "solver": self.solver, "nodes": self.nodes,
-                "bending_modulus": self.bending_modulus, "max_time": self.max_time}
+                "bending_modulus": self.bending_modulus, "max_time": self.max_time,
+                "area_tolerance": self.area_tolerance}
 
     @property
     def key(self) -> str:
@@ -138,7 +150,7 @@ class ChartSpec:
                          solver=AxisymmetricSolver() if self.solver == "axisymmetric" else None,
                          bending_modulus=self.bending_modulus)
         criteria = sim.criteria if sim.criteria is not None else StopCriteria()
-        return replace(sim, criteria=replace(criteria, max_time=self.max_time))
+        return replace(sim, criteria=replace(criteria, max_time=self.max_time, area_tolerance=self.area_tolerance))
 
     def refined(self) -> ChartSpec:
         """The same chart one resolution finer: 2n − 1 meridian nodes, or the next icosphere (4n − 6)."""
