@@ -13,6 +13,7 @@ For every chart in FILE:
 How long: the tube charts at 33 nodes, 6 samples: about 3 minutes (the 65-node runs dominate).
 
     python benchmarks/chart_accuracy.py capsulekit/charts/data/shipped.h5 --json accuracy.json --store
+    python benchmarks/chart_accuracy.py FILE --chart KEY --json one.json   # one chart (run two at once)
 """
 
 from __future__ import annotations
@@ -91,9 +92,12 @@ def main() -> None:
     parser.add_argument("--samples", type=int, default=6)
     parser.add_argument("--json", type=Path, default=None)
     parser.add_argument("--store", action="store_true", help="store the resolution error in the file")
+    parser.add_argument("--chart", default=None, help="only this chart (its key; default: every chart)")
     args = parser.parse_args()
     report = {}
     for chart in read_charts(args.file):
+        if args.chart is not None and chart.key != args.chart:
+            continue
         entry = {"describe": chart.describe(), "leave_one_out": error_table(chart), **compare(chart, args.samples)}
         report[chart.key] = entry
         print(f"## {chart.key}: {entry['describe']}")

@@ -165,3 +165,30 @@ def test_simulation_writes_a_series(tmp_path):
     last = pv.read(series.files[-1])
     assert np.allclose(last.points, result.mesh.points)
     assert json.loads((tmp_path / "run.json").read_text())["nodes"] == 162
+
+
+def test_an_interrupt_while_writing_a_step_leaves_no_step_file_the_collection_does_not_list(tmp_path, monkeypatch,
+                                                                                           inflated, shrunk):
+    """A KeyboardInterrupt after the step file is saved but before the .pvd is rewritten (a Ctrl-C
+    during a run: the clean ending then writes the last state) must not leave an unlisted step."""
+    from capsulekit.output import vtk as vtk_module
+
+    snaps = [inflated, shrunk]
+    series = VTKSeries(tmp_path)
+    series.start({}, None)
+    series.write(snaps[0])
+    real = vtk_module.atomic_write
+
+    def interrupted(path, write):
+        if str(path).endswith(".pvd"):
+            raise KeyboardInterrupt
+        return real(path, write)
+
+    monkeypatch.setattr(vtk_module, "atomic_write", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        series.write(snaps[1])
+    monkeypatch.setattr(vtk_module, "atomic_write", real)
+    assert sorted(p.name for p in tmp_path.glob("capsule_*.vtp")) == ["capsule_00000.vtp"]
+    series.write(snaps[1])  # the next write reuses the index
+    reader = pv.get_reader(str(series.pvd_path))
+    assert len(reader.time_values) == 2 == len(list(tmp_path.glob("capsule_*.vtp")))

@@ -77,3 +77,33 @@ def test_recorder_saves_at_the_interval_plus_start_and_final_states():
     assert sink.snapshots[-1].observables["D12"] == pytest.approx(result.summary()["D12"], rel=1e-12)
     with pytest.raises(ck.ParameterError, match="save interval"):
         SnapshotRecorder(take=lambda t, shape: None, sinks=[], interval=0.0)
+
+
+def test_an_interrupt_between_sinks_is_made_good_at_finish_without_a_duplicate():
+    """A KeyboardInterrupt while one sink writes a snapshot: finish at the same time gives that
+    snapshot to the sinks that missed it, and no second copy to those that had it."""
+    from capsulekit.output.snapshot import SnapshotRecorder
+
+    class Sink:
+        def __init__(self, fail_once=False):
+            self.times, self.fail_once = [], fail_once
+
+        def start(self, description, boundary):
+            pass
+
+        def write(self, snapshot):
+            if self.fail_once and snapshot.time == 0.5:
+                self.fail_once = False
+                raise KeyboardInterrupt
+            self.times.append(snapshot.time)
+
+        def close(self, outcome=None):
+            self.outcome = outcome
+
+    first, second = Sink(), Sink(fail_once=True)
+    recorder = SnapshotRecorder(lambda t, shape: type("Snap", (), {"time": t})(), [first, second], 0.5)
+    recorder.start({}, None, None)
+    with pytest.raises(KeyboardInterrupt):
+        recorder.progress(0.5, None)
+    recorder.finish(0.5, None, "interrupted")
+    assert first.times == second.times == [0.0, 0.5] and second.outcome == "interrupted"

@@ -164,6 +164,8 @@ class SnapshotRecorder:
     saved: int = 0
     _next: float = 0.0
     _last_time: float = -np.inf
+    _last: Snapshot | None = None
+    _fed: int = 0
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.interval) and self.interval > 0):
@@ -171,11 +173,17 @@ class SnapshotRecorder:
 
     def _save(self, t: float, shape: Any) -> None:
         snap = self.take(t, shape)
-        for sink in self.sinks:
-            sink.write(snap)
+        self._last, self._fed = snap, 0
+        self._last_time, self._next = t, t + self.interval
         self.saved += 1
-        self._last_time = t
-        self._next = t + self.interval
+        self._feed()
+
+    def _feed(self) -> None:
+        """Write the last snapshot to the sinks that do not have it yet (all of them, but after an
+        interrupt in the middle of a save)."""
+        while self._last is not None and self._fed < len(self.sinks):
+            self.sinks[self._fed].write(self._last)
+            self._fed += 1
 
     def start(self, description: dict, boundary: SurfaceMesh | None, shape: Any) -> None:
         """Open every sink and save the start shape (t = 0)."""
@@ -189,9 +197,12 @@ class SnapshotRecorder:
             self._save(t, shape)
 
     def finish(self, t: float, shape: Any, outcome: str | None = None) -> None:
-        """Save the final state (unless just saved) and close every sink with the run's ``outcome``."""
+        """Save the final state (unless just saved: then only to the sinks an interrupt kept from it) and
+        close every sink with the run's ``outcome``."""
         if t > self._last_time:
             self._save(t, shape)
+        else:
+            self._feed()
         self.close(outcome)
 
     def close(self, outcome: str | None = None) -> None:

@@ -206,8 +206,9 @@ class VTKSeries:
     def write(self, snapshot: Snapshot) -> None:
         """Write the next step file and rewrite the ``.pvd`` to include it.
 
-        If writing the step file fails, nothing is left under its name, the collection is left as
-        it was and the error propagates; the next call reuses the index.
+        If writing the step file or the collection fails or is interrupted, nothing is left under
+        the step file's name, the collection is left as it was and the error propagates; the next
+        call reuses the index.
         """
         if not self._started or self._closed:
             raise RuntimeError("VTKSeries.write needs start() first and no close() since")
@@ -218,11 +219,20 @@ class VTKSeries:
         fields.update(time=time, TimeValue=time)
         poly = polydata(snapshot.mesh, cell_data=snapshot.cell_data(), point_data=snapshot.point_data(),
                         field_data=fields)
-        path = save_polydata(poly, self.step_path(len(self.files)))
-        self.files.append(path)
-        self.times.append(time)
-        text = pvd_text([(t, p.name) for t, p in zip(self.times, self.files, strict=True)])
-        atomic_write(self.pvd_path, _write_text(text))
+        path = self.step_path(len(self.files))
+        files, times = [*self.files, path], [*self.times, time]
+        try:  # an interrupt anywhere in here leaves no step file that the collection does not list
+            save_polydata(poly, path)
+            atomic_write(self.pvd_path, _write_text(pvd_text([(t, p.name) for t, p in zip(times, files, strict=True)])))
+        except BaseException:
+            path.unlink(missing_ok=True)
+            if self.files:  # the collection as it was (the rename may have happened before the interrupt)
+                atomic_write(self.pvd_path, _write_text(pvd_text(list(zip(self.times, [f.name for f in self.files],
+                                                                              strict=True)))))
+            else:
+                self.pvd_path.unlink(missing_ok=True)
+            raise
+        self.files, self.times = files, times
         log.debug("wrote %s (t = %g)", path.name, time)
 
     def close(self, outcome: str | None = None) -> None:
