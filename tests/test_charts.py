@@ -108,16 +108,16 @@ def test_a_chart_file_holds_every_case_continued_along_its_rows_and_readable_wit
 
 
 def test_a_continued_case_lands_on_the_steady_state_of_a_run_from_rest():
-    """At the default 33 meridian nodes (at 13 nodes v_o differs by 0.14 %: too coarse to hold one
-    steady state to the issue's 0.1 %; measured 2026-12-17)."""
-    spec = ChartSpec(**dict(TINY, nodes=None, size_ratios=(0.9,), capillary_numbers=(0.06, 0.09)))
+    """At 13 meridian nodes with the charts' area tolerance (measured 2026-12-17: L 4e-5, v_o 3.8e-4,
+    L_p 0.0002ℓ apart; with the paper's 5e-4 v_o differed by 0.14 %)."""
+    spec = ChartSpec(**dict(TINY, size_ratios=(0.9,), capillary_numbers=(0.06, 0.09)))
     before = run_case(spec, (0, 0))
     continued, rest = run_case(spec, (0, 1), before.shape, (0, 0)), run_case(spec, (0, 1))
     assert continued.steady and rest.steady and continued.start == (0, 0) and rest.start is None
     for name, tol in CONTINUATION_TOLERANCE.items():
         assert continued.observables[name] == pytest.approx(rest.observables[name], rel=tol)
     assert abs(continued.observables["Lp"] - rest.observables["Lp"]) < 0.003
-    assert continued.evaluations < rest.evaluations / 2  # measured: 247 against 859
+    assert continued.evaluations < rest.evaluations / 2  # measured: 233 against 737
 
 
 def test_a_sweep_killed_midway_resumes_to_the_same_chart(tiny_chart, tmp_path):

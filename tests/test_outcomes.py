@@ -72,7 +72,8 @@ def check_ended_cleanly(out: Path, stdout: str, outcome: str) -> dict:
 
 @pytest.mark.parametrize("outcome", sorted(CASES))
 def test_each_outcome_ends_with_its_exit_code_message_summary_and_readable_outputs(outcome, tmp_path, env):
-    proc = simulate([*CASES[outcome], "--save-interval", "0.05"], tmp_path / "run", env)
+    interval = "0.05" if outcome == "max-time" else "0.5"  # a few snapshots each: the outputs, not their count
+    proc = simulate([*CASES[outcome], "--save-interval", interval], tmp_path / "run", env)
     stdout, stderr = proc.communicate(timeout=300)
     assert proc.returncode == OUTCOMES[outcome].exit_code, stdout[-3000:] + stderr[-3000:]
     assert "Traceback" not in stdout + stderr
