@@ -463,3 +463,45 @@ def chart_plot(
         raise typer.Exit(USAGE_EXIT_CODE) from None
     for path in save_chart_figures(charts, out):
         console.print(f"wrote {path}")
+
+
+@app.command()
+def infer(
+    measurements: Path = typer.Argument(..., help="Measurements CSV (one row per capsule; docs/inverse.md)."),
+    law: list[str] = typer.Option(..., help="Membrane law to fit, repeatable (e.g. --law nh --law sk)."),
+    chart: list[Path] = typer.Option([], help="Chart file to read before the shipped charts, repeatable."),
+    geometry: str = typer.Option(None, help="square, rectangular or circular, for a table without a channel column."),
+    contours: Path = typer.Option(None, help="Folder of recorded contours <capsule>.csv (z_um,y_um)."),
+    method: list[str] = typer.Option(["paper", "likelihood"], help="paper and/or likelihood (repeatable)."),
+    resolution_error: bool = typer.Option(True, help="Carry the charts' resolution error in the likelihood."),
+    overlays: bool = typer.Option(True, help="Write a profile overlay per capsule."),
+    out: Path = typer.Option(Path("inverse-output"), help="Output folder (created)."),
+) -> None:
+    """Infer a/ℓ, Ca and G_s of each capsule under each law, and which law the batch follows."""
+    from capsulekit.charts import ChartFileError
+    from capsulekit.errors import CapsulekitError
+    from capsulekit.inverse import infer as run_inverse
+    from capsulekit.inverse import load_charts, read_measurements, write_report
+
+    try:
+        table = read_measurements(measurements, geometry=geometry, contours=contours)
+        result = run_inverse(table, law, charts=load_charts(chart), methods=tuple(method),
+                             resolution=resolution_error)
+        write_report(result, out, overlays=overlays)
+    except (CapsulekitError, ChartFileError, ValueError) as err:
+        console.print(f"[red]error:[/red] {err}", highlight=False)
+        raise typer.Exit(USAGE_EXIT_CODE) from None
+    from capsulekit.inverse.report import HEADER, _fmt
+
+    view = Table(*HEADER, title=f"{len(table)} capsules from {measurements}")
+    for fit in result.fits:
+        view.add_row(*_fmt(fit))
+    console.print(view)
+    for row in table.rejected:
+        console.print(f"[yellow]left out:[/yellow] {row}", highlight=False)
+    for note in result.notes:
+        console.print(f"note: {note}", highlight=False)
+    console.print("[bold]Verdict[/bold]")
+    for line in result.verdict().splitlines():
+        console.print(f"  {line}", highlight=False)
+    console.print(f"wrote {out}/capsules.csv, population.json, fig10.png, report.html")

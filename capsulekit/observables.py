@@ -180,7 +180,7 @@ def taylor_deformation(mesh: SurfaceMesh) -> dict[str, float]:
             "L1": float(semi[1]), "L2": float(semi[0])}
 
 
-def _point_polygon_distance(points: Array, polygon: Array) -> Array:
+def point_polygon_distance(points: Array, polygon: Array) -> Array:
     """Distance from each point (k, 2) to the closed polygon (p, 2) (its nearest segment)."""
     a, b = polygon, np.roll(polygon, -1, axis=0)
     ab = b - a
@@ -203,8 +203,8 @@ def profile_distance(first: Array, second: Array, *, samples: int = 400) -> floa
         s = np.linspace(0.0, arc[-1], samples, endpoint=False)
         return np.stack([np.interp(s, arc, closed[:, k]) for k in range(2)], axis=1)
 
-    d = np.concatenate([_point_polygon_distance(resample(first), second),
-                        _point_polygon_distance(resample(second), first)])
+    d = np.concatenate([point_polygon_distance(resample(first), second),
+                        point_polygon_distance(resample(second), first)])
     return float(np.sqrt(np.mean(d**2)))
 
 

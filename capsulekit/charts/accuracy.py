@@ -16,7 +16,7 @@ from dataclasses import replace
 import numpy as np
 
 from capsulekit._typing import Array
-from capsulekit.charts.chart import Chart, OutsideChartError, row_spline
+from capsulekit.charts.chart import Chart, row_spline
 
 
 def _without(chart: Chart, steady: np.ndarray) -> Chart:
@@ -25,8 +25,9 @@ def _without(chart: Chart, steady: np.ndarray) -> Chart:
     return replace(Chart.from_group(data, chart.key, chart.source), attrs=chart.attrs)
 
 
-def leave_one_out(chart: Chart, name: str) -> dict[str, Array]:
-    """Errors (predicted − stored) of observable ``name`` at the chart's interior steady cases.
+def leave_one_out(chart: Chart, name: str | tuple[str, ...]) -> dict[str, Array]:
+    """Errors (predicted − stored) of observable ``name`` (or of several at once, stacked on a last
+    axis) at the chart's interior steady cases.
 
     Returns
     -------
@@ -34,7 +35,7 @@ def leave_one_out(chart: Chart, name: str) -> dict[str, Array]:
     of the chart; NaN where the case is not interior (a row's ends, the first and last rows, cases
     next to an unsteady one).
     """
-    values = chart.observables[name]
+    values = chart.values(name)
     along_ca = np.full(values.shape, math.nan)
     along_a = np.full(values.shape, math.nan)
     for i in range(len(chart.size_ratios)):
@@ -45,17 +46,13 @@ def leave_one_out(chart: Chart, name: str) -> dict[str, Array]:
         for j in cols[1:-1]:  # leave case j out of row i: the row's spline through the others
             keep = cols[cols != j]
             x, y = chart.capillary_numbers[keep], values[i, keep]
-            along_ca[i, j] = float(row_spline(x, y)(chart.capillary_numbers[j])) - values[i, j]
+            along_ca[i, j] = row_spline(x, y)(chart.capillary_numbers[j]) - values[i, j]
     for i in range(1, len(chart.size_ratios) - 1):  # leave row i out: the other rows at its Ca
         steady = chart.steady.copy()
         steady[i] = False
         reduced = _without(chart, steady)
-        for j in np.flatnonzero(chart.steady[i]):
-            try:
-                along_a[i, j] = reduced.interpolate(name, float(chart.size_ratios[i]),
-                                                    float(chart.capillary_numbers[j])) - values[i, j]
-            except OutsideChartError:
-                continue
+        cols = np.flatnonzero(chart.steady[i])  # NaN where outside the reduced chart's domain
+        along_a[i, cols] = reduced.tabulate(name, [chart.size_ratios[i]], chart.capillary_numbers[cols])[0] - values[i, cols]
     return {"ca": along_ca, "a": along_a}
 
 

@@ -33,6 +33,9 @@ DOMAIN_TOLERANCE = 1e-9
 LAGRANGE_ROWS = 4
 """Rows the interpolation across a/ℓ goes through (a cubic)."""
 
+PROFILE = "profile"
+"""The field name of the steady mid-plane profiles (:meth:`Chart.values`)."""
+
 
 class OutsideChartError(CapsulekitError, ValueError):
     """A point outside the domain where the chart has steady states."""
@@ -72,6 +75,7 @@ class Chart:
     outcome: np.ndarray
     data: dict = field(repr=False)
     source: Path | None = None
+    _splines: dict = field(default_factory=dict, init=False, repr=False, compare=False)
 
     @classmethod
     def from_group(cls, data: dict, key: str, source: Path | None = None) -> Chart:
@@ -147,20 +151,30 @@ class Chart:
             raise OutsideChartError(f"Ca {capillary_number:g} is below this chart's smallest Ca ≈ {low:.3g} at a/ℓ "
                                     f"{size_ratio:g} ({self.law} {self.geometry})")
 
-    @cached_property
-    def _row_splines(self) -> dict[str, list[CubicSpline | None]]:
-        splines: dict[str, list[CubicSpline | None]] = {}
-        for name, values in self.observables.items():
+    def values(self, name: str | tuple[str, ...]) -> Array:
+        """The stored values of field ``name`` on the grid: an observable ``(n_a, n_ca)``; several
+        observables stacked, ``(n_a, n_ca, len(name))``; or ``profile`` ``(n_a, n_ca, K, 2)`` — each
+        steady mid-plane profile (z, y) over ℓ, from its front tip, shifted along z so that its area
+        centroid is at z = 0 (the microscope's frame)."""
+        if isinstance(name, tuple):
+            return np.stack([self.values(n) for n in name], axis=-1)
+        if name in self.observables:
+            return self.observables[name]
+        if name == PROFILE:
+            profiles = np.array(self.data["profile"], dtype=float)
+            return profiles - np.stack([area_centroid_z(profiles), np.zeros(profiles.shape[:2])], axis=-1)[:, :, None, :]
+        raise KeyError(f"unknown observable {name!r}; the chart has {sorted(self.observables)} and {PROFILE!r}")
+
+    def _row_splines(self, name: str | tuple[str, ...]) -> list[CubicSpline | None]:
+        if name not in self._splines:
+            values = self.values(name)
             rows: list[CubicSpline | None] = []
             for i, (low, high) in enumerate(self.row_ranges):
-                if math.isnan(low):
-                    rows.append(None)
-                    continue
                 cols = (self.capillary_numbers >= low) & (self.capillary_numbers <= high)
                 x, y = self.capillary_numbers[cols], values[i, cols]
-                rows.append(None if np.isnan(y).any() else row_spline(x, y))
-            splines[name] = rows
-        return splines
+                rows.append(None if math.isnan(low) or np.isnan(y).any() else row_spline(x, y))
+            self._splines[name] = rows
+        return self._splines[name]
 
     def interpolate(self, name: str, size_ratio: float, capillary_number: float) -> float:
         """Observable ``name`` (one of :data:`~capsulekit.charts.cases.OBSERVABLES`) at (a/ℓ, Ca).
@@ -170,32 +184,72 @@ class Chart:
         OutsideChartError
             Outside the domain (module docstring).
         """
-        if name not in self.observables:
-            raise KeyError(f"unknown observable {name!r}; the chart has {sorted(self.observables)}")
         self.check_inside(size_ratio, capillary_number)
-        rows = self._row_splines[name]
-        a = self.size_ratios
-        have = [i for i, spline in enumerate(rows) if spline is not None]
-        exact = [i for i in have if abs(a[i] - size_ratio) <= 1e-12 * max(1.0, abs(size_ratio))]
-        if exact:
-            return float(rows[exact[0]](capillary_number))  # type: ignore[misc]
-        below = [i for i in have if a[i] < size_ratio]
-        above = [i for i in have if a[i] > size_ratio]
-        if not below or not above:
+        value = self.tabulate(name, [size_ratio], [capillary_number])[0, 0]
+        if np.isnan(value).any():
             raise OutsideChartError(f"{name} is not known on both sides of a/ℓ {size_ratio:g} in chart {self.key}")
+        return float(value)
 
-        def covers(i: int) -> bool:
+    def profile(self, size_ratio: float, capillary_number: float) -> Array:
+        """The steady mid-plane profile ``(K, 2)`` (z, y) over ℓ at (a/ℓ, Ca), area centroid at z = 0,
+        from its front tip counter-clockwise: the stored profiles interpolated point by point (they are
+        sampled equally in arc length, so point k of every profile is at the same fraction of the
+        perimeter).
+
+        Raises
+        ------
+        OutsideChartError
+            Outside the domain (module docstring).
+        """
+        self.check_inside(size_ratio, capillary_number)
+        return self.tabulate(PROFILE, [size_ratio], [capillary_number])[0, 0]
+
+    def tabulate(self, name: str | tuple[str, ...], size_ratios: Array | list[float], capillary_numbers: Array | list[float]) -> Array:
+        """Field ``name`` (an observable, several, or ``profile``: :meth:`values`) on the grid ``size_ratios`` ×
+        ``capillary_numbers``, shape ``(n, m, *tail)``, NaN outside the
+        domain: the same interpolant as :meth:`interpolate` (module docstring), evaluated at once."""
+        a_new = np.atleast_1d(np.asarray(size_ratios, dtype=float))
+        ca = np.atleast_1d(np.asarray(capillary_numbers, dtype=float))
+        splines = self._row_splines(name)
+        tail = self.values(name).shape[2:]
+        a = self.size_ratios
+        have = [i for i, spline in enumerate(splines) if spline is not None]
+        along = np.full((len(a), len(ca), *tail), np.nan)
+        covers = np.zeros((len(a), len(ca)), dtype=bool)
+        for i in have:
             low, high = self.row_ranges[i]
-            return bool(low * (1 - 1e-9) <= capillary_number <= high * (1 + 1e-9))
-
-        # the bracketing rows always (a short row's spline reaches past its last case by less than
-        # the domain's linear bound allows), then the nearest other rows covering Ca, up to four: cubic
-        pick = [below[-1], above[0]]
-        others = sorted((i for i in have if i not in pick and covers(i)), key=lambda i: abs(a[i] - size_ratio))
-        pick += others[: LAGRANGE_ROWS - 2]
-        x = a[pick]
-        y = np.array([rows[i](capillary_number) for i in pick])  # type: ignore[misc]
-        return float(_lagrange(x, y, size_ratio))
+            along[i] = splines[i](ca)  # type: ignore[misc]
+            covers[i] = (ca >= low * (1 - 1e-9)) & (ca <= high * (1 + 1e-9))
+        out = np.full((len(a_new), len(ca), *tail), np.nan)
+        for k, at in enumerate(a_new):
+            try:
+                low, high = self.ca_bounds(float(at))
+            except OutsideChartError:
+                continue
+            inside = np.flatnonzero((ca >= low - DOMAIN_TOLERANCE * high) & (ca <= high * (1 + DOMAIN_TOLERANCE)))
+            exact = [i for i in have if abs(a[i] - at) <= 1e-12 * max(1.0, abs(at))]
+            if exact:
+                out[k, inside] = along[exact[0], inside]
+                continue
+            below = [i for i in have if a[i] < at]
+            above = [i for i in have if a[i] > at]
+            if not below or not above or not inside.size:
+                continue
+            # the bracketing rows always (a short row's spline reaches past its last case by less than
+            # the domain's linear bound allows), then the nearest other rows covering Ca, up to four: cubic
+            pick = [below[-1], above[0]]
+            others = np.array(sorted((i for i in have if i not in pick), key=lambda i: abs(a[i] - at)), dtype=int)
+            chosen = np.zeros((len(others), len(inside)), dtype=bool)
+            if len(others):
+                cover = covers[others][:, inside]
+                chosen = cover & (np.cumsum(cover, axis=0) <= LAGRANGE_ROWS - 2)
+            patterns, which = np.unique(chosen, axis=1, return_inverse=True)
+            for p in range(patterns.shape[1]):
+                cols = inside[which.ravel() == p]
+                rows = pick + [int(i) for i in others[patterns[:, p]]]
+                weights = lagrange_weights(a[rows], float(at))
+                out[k, cols] = np.tensordot(weights, along[rows][:, cols], axes=(0, 0))
+        return out
 
     def query(self, size_ratio: float, capillary_number: float) -> dict[str, float]:
         """Every observable at (a/ℓ, Ca), with the keys of ``summary.json``."""
@@ -210,12 +264,19 @@ def row_spline(capillary_numbers: Array, values: Array) -> CubicSpline:
     return CubicSpline(capillary_numbers, values, bc_type="not-a-knot" if len(capillary_numbers) > 3 else "natural")
 
 
-def _lagrange(x: Array, y: Array, at: float) -> float:
-    total = 0.0
-    for k in range(len(x)):
-        weight = np.prod([(at - x[m]) / (x[k] - x[m]) for m in range(len(x)) if m != k])
-        total += weight * y[k]
-    return float(total)
+def lagrange_weights(nodes: Array, at: float) -> Array:
+    """Weights w_k of the Lagrange polynomial through ``nodes`` evaluated at ``at``: p(at) = Σ w_k y_k."""
+    x = np.asarray(nodes, dtype=float)
+    return np.array([np.prod([(at - x[m]) / (x[k] - x[m]) for m in range(len(x)) if m != k]) for k in range(len(x))])
+
+
+def area_centroid_z(profiles: Array) -> Array:
+    """Axial coordinate of the area centroid of closed polygons (z, y), ``(..., K, 2)`` → ``(...)``."""
+    z, y = profiles[..., 0], profiles[..., 1]
+    z1, y1 = np.roll(z, -1, axis=-1), np.roll(y, -1, axis=-1)
+    cross = z * y1 - z1 * y
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.sum((z + z1) * cross, axis=-1) / (3.0 * np.sum(cross, axis=-1))
 
 
 def read_charts(path: str | Path) -> list[Chart]:

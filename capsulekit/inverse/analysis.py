@@ -1,0 +1,182 @@
+"""The inverse analysis of a batch: which chart each law uses, every fit, the populations, the verdict."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from capsulekit.charts import Chart, read_charts, shipped_charts, shipped_path
+from capsulekit.charts.store import ChartFileError
+from capsulekit.errors import CapsulekitError
+from capsulekit.inverse.fit import CapsuleFit
+from capsulekit.inverse.likelihood import CONTOUR_ERROR_UM, likelihood_fit
+from capsulekit.inverse.measurements import Capsule, Measurements
+from capsulekit.inverse.paper import paper_fit
+from capsulekit.inverse.population import LawComparison, PopulationFit, compare_laws, population_fit
+from capsulekit.inverse.table import ChartTable
+from capsulekit.laws.registry import available_laws
+
+METHODS = ("paper", "likelihood")
+
+ASPECT_TOLERANCE = 0.02
+"""A rectangular chart serves capsules whose W/h is within this relative difference of its own."""
+
+_TABLES: dict[tuple, ChartTable] = {}
+
+
+class MissingChartError(CapsulekitError, LookupError):
+    """No chart for a law in a channel: the message gives the ``capsulekit chart build`` command."""
+
+
+def build_command(law: str, geometry: str, width_over_depth: float = 1.0) -> str:
+    """The ``capsulekit chart build`` command of a chart over the paper's ranges for ``law``."""
+    ca = "0.005,0.01:0.15:0.01" if law == "nh" else "0.01:0.5:0.02"
+    aspect = f" --width-over-depth {width_over_depth:.4g}" if geometry == "rectangular" else ""
+    return (f"capsulekit chart build --law {law} --geometry {geometry}{aspect} --size-ratios 0.85:1.2:0.05 "
+            f"--ca {ca} --out charts.h5")
+
+
+def choose_chart(charts: list[Chart], law: str, geometry: str, width_over_depth: float = 1.0) -> Chart:
+    """The chart of ``law`` in ``geometry`` (for a rectangular channel, of this W/h): the first listed
+    (the user's files come before the shipped ones).
+
+    Raises
+    ------
+    MissingChartError
+        None, with the command that builds one.
+    """
+    if law not in available_laws():
+        raise MissingChartError(f"unknown law {law!r}; registered laws: {', '.join(available_laws())}")
+    for chart in charts:
+        if chart.law == law and chart.geometry == geometry and (
+                geometry != "rectangular" or
+                abs(float(chart.attrs.get("width_over_depth", 1.0)) / width_over_depth - 1) <= ASPECT_TOLERANCE):
+            return chart
+    have = "; ".join(c.describe() for c in charts) or "none"
+    raise MissingChartError(f"no {law} chart for the {geometry} channel"
+                            f"{f' with W/h {width_over_depth:.4g}' if geometry == 'rectangular' else ''} "
+                            f"(charts read: {have}). Build one with\n  {build_command(law, geometry, width_over_depth)}\n"
+                            "and pass it with --chart charts.h5")
+
+
+def load_charts(files: Sequence[str | Path] | None = None, *, shipped: bool = True) -> list[Chart]:
+    """The charts of ``files`` then, with ``shipped``, the charts shipped with capsulekit."""
+    charts: list[Chart] = []
+    for path in files or []:
+        charts.extend(read_charts(path))
+    if shipped and shipped_path().exists():
+        charts.extend(shipped_charts())
+    return charts
+
+
+def table_for(chart: Chart, *, resolution: bool = True) -> ChartTable:
+    """The chart's :class:`ChartTable`, tabulated once per process."""
+    key = (str(chart.source), chart.key, resolution)
+    if key not in _TABLES:
+        _TABLES[key] = ChartTable.from_chart(chart, resolution=resolution)
+    return _TABLES[key]
+
+
+@dataclass
+class InverseResult:
+    """Everything the inverse says of a batch."""
+
+    measurements: Measurements
+    laws: list[str]
+    fits: list[CapsuleFit]
+    populations: list[PopulationFit]
+    comparison: LawComparison | None
+    charts: dict[str, str]
+    notes: list[str] = field(default_factory=list)
+    used: dict[str, Chart] = field(default_factory=dict, repr=False)
+
+    def fits_of(self, law: str, method: str) -> list[CapsuleFit]:
+        return [f for f in self.fits if f.law == law and f.method == method]
+
+    def population(self, law: str, method: str) -> PopulationFit:
+        return next(p for p in self.populations if p.law == law and p.method == method)
+
+    def verdict(self) -> str:
+        """The batch's verdict in words: each law's Λ drift (likelihood), then the comparison."""
+        lines = [p.verdict for p in self.populations if p.method == "likelihood" or len(self.populations) == len(self.laws)]
+        if self.comparison is not None:
+            lines.append(self.comparison.words)
+        return "\n".join(lines)
+
+
+def infer(measurements: Measurements, laws: list[str], *, charts: list[Chart] | None = None,
+          methods: tuple[str, ...] = METHODS, resolution: bool = True, contour_error_um: float | None = None) -> InverseResult:
+    """Fit every capsule of ``measurements`` under every law by every method, and the populations.
+
+    Parameters
+    ----------
+    measurements
+        From :func:`~capsulekit.inverse.read_measurements`.
+    laws
+        Registered law names; each needs a chart in every channel of the batch.
+    charts
+        Where to look (default: :func:`load_charts`, the shipped charts).
+    methods
+        ``paper`` and/or ``likelihood``.
+    resolution
+        Carry the charts' resolution error in the likelihood (off for capsules simulated at the charts'
+        resolution).
+    contour_error_um
+        Edge error of the recorded contours [µm] (default :data:`~capsulekit.inverse.likelihood.CONTOUR_ERROR_UM`).
+
+    Raises
+    ------
+    MissingChartError
+        A law has no chart for a channel of the batch.
+    """
+    if not laws:
+        raise MissingChartError("no law given: name one or more (e.g. --law nh --law sk)")
+    unknown = [m for m in methods if m not in METHODS]
+    if unknown:
+        raise ValueError(f"unknown method {unknown[0]!r}; use {' or '.join(METHODS)}")
+    charts = load_charts() if charts is None else charts
+    if not charts:
+        raise ChartFileError("no chart to read")
+    channels = sorted({(c.channel, _aspect(c)) for c in measurements.capsules})
+    chosen = {(law, ch): choose_chart(charts, law, ch[0], ch[1]) for law in laws for ch in channels}
+    notes = sorted({n for c in measurements.capsules for n in c.notes if n.startswith("ℓ")})
+    fits: list[CapsuleFit] = []
+    tables: dict[str, dict] = {law: {} for law in laws}
+    for law in laws:
+        for capsule in measurements.capsules:
+            chart = chosen[(law, (capsule.channel, _aspect(capsule)))]
+            table = table_for(chart, resolution=resolution)
+            tables[law][capsule.capsule] = table
+            if "paper" in methods:
+                fits.append(paper_fit(table, capsule))
+            if "likelihood" in methods:
+                fits.append(likelihood_fit(table, capsule, contour_error_um=contour_error_um or CONTOUR_ERROR_UM))
+    by_name = {c.capsule: c for c in measurements.capsules}
+    populations = []
+    for law in laws:
+        for method in methods:
+            batch = [f for f in fits if f.law == law and f.method == method]
+            populations.append(population_fit(law, method, batch, by_name, _one_table(tables[law])))
+    comparison = None
+    shared = {law: _one_table(tables[law]) for law in laws}
+    if "likelihood" in methods and len(laws) > 1:
+        single = {law: t for law, t in shared.items() if t is not None}
+        if len(single) == len(laws):
+            comparison = compare_laws(single, {law: [f for f in fits if f.law == law] for law in laws}, by_name)
+    described = {f"{law} ({ch[0]})": chosen[(law, ch)].describe() for law in laws for ch in channels}
+    used = {chart.key: chart for chart in chosen.values()}
+    return InverseResult(measurements, list(laws), fits, populations, comparison, described, notes, used)
+
+
+def _aspect(capsule: Capsule) -> float:
+    if capsule.channel != "rectangular":
+        return 1.0
+    return capsule.width_um / capsule.depth_um if math.isfinite(capsule.width_um) else 1.0
+
+
+def _one_table(tables: dict) -> ChartTable | None:
+    """The one table a law's capsules used (a batch in one channel), else None (no shared-G_s fit)."""
+    distinct = {id(t): t for t in tables.values()}
+    return next(iter(distinct.values())) if len(distinct) == 1 else None

@@ -1,0 +1,199 @@
+"""The likelihood fit of one capsule: (a/ℓ, Ca) from all its observables at once, and G_s with its interval.
+
+Beyond the paper (§III F uses L and L_p with fixed tolerances): every measured observable y_k — L/ℓ,
+L_p/ℓ, a_app/ℓ, and where measured P/ℓ and v_o/V (when the flow rate gives V) — enters
+
+    χ²(a/ℓ, Ca) = Σ_k (y_k − f_k(a/ℓ, Ca))² / (σ_k² + s_k²),
+
+σ_k the measurement's standard deviation, s_k the chart's own (:mod:`capsulekit.inverse.table`),
+evaluated on the chart's fine grid. The best fit is its minimum; the 68 % interval of each quantity —
+a/ℓ, Ca, and G_s(a/ℓ, Ca) = μ V / Ca — is its range over the region χ² ≤ χ²_min + 1 (the profile
+likelihood of a one-dimensional quantity), G_s's widened in quadrature by the relative errors of μ and
+of V (v_o / (v_o/V)_chart, or the flow rate's V).
+
+With a recorded contour the profile-derived scalars give way to the whole contour (they are measured on
+it: counting both would count the edge twice): around the scalar fit (χ² ≤ χ²_min + :data:`SEARCH_DELTA`)
+the chart's interpolated steady profile is compared with the contour, both centred at their area
+centroid,
+
+    χ²_contour = N_eff · mean_i d_i² / σ_c²,
+
+d_i the normal distance of contour point i to the chart profile, σ_c the contour's edge error combined
+with the chart's, N_eff (:data:`CONTOUR_SAMPLES`) the number of independent samples along the contour
+(edge errors are correlated over a few microns), plus the v_o/V term when the flow rate is known.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.stats import chi2 as chi2_distribution
+
+from capsulekit._typing import Array
+from capsulekit.charts.cases import resample_closed
+from capsulekit.charts.chart import area_centroid_z
+from capsulekit.inverse.fit import CapsuleFit
+from capsulekit.inverse.measurements import Capsule
+from capsulekit.inverse.table import ChartTable
+
+INTERVAL_DELTA = 1.0
+"""Δχ² of the 68.3 % interval of a one-dimensional quantity."""
+
+SEARCH_DELTA = 25.0
+"""Δχ² of the scalar fit's region in which the contour fit searches (5 standard deviations)."""
+
+CONTOUR_SAMPLES = 32
+"""N_eff: independent samples along a recorded contour."""
+
+CONTOUR_POINTS = 64
+"""Points the recorded contour is resampled to (equally spaced in arc length)."""
+
+CONTOUR_GRID = 25
+"""Sub-grid points per direction of the contour fit."""
+
+CONTOUR_ERROR_UM = 0.5
+"""Default edge error of a recorded contour, one standard deviation [µm]."""
+
+OUTSIDE_P_VALUE = 1e-3
+"""A best fit on the domain's edge with a goodness-of-fit p-value below this is "outside chart"."""
+
+PROFILE_SCALARS = ("L", "Lp", "a_app", "perimeter")
+"""The observables measured on the contour (replaced by it in a contour fit)."""
+
+
+BAND_SIGMAS = 8.0
+"""Rows of the grid whose a_app/ℓ stays further than this many standard deviations from the measured
+one are not evaluated (their χ² is at least this squared): +inf in :func:`chi2_surface`."""
+
+
+def chi2_surface(table: ChartTable, capsule: Capsule, names: tuple[str, ...] | None = None) -> Array:
+    """χ²(a/ℓ, Ca) on the table's grid, ``(n, m)``: NaN outside the domain, +inf on the rows whose
+    a_app/ℓ is everywhere more than :data:`BAND_SIGMAS` away (module docstring)."""
+    names = tuple(n for n in (names or tuple(capsule.observed)) if n in capsule.observed)
+    reach = BAND_SIGMAS * math.hypot(capsule.error["a_app"], table.model_error["a_app"])
+    low, high = table.apparent_bounds[:, 0], table.apparent_bounds[:, 1]
+    rows = np.flatnonzero((high >= capsule.observed["a_app"] - reach) & (low <= capsule.observed["a_app"] + reach))
+    total = np.full(table.values["L"].shape, np.inf)
+    total[~table.inside] = np.nan
+    if rows.size:
+        band = np.zeros((rows.size, total.shape[1]))
+        for n in names:
+            var = capsule.error[n] ** 2 + table.model_error[n] ** 2
+            band += (capsule.observed[n] - table.values[n][rows]) ** 2 / var
+        total[rows] = band
+    return total
+
+
+def likelihood_fit(table: ChartTable, capsule: Capsule, *, contour_error_um: float = CONTOUR_ERROR_UM,
+                   contour_samples: int = CONTOUR_SAMPLES) -> CapsuleFit:
+    """The likelihood fit (module docstring) of one capsule on one chart."""
+    fit = CapsuleFit(capsule.capsule, table.chart.law, "likelihood", "fitted", table.chart.key)
+    surface = chi2_surface(table, capsule)
+    if not np.isfinite(surface).any():
+        fit.status, fit.message = "outside chart", "the chart has no steady state"
+        return fit
+    names = tuple(capsule.observed)
+    best = np.unravel_index(np.nanargmin(surface), surface.shape)
+    a_grid, ca_grid = np.meshgrid(table.size_ratios, table.capillary_numbers, indexing="ij")
+    if capsule.contour is not None:
+        region = surface <= np.nanmin(surface) + SEARCH_DELTA
+        a_grid, ca_grid, surface = _contour_surface(table, capsule, capsule.contour, region, contour_error_um,
+                                                    contour_samples)
+        names = tuple(n for n in names if n not in PROFILE_SCALARS)
+        fit.uses_contour = True
+        best = np.unravel_index(np.nanargmin(surface), surface.shape)
+    chi2_min = float(surface[best])
+    a, ca = float(a_grid[best]), float(ca_grid[best])
+    Gs = shear_modulus(table, capsule, a_grid, ca_grid)
+    region = surface <= chi2_min + INTERVAL_DELTA
+    relative = math.hypot(capsule.relative_error["mu"],
+                          capsule.relative_error["V"] if capsule.has_flow_rate else capsule.relative_error["vo"])
+    g = float(Gs[best])
+    spread_low, spread_high = math.log(g / np.nanmin(Gs[region])), math.log(np.nanmax(Gs[region]) / g)
+    fit.size_ratio, fit.ca = a, ca
+    fit.size_ratio_low, fit.size_ratio_high = float(a_grid[region].min()), float(a_grid[region].max())
+    fit.ca_low, fit.ca_high = float(ca_grid[region].min()), float(ca_grid[region].max())
+    fit.Gs_N_m = g
+    fit.Gs_low_N_m = g * math.exp(-math.hypot(spread_low, relative))
+    fit.Gs_high_N_m = g * math.exp(math.hypot(spread_high, relative))
+    perimeter = capsule.observed.get("perimeter")
+    fit.Lambda = (perimeter / (2 * math.pi * a) if perimeter is not None
+                  else float(table.at("Lambda", np.array(a), np.array(ca))))
+    fit.vo_over_V = float(table.at("vo_over_V", np.array(a), np.array(ca)))
+    fit.residuals = {n: float((capsule.observed[n] - table.at(n, np.array(a), np.array(ca))) /
+                              math.hypot(capsule.error[n], table.model_error[n])) for n in tuple(capsule.observed)}
+    measured = (contour_samples if fit.uses_contour else 0) + len(names)
+    fit.chi2, fit.dof = chi2_min, max(measured - 2, 0)
+    p = float(chi2_distribution.sf(chi2_min, fit.dof)) if fit.dof > 0 else math.nan
+    if _on_edge(surface, best) and p < OUTSIDE_P_VALUE:
+        fit.status = "outside chart"
+        fit.message = (f"the best fit lies on the edge of the chart's steady domain with χ² {chi2_min:.3g} for "
+                       f"{fit.dof} degrees of freedom: nearest chart point a/ℓ {a:.4g}, Ca {ca:.3g}")
+    else:
+        fit.message = f"χ²/dof {fit.chi2_per_dof:.3g} (p = {p:.2g})" if fit.dof > 0 else "exactly determined"
+    return fit
+
+
+def shear_modulus(table: ChartTable, capsule: Capsule, a: Array, ca: Array) -> Array:
+    """G_s = μ V / Ca [N/m] on the points (a, ca): V from the flow rate, else v_o over the chart's v_o/V."""
+    if capsule.has_flow_rate:
+        return capsule.mu_Pa_s * capsule.mean_velocity_m_s / ca
+    return capsule.mu_Pa_s * capsule.vo_m_s / table.at("vo_over_V", a, ca) / ca
+
+
+def _on_edge(surface: Array, index: tuple) -> bool:
+    """Whether grid point ``index`` has a neighbour outside the domain or the grid."""
+    for axis in range(surface.ndim):
+        for step in (-1, 1):
+            k = list(index)
+            k[axis] += step
+            if not 0 <= k[axis] < surface.shape[axis] or not np.isfinite(surface[tuple(k)]):
+                return True
+    return False
+
+
+def _contour_surface(table: ChartTable, capsule: Capsule, contour: Array, region: np.ndarray,
+                     contour_error_um: float, samples: int) -> tuple[Array, Array, Array]:
+    """The contour χ² (module docstring) around ``region``: (a, Ca, χ²), each ``(p, q)``.
+
+    Two passes of a :data:`CONTOUR_GRID`² sub-grid: over the bounding box of ``region``, then over the
+    box of the first pass's points within :data:`SEARCH_DELTA` of its minimum, one first-pass cell wider
+    on each side (so the 68 % region lies inside it at a fraction of the first pass's spacing).
+    """
+    recorded = resample_closed(contour, CONTOUR_POINTS)
+    recorded[:, 0] -= area_centroid_z(recorded)
+    sigma2 = (contour_error_um / capsule.ell_um) ** 2 + (table.model_error["L"] / 2) ** 2
+    rows, cols = np.nonzero(region)
+    a_box = (table.size_ratios[rows.min()], table.size_ratios[rows.max()])
+    ca_box = (table.capillary_numbers[cols.min()], table.capillary_numbers[cols.max()])
+    for _ in range(2):
+        a_sub = np.linspace(*a_box, CONTOUR_GRID)
+        ca_sub = np.geomspace(*ca_box, CONTOUR_GRID)
+        profiles = table.chart.tabulate("profile", a_sub, ca_sub).reshape(-1, *table.chart.values("profile").shape[2:])
+        flat = np.full(len(profiles), np.nan)
+        ok = np.flatnonzero(np.isfinite(profiles).all(axis=(1, 2)))
+        for chunk in np.array_split(ok, max(1, len(ok) // 32)):
+            d = polygon_distances(recorded, profiles[chunk])
+            flat[chunk] = samples * np.mean(d**2, axis=1) / sigma2
+        surface = flat.reshape(CONTOUR_GRID, CONTOUR_GRID)
+        a_grid, ca_grid = np.meshgrid(a_sub, ca_sub, indexing="ij")
+        if "vo_over_V" in capsule.observed:
+            var = capsule.error["vo_over_V"] ** 2 + table.model_error["vo_over_V"] ** 2
+            surface += (capsule.observed["vo_over_V"] - table.at("vo_over_V", a_grid, ca_grid)) ** 2 / var
+        if not np.isfinite(surface).any():
+            break
+        near = np.argwhere(surface <= np.nanmin(surface) + SEARCH_DELTA)
+        (i0, j0), (i1, j1) = near.min(axis=0), near.max(axis=0)
+        i0, j0, i1, j1 = max(i0 - 1, 0), max(j0 - 1, 0), min(i1 + 1, CONTOUR_GRID - 1), min(j1 + 1, CONTOUR_GRID - 1)
+        a_box, ca_box = (a_sub[i0], a_sub[i1]), (ca_sub[j0], ca_sub[j1])
+    return a_grid, ca_grid, surface
+
+
+def polygon_distances(points: Array, polygons: Array) -> Array:
+    """Distance of each point ``(k, 2)`` to each closed polygon ``(p, n, 2)`` (its nearest segment): ``(p, k)``."""
+    a = polygons
+    ab = np.roll(polygons, -1, axis=1) - a
+    ap = points[None, :, None, :] - a[:, None, :, :]
+    s = np.clip(np.einsum("pkni,pni->pkn", ap, ab) / np.einsum("pni,pni->pn", ab, ab)[:, None, :], 0.0, 1.0)
+    return np.linalg.norm(ap - s[..., None] * ab[:, None, :, :], axis=-1).min(axis=-1)

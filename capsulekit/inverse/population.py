@@ -1,0 +1,244 @@
+"""A batch of capsules under one law: one shared G_s, its drifts, and which law the batch prefers.
+
+The paper's criterion (§IV B): a law that describes the membrane gives the same G_s for every capsule,
+whatever its deformation Λ; a G_s that drifts with Λ rejects the law. Here, per law:
+
+- **shared G_s** (likelihood): every capsule's profile likelihood of G_s,
+  χ²_i(G) = min over (a/ℓ, Ca) of [χ²_i(a/ℓ, Ca) + (ln G − ln G_s,i(a/ℓ, Ca))² / σ_i²]
+  (σ_i the relative error of μ and V), summed over the batch; its minimum is the batch's G_s, its
+  Δχ² = 1 range the 68 % interval, and χ²_shared − Σ χ²_i,min (the cost of sharing one G_s,
+  χ² with n − 1 degrees of freedom if the law holds) its consistency p-value. For the paper's
+  method the shared G_s is the inverse-variance weighted mean of the capsules' G_s;
+- **drifts**: the weighted least-squares slope of ln G_s,i against Λ (and Ca, a/ℓ, the flow rate when
+  known), with its 95 % interval (inflated by the scatter when the residuals exceed their errors), in
+  words: "G_s falls by 31 % over Λ 1.02–1.24 (slope −1.5 ± 0.4 per unit Λ)";
+- **law comparison**: the shared-G_s χ² of each law over the capsules every law fitted: both models
+  have one G_s and one a/ℓ per capsule, so the difference of their χ² is the difference of their AIC and
+  −2 ln of their likelihood ratio; :data:`PREFERENCE` turns it into words.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+from scipy.stats import chi2 as chi2_distribution
+
+from capsulekit._typing import Array
+from capsulekit.inverse.fit import CapsuleFit
+from capsulekit.inverse.likelihood import chi2_surface, shear_modulus
+from capsulekit.inverse.measurements import Capsule
+from capsulekit.inverse.table import ChartTable
+
+PROFILE_DELTA = 16.0
+"""Δχ² of the region of each capsule's (a/ℓ, Ca) plane its G_s profile is taken over (4 σ)."""
+
+PROFILE_POINTS = 1500
+"""At most this many points of that region (evenly strided)."""
+
+LOG_G_POINTS = 400
+"""Points of the batch's ln G_s grid."""
+
+DRIFT_SIGMAS = 2.0
+"""A slope further than this many standard errors from zero is a drift."""
+
+PREFERENCE = ((2.0, "cannot tell the laws apart"), (10.0, "prefers"), (math.inf, "strongly prefers"))
+"""(upper Δχ², words): how strongly a batch prefers one law (Δχ² = ΔAIC = −2 ln likelihood ratio)."""
+
+
+@dataclass
+class Trend:
+    """The slope of ln G_s against one quantity over the batch."""
+
+    against: str
+    slope: float
+    low: float
+    high: float
+    span: tuple[float, float]
+    drifts: bool
+    words: str
+
+
+@dataclass
+class PopulationFit:
+    """One law, one method, over a batch."""
+
+    law: str
+    method: str
+    capsules: int
+    Gs_N_m: float = math.nan
+    Gs_low_N_m: float = math.nan
+    Gs_high_N_m: float = math.nan
+    scatter: float = math.nan
+    chi2_shared: float = math.nan
+    chi2_individual: float = math.nan
+    p_shared: float = math.nan
+    trends: list[Trend] = field(default_factory=list)
+    verdict: str = ""
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def trend(fits: list[CapsuleFit], x: Array, against: str) -> Trend:
+    """Weighted least-squares slope of ln G_s on ``x`` over ``fits`` (module docstring)."""
+    y = np.log([f.Gs_N_m for f in fits])
+    sigma = np.array([max(math.log(f.Gs_high_N_m / f.Gs_low_N_m) / 2, 1e-6) if f.Gs_low_N_m > 0 else
+                      (f.Gs_high_N_m - f.Gs_N_m) / f.Gs_N_m for f in fits])
+    sigma = np.maximum(sigma, 1e-6)
+    w = 1.0 / sigma**2
+    X = np.column_stack([np.ones_like(x), x])
+    cov = np.linalg.inv(X.T @ (w[:, None] * X))
+    beta = cov @ X.T @ (w * y)
+    dof = len(y) - 2
+    reduced = float(np.sum(w * (y - X @ beta) ** 2) / dof) if dof > 0 else 1.0
+    se = math.sqrt(cov[1, 1] * max(1.0, reduced))
+    slope = float(beta[1])
+    span = (float(np.min(x)), float(np.max(x)))
+    drifts = abs(slope) > DRIFT_SIGMAS * se
+    change = math.expm1(slope * (span[1] - span[0]))
+    how = (f"{'rises' if change > 0 else 'falls'} by {abs(change):.0%}" if drifts else
+           f"does not drift ({change:+.0%}, within the errors)")
+    words = (f"G_s {how} over {against} {span[0]:.3g}–{span[1]:.3g} "
+             f"(slope of ln G_s {slope:+.3g} ± {1.96 * se:.2g} per unit {against}, 95 %)")
+    return Trend(against, slope, slope - 1.96 * se, slope + 1.96 * se, span, drifts, words)
+
+
+SLOPES = np.linspace(-10.0, 10.0, 401)
+"""Slopes of ln G_s per unit of the quantity scanned by :func:`profile_trend` (0.05 apart)."""
+
+TREND_DELTA = 3.84
+"""Δχ² of a 95 % interval of one parameter."""
+
+
+def profile_trend(profiles: Array, log_g: Array, x: Array, against: str) -> Trend:
+    """The slope b of ln G_s = ln G_0 + b (x − x̄) from the capsules' G_s profile likelihoods
+    ``profiles`` ``(n, len(log_g))`` (:func:`shared_profile`), G_0 profiled out: its best value and 95 %
+    interval (Δχ² ≤ 3.84); a drift when b = 0 lies outside it (the likelihood-ratio test at 5 %).
+    Unlike a least-squares line through the best fits it uses each capsule's whole, often lopsided,
+    likelihood (a capsule at small Ca has a long tail towards large G_s)."""
+    dx = x - x.mean()
+    best = np.empty(len(SLOPES))
+    for k, b in enumerate(SLOPES):
+        shifted = log_g[:, None] + b * dx[None, :]
+        total = sum(np.interp(shifted[:, i], log_g, profiles[i], left=np.inf, right=np.inf) for i in range(len(x)))
+        best[k] = np.min(total)
+    k = int(np.argmin(best))
+    inside = SLOPES[best <= best[k] + TREND_DELTA]
+    zero = float(np.interp(0.0, SLOPES, best))
+    slope = float(SLOPES[k])
+    span = (float(np.min(x)), float(np.max(x)))
+    drifts = zero - best[k] > TREND_DELTA
+    change = math.expm1(slope * (span[1] - span[0]))
+    how = (f"{'rises' if change > 0 else 'falls'} by {abs(change):.0%}" if drifts else
+           f"does not drift ({change:+.0%}, within the errors)")
+    words = (f"G_s {how} over {against} {span[0]:.3g}–{span[1]:.3g} (slope of ln G_s {slope:+.3g}, 95 % "
+             f"[{inside.min():+.3g}, {inside.max():+.3g}] per unit {against}; no drift: Δχ² {zero - best[k]:.1f})")
+    return Trend(against, slope, float(inside.min()), float(inside.max()), span, bool(drifts), words)
+
+
+def shared_profile(table: ChartTable, capsule: Capsule, log_g: Array) -> Array:
+    """χ²_i(G) of one capsule on the grid ``log_g`` of ln G_s (module docstring)."""
+    surface = chi2_surface(table, capsule)
+    finite = np.isfinite(surface)
+    region = finite & (surface <= np.nanmin(surface) + PROFILE_DELTA)
+    idx = np.flatnonzero(region)
+    idx = idx[:: max(1, len(idx) // PROFILE_POINTS)]
+    i, j = np.unravel_index(idx, surface.shape)
+    a, ca = table.size_ratios[i], table.capillary_numbers[j]
+    g = np.log(shear_modulus(table, capsule, a, ca))
+    rel = math.hypot(capsule.relative_error["mu"],
+                     capsule.relative_error["V"] if capsule.has_flow_rate else capsule.relative_error["vo"])
+    return np.min(surface[i, j][None, :] + (log_g[:, None] - g[None, :]) ** 2 / rel**2, axis=1)
+
+
+def batch_profiles(table: ChartTable, fits: list[CapsuleFit], capsules: dict[str, Capsule]) -> tuple[Array, Array]:
+    """Every capsule's G_s profile likelihood (:func:`shared_profile`) on one ln G_s grid, ``(n, B)``: a
+    first grid from a third of the smallest interval's low end to three times the largest's high end,
+    then :data:`LOG_G_POINTS` points over where the batch's sum is within :data:`PROFILE_DELTA` of its
+    minimum (so the shared G_s is resolved far below its interval)."""
+    log_g = np.linspace(np.log(np.min([f.Gs_low_N_m for f in fits]) / 3),
+                        np.log(np.max([f.Gs_high_N_m for f in fits]) * 3), LOG_G_POINTS)
+    profiles = np.array([shared_profile(table, capsules[f.capsule], log_g) for f in fits])
+    total = profiles.sum(axis=0)
+    near = np.flatnonzero(total <= total.min() + PROFILE_DELTA)
+    low, high = log_g[max(near[0] - 1, 0)], log_g[min(near[-1] + 1, len(log_g) - 1)]
+    log_g = np.linspace(low, high, LOG_G_POINTS)
+    return log_g, np.array([shared_profile(table, capsules[f.capsule], log_g) for f in fits])
+
+
+def population_fit(law: str, method: str, fits: list[CapsuleFit], capsules: dict[str, Capsule],
+                   table: ChartTable | None = None) -> PopulationFit:
+    """The batch under one law and method (module docstring); ``table`` is needed for the likelihood."""
+    good = [f for f in fits if f.fitted and f.Gs_N_m > 0]
+    out = PopulationFit(law, method, len(good))
+    if len(good) < 2:
+        out.verdict = f"{law}: fewer than two capsules fitted; no population statement"
+        return out
+    G = np.array([f.Gs_N_m for f in good])
+    out.scatter = float(np.std(np.log(G), ddof=1))
+    quantities = {"Λ": np.array([f.Lambda for f in good]), "Ca": np.array([f.ca for f in good]),
+                  "a/ℓ": np.array([f.size_ratio for f in good])}
+    rates = np.array([capsules[f.capsule].mean_velocity_m_s for f in good])
+    if np.isfinite(rates).all():
+        quantities["V [mm/s]"] = rates * 1e3
+    if method == "likelihood" and table is not None:
+        log_g, profiles = batch_profiles(table, good, capsules)
+        total = profiles.sum(axis=0)
+        k = int(np.argmin(total))
+        inside = log_g[total <= total[k] + 1.0]
+        out.Gs_N_m, out.Gs_low_N_m, out.Gs_high_N_m = (float(np.exp(log_g[k])), float(np.exp(inside.min())),
+                                                        float(np.exp(inside.max())))
+        out.chi2_shared = float(total[k])
+        out.chi2_individual = float(sum(f.chi2 for f in good if not f.uses_contour) +
+                                    sum(float(np.nanmin(chi2_surface(table, capsules[f.capsule]))) for f in good if f.uses_contour))
+        out.p_shared = float(chi2_distribution.sf(max(out.chi2_shared - out.chi2_individual, 0.0), len(good) - 1))
+        out.trends = [profile_trend(profiles, log_g, x, name) for name, x in quantities.items()]
+    else:
+        sigma = np.array([(f.Gs_high_N_m - f.Gs_low_N_m) / 2 for f in good])
+        w = 1.0 / np.maximum(sigma, 1e-12 * G) ** 2
+        mean = float(np.sum(w * G) / np.sum(w))
+        se = math.sqrt(1.0 / np.sum(w)) * max(1.0, math.sqrt(np.sum(w * (G - mean) ** 2) / (len(G) - 1)))
+        out.Gs_N_m, out.Gs_low_N_m, out.Gs_high_N_m = mean, mean - se, mean + se
+        out.trends = [trend(good, x, name) for name, x in quantities.items()]
+    lam = out.trends[0]
+    out.verdict = (f"{law} ({method}): {lam.words}: "
+                   + ("the law does not describe these capsules" if lam.drifts else "consistent with this law")
+                   + f"; G_s = {out.Gs_N_m:.3g} N/m ({out.Gs_low_N_m:.3g}–{out.Gs_high_N_m:.3g}) over {len(good)} capsules"
+                   + (f", one G_s for all: p = {out.p_shared:.2g}" if math.isfinite(out.p_shared) else ""))
+    return out
+
+
+@dataclass
+class LawComparison:
+    """Which law a batch prefers (likelihood, shared G_s)."""
+
+    chi2: dict[str, float]
+    capsules: int
+    preferred: str
+    delta_chi2: float
+    words: str
+
+
+def compare_laws(tables: dict[str, ChartTable], fits: dict[str, list[CapsuleFit]],
+                 capsules: dict[str, Capsule]) -> LawComparison | None:
+    """The shared-G_s χ² of each law over the capsules every law fitted (module docstring); None with
+    fewer than two laws or two such capsules."""
+    laws = list(tables)
+    if len(laws) < 2:
+        return None
+    common = set.intersection(*({f.capsule for f in fits[law] if f.fitted and f.method == "likelihood"} for law in laws))
+    if len(common) < 2:
+        return None
+    chi2 = {}
+    for law in laws:
+        good = [f for f in fits[law] if f.capsule in common and f.method == "likelihood"]
+        chi2[law] = float(np.min(batch_profiles(tables[law], good, capsules)[1].sum(axis=0)))
+    ranked = sorted(laws, key=lambda law: chi2[law])
+    delta = chi2[ranked[1]] - chi2[ranked[0]]
+    words = next(w for upper, w in PREFERENCE if delta < upper)
+    text = (f"the batch {words} {ranked[0]} over {ranked[1]}" if delta >= PREFERENCE[0][0] else
+            f"the batch cannot tell {ranked[0]} and {ranked[1]} apart")
+    text += f" (Δχ² = ΔAIC = {delta:.1f}, likelihood ratio {math.exp(min(delta / 2, 700)):.3g}, {len(common)} capsules)"
+    return LawComparison(chi2, len(common), ranked[0], delta, text)

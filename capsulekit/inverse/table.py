@@ -1,0 +1,156 @@
+"""A chart tabulated on a fine (a/ℓ, Ca) grid, with its own error per observable: what the inverse reads.
+
+The chart's interpolant (:class:`~capsulekit.charts.Chart`) is evaluated once on a fine grid — a/ℓ
+evenly, Ca evenly in log Ca (the fits' resolution is a fraction of a percent of Ca everywhere) — so
+that the paper's algorithm and the likelihood fits of a whole batch are array operations on it.
+
+The chart's own error, a standard deviation per observable that the likelihood adds to the
+measurement's, has two parts:
+
+- *interpolation*: the RMS leave-one-out error of the chart (:mod:`capsulekit.charts.accuracy`)
+  divided by :data:`LOO_TO_INTERPOLATION` — leaving a node out doubles the local spacing, and the
+  cubic row splines' error falls with its fourth power at most (16×), the linear domain edges with the
+  square (4×): 4 is the conservative end;
+- *resolution*: the chart's stored ``resolution_error`` (the largest difference from one resolution
+  finer over its sample cases, docs/charts.md), taken as one standard deviation; left out with
+  ``resolution=False`` for capsules simulated at the chart's own resolution (identical twins).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+from capsulekit._typing import Array
+from capsulekit.charts import Chart
+from capsulekit.charts.accuracy import leave_one_out
+
+FIELDS = ("L", "Lp", "a_app", "perimeter", "vo_over_V", "Lambda")
+"""The observables tabulated (summary.json's names; lengths over ℓ, v_o over V)."""
+
+SIZE_RATIO_POINTS = 281
+"""Fine grid points in a/ℓ (0.00125 apart over the shipped charts' 0.85–1.2)."""
+
+CAPILLARY_POINTS = 401
+"""Fine grid points in log Ca (1 % apart over a decade and a half)."""
+
+LOO_TO_INTERPOLATION = 4.0
+"""Leave-one-out error over the chart's own interpolation error (module docstring)."""
+
+RESOLUTION_STAND_IN = {"perimeter": "L"}
+"""Observables without a stored resolution error borrow another's (the perimeter that of the length)."""
+
+
+@dataclass(frozen=True, eq=False)
+class ChartTable:
+    """One chart on a fine grid.
+
+    Attributes
+    ----------
+    chart
+        The chart.
+    size_ratios, capillary_numbers
+        The fine grid, ``(n,)`` and ``(m,)``.
+    values
+        Each of :data:`FIELDS` on the grid, ``(n, m)``, NaN outside the chart's steady domain.
+    model_error
+        The chart's own standard deviation per observable (module docstring), in its units.
+    """
+
+    chart: Chart
+    size_ratios: Array
+    capillary_numbers: Array
+    values: dict[str, Array]
+    model_error: dict[str, float]
+    inside: np.ndarray = field(repr=False)
+
+    @classmethod
+    def from_chart(cls, chart: Chart, *, resolution: bool = True, size_ratio_points: int = SIZE_RATIO_POINTS,
+                   capillary_points: int = CAPILLARY_POINTS) -> ChartTable:
+        """Tabulate ``chart`` (about 1 s for a shipped chart), with or without its resolution error."""
+        names = tuple(n for n in FIELDS if n in chart.observables)
+        ok = ~np.isnan(chart.row_ranges[:, 0])
+        a = np.linspace(chart.size_ratios[ok].min(), chart.size_ratios[ok].max(), size_ratio_points)
+        ca = np.geomspace(np.nanmin(chart.row_ranges[:, 0]), np.nanmax(chart.row_ranges[:, 1]), capillary_points)
+        stacked = chart.tabulate(names, a, ca)
+        values = {n: stacked[..., k] for k, n in enumerate(names)}
+        return cls(chart, a, ca, values, model_errors(chart, names, resolution=resolution),
+                   np.asarray(np.isfinite(stacked).all(axis=-1)))
+
+    @cached_property
+    def ca_range(self) -> Array:
+        """Per fine a/ℓ row, the first and last Ca of the domain, ``(n, 2)`` (NaN for a row outside)."""
+        out = np.full((len(self.size_ratios), 2), np.nan)
+        for i, row in enumerate(self.inside):
+            idx = np.flatnonzero(row)
+            if idx.size:
+                out[i] = self.capillary_numbers[idx[0]], self.capillary_numbers[idx[-1]]
+        return out
+
+    @cached_property
+    def apparent_clipped(self) -> Array:
+        """a_app/ℓ ``(n, m)`` with each row's Ca clipped to its domain (the row's first or last steady
+        value beyond it), NaN on rows outside the chart: the paper's step 2 (:mod:`.paper`)."""
+        out = np.full(self.values["a_app"].shape, np.nan)
+        for i, row in enumerate(self.inside):
+            idx = np.flatnonzero(row)
+            if idx.size:
+                out[i] = self.values["a_app"][i, np.clip(np.arange(row.size), idx[0], idx[-1])]
+        return out
+
+    def row(self, name: str, size_ratio: float) -> Array:
+        """``name`` along the whole Ca grid at ``size_ratio`` (linear between fine rows), ``(m,)``."""
+        x = float(np.interp(size_ratio, self.size_ratios, np.arange(len(self.size_ratios))))
+        i = min(int(x), len(self.size_ratios) - 2)
+        s = x - i
+        v = self.values[name]
+        return v[i] if s <= 1e-12 else v[i + 1] if s >= 1 - 1e-12 else (1 - s) * v[i] + s * v[i + 1]
+
+    def column(self, values: Array, capillary_number: float) -> Array:
+        """``values`` ``(n, m)`` at one Ca (linear in log Ca between fine columns), ``(n,)``."""
+        lca = np.log(self.capillary_numbers)
+        y = float(np.interp(math.log(capillary_number), lca, np.arange(len(lca))))
+        j = min(int(y), len(lca) - 2)
+        t = y - j
+        return values[:, j] if t <= 1e-12 else values[:, j + 1] if t >= 1 - 1e-12 else (1 - t) * values[:, j] + t * values[:, j + 1]
+
+    @cached_property
+    def apparent_bounds(self) -> Array:
+        """Per fine a/ℓ row, the smallest and largest a_app/ℓ over its domain, ``(n, 2)``."""
+        v = np.where(self.inside, self.values["a_app"], np.nan)
+        with np.errstate(invalid="ignore"):
+            return np.column_stack([np.nanmin(np.where(self.inside, v, np.inf), axis=1),
+                                    np.nanmax(np.where(self.inside, v, -np.inf), axis=1)])
+
+    def at(self, name: str, size_ratio: Array, capillary_number: Array) -> Array:
+        """``name`` bilinearly between the fine nodes (in a/ℓ and log Ca), NaN outside the domain."""
+        a, lca = self.size_ratios, np.log(self.capillary_numbers)
+        x = np.interp(size_ratio, a, np.arange(len(a)))
+        y = np.interp(np.log(capillary_number), lca, np.arange(len(lca)))
+        i = np.clip(np.floor(x).astype(int), 0, len(a) - 2)
+        j = np.clip(np.floor(y).astype(int), 0, len(lca) - 2)
+        s, t = x - i, y - j
+        v = self.values[name]
+        total = np.zeros(np.broadcast(s, t).shape)
+        for weight, value in (((1 - s) * (1 - t), v[i, j]), (s * (1 - t), v[i + 1, j]),
+                              ((1 - s) * t, v[i, j + 1]), (s * t, v[i + 1, j + 1])):
+            total = total + np.where(weight > 1e-12, weight * value, 0.0)  # a node on the domain's edge is inside
+        return total
+
+
+def model_errors(chart: Chart, names: tuple[str, ...], *, resolution: bool = True) -> dict[str, float]:
+    """The chart's own standard deviation per observable (module docstring)."""
+    stored = json.loads(chart.attrs.get("resolution_error") or "{}") if isinstance(
+        chart.attrs.get("resolution_error"), str) else dict(chart.attrs.get("resolution_error") or {})
+    out = {}
+    errors = leave_one_out(chart, names)
+    for k, name in enumerate(names):
+        finite = np.concatenate([e[..., k][np.isfinite(e[..., k])] for e in errors.values()])
+        interpolation = float(np.sqrt(np.mean(finite**2))) / LOO_TO_INTERPOLATION if finite.size else 0.0
+        res = float(stored.get(RESOLUTION_STAND_IN.get(name, name), stored.get(name, 0.0))) if resolution else 0.0
+        out[name] = math.hypot(interpolation, res if math.isfinite(res) else 0.0)
+    return out
