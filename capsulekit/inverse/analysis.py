@@ -8,7 +8,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from capsulekit.charts import Chart, read_charts, shipped_charts, shipped_path
-from capsulekit.charts.store import ChartFileError
 from capsulekit.errors import CapsulekitError
 from capsulekit.inverse.fit import CapsuleFit
 from capsulekit.inverse.likelihood import CONTOUR_ERROR_UM, likelihood_fit
@@ -137,8 +136,6 @@ def infer(measurements: Measurements, laws: list[str], *, charts: list[Chart] | 
     if unknown:
         raise ValueError(f"unknown method {unknown[0]!r}; use {' or '.join(METHODS)}")
     charts = load_charts() if charts is None else charts
-    if not charts:
-        raise ChartFileError("no chart to read")
     channels = sorted({(c.channel, _aspect(c)) for c in measurements.capsules})
     chosen = {(law, ch): choose_chart(charts, law, ch[0], ch[1]) for law in laws for ch in channels}
     notes = sorted({n for c in measurements.capsules for n in c.notes if n.startswith("ℓ")})
@@ -159,12 +156,8 @@ def infer(measurements: Measurements, laws: list[str], *, charts: list[Chart] | 
         for method in methods:
             batch = [f for f in fits if f.law == law and f.method == method]
             populations.append(population_fit(law, method, batch, by_name, _one_table(tables[law])))
-    comparison = None
-    shared = {law: _one_table(tables[law]) for law in laws}
-    if "likelihood" in methods and len(laws) > 1:
-        single = {law: t for law, t in shared.items() if t is not None}
-        if len(single) == len(laws):
-            comparison = compare_laws(single, {law: [f for f in fits if f.law == law] for law in laws}, by_name)
+    likelihood = {p.law: p for p in populations if p.method == "likelihood"}
+    comparison = compare_laws(likelihood) if len(likelihood) > 1 else None
     described = {f"{law} ({ch[0]})": chosen[(law, ch)].describe() for law in laws for ch in channels}
     used = {chart.key: chart for chart in chosen.values()}
     return InverseResult(measurements, list(laws), fits, populations, comparison, described, notes, used)

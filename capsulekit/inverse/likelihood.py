@@ -28,6 +28,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit, prange
 from scipy.stats import chi2 as chi2_distribution
 
 from capsulekit._typing import Array
@@ -63,13 +64,13 @@ PROFILE_SCALARS = ("L", "Lp", "a_app", "perimeter")
 
 
 BAND_SIGMAS = 8.0
-"""Rows of the grid whose a_app/ℓ stays further than this many standard deviations from the measured
-one are not evaluated (their χ² is at least this squared): +inf in :func:`chi2_surface`."""
+"""Grid points whose a_app/ℓ is further than this many standard deviations from the measured one are
+not evaluated (their χ² is at least this squared): +inf in :func:`chi2_surface`."""
 
 
 def chi2_surface(table: ChartTable, capsule: Capsule, names: tuple[str, ...] | None = None) -> Array:
-    """χ²(a/ℓ, Ca) on the table's grid, ``(n, m)``: NaN outside the domain, +inf on the rows whose
-    a_app/ℓ is everywhere more than :data:`BAND_SIGMAS` away (module docstring)."""
+    """χ²(a/ℓ, Ca) on the table's grid, ``(n, m)``: NaN outside the domain, +inf where a_app/ℓ alone is
+    more than :data:`BAND_SIGMAS` away (module docstring)."""
     names = tuple(n for n in (names or tuple(capsule.observed)) if n in capsule.observed)
     reach = BAND_SIGMAS * math.hypot(capsule.error["a_app"], table.model_error["a_app"])
     low, high = table.apparent_bounds[:, 0], table.apparent_bounds[:, 1]
@@ -77,10 +78,16 @@ def chi2_surface(table: ChartTable, capsule: Capsule, names: tuple[str, ...] | N
     total = np.full(table.values["L"].shape, np.inf)
     total[~table.inside] = np.nan
     if rows.size:
-        band = np.zeros((rows.size, total.shape[1]))
+        var = capsule.error["a_app"] ** 2 + table.model_error["a_app"] ** 2
+        band = (capsule.observed["a_app"] - table.values["a_app"][rows]) ** 2 / var
+        near = ~(band > BAND_SIGMAS**2)  # NaN (outside the domain) stays in, to stay NaN
+        values = band[near]
         for n in names:
-            var = capsule.error[n] ** 2 + table.model_error[n] ** 2
-            band += (capsule.observed[n] - table.values[n][rows]) ** 2 / var
+            if n != "a_app":
+                var = capsule.error[n] ** 2 + table.model_error[n] ** 2
+                values += (capsule.observed[n] - table.values[n][rows][near]) ** 2 / var
+        band[near] = values
+        band[~near] = np.inf
         total[rows] = band
     return total
 
@@ -91,29 +98,39 @@ def likelihood_fit(table: ChartTable, capsule: Capsule, *, contour_error_um: flo
     fit = CapsuleFit(capsule.capsule, table.chart.law, "likelihood", "fitted", table.chart.key)
     surface = chi2_surface(table, capsule)
     if not np.isfinite(surface).any():
-        fit.status, fit.message = "outside chart", "the chart has no steady state"
+        fit.status = "outside chart"
+        fit.message = (f"a_app/ℓ {capsule.observed['a_app']:.4g} is more than {BAND_SIGMAS:g} standard deviations "
+                       f"from every a_app/ℓ of the chart ({np.nanmin(table.apparent_bounds):.4g}–"
+                       f"{np.nanmax(table.apparent_bounds):.4g})")
         return fit
     names = tuple(capsule.observed)
-    best = np.unravel_index(np.nanargmin(surface), surface.shape)
-    a_grid, ca_grid = np.meshgrid(table.size_ratios, table.capillary_numbers, indexing="ij")
+    grid: tuple[Array, Array] | None = None
     if capsule.contour is not None:
         region = surface <= np.nanmin(surface) + SEARCH_DELTA
-        a_grid, ca_grid, surface = _contour_surface(table, capsule, capsule.contour, region, contour_error_um,
-                                                    contour_samples)
+        a_sub, ca_sub, surface = _contour_surface(table, capsule, capsule.contour, region, contour_error_um,
+                                                  contour_samples)
+        grid = (a_sub.ravel(), ca_sub.ravel())
         names = tuple(n for n in names if n not in PROFILE_SCALARS)
         fit.uses_contour = True
-        best = np.unravel_index(np.nanargmin(surface), surface.shape)
+    best = np.unravel_index(np.nanargmin(surface), surface.shape)
     chi2_min = float(surface[best])
-    a, ca = float(a_grid[best]), float(ca_grid[best])
-    Gs = shear_modulus(table, capsule, a_grid, ca_grid)
-    region = surface <= chi2_min + INTERVAL_DELTA
+    inside = np.flatnonzero(surface.ravel() <= chi2_min + INTERVAL_DELTA)
+    if grid is None:
+        i, j = np.unravel_index(inside, surface.shape)
+        a_pts, ca_pts = table.size_ratios[i], table.capillary_numbers[j]
+        a, ca = float(table.size_ratios[best[0]]), float(table.capillary_numbers[best[1]])
+    else:
+        a_pts, ca_pts = grid[0][inside], grid[1][inside]
+        k = int(np.ravel_multi_index(best, surface.shape))
+        a, ca = float(grid[0][k]), float(grid[1][k])
+    Gs = shear_modulus(table, capsule, a_pts, ca_pts)
     relative = math.hypot(capsule.relative_error["mu"],
                           capsule.relative_error["V"] if capsule.has_flow_rate else capsule.relative_error["vo"])
-    g = float(Gs[best])
-    spread_low, spread_high = math.log(g / np.nanmin(Gs[region])), math.log(np.nanmax(Gs[region]) / g)
+    g = float(shear_modulus(table, capsule, np.array([a]), np.array([ca]))[0])
+    spread_low, spread_high = math.log(g / np.nanmin(Gs)), math.log(np.nanmax(Gs) / g)
     fit.size_ratio, fit.ca = a, ca
-    fit.size_ratio_low, fit.size_ratio_high = float(a_grid[region].min()), float(a_grid[region].max())
-    fit.ca_low, fit.ca_high = float(ca_grid[region].min()), float(ca_grid[region].max())
+    fit.size_ratio_low, fit.size_ratio_high = float(a_pts.min()), float(a_pts.max())
+    fit.ca_low, fit.ca_high = float(ca_pts.min()), float(ca_pts.max())
     fit.Gs_N_m = g
     fit.Gs_low_N_m = g * math.exp(-math.hypot(spread_low, relative))
     fit.Gs_high_N_m = g * math.exp(math.hypot(spread_high, relative))
@@ -173,9 +190,9 @@ def _contour_surface(table: ChartTable, capsule: Capsule, contour: Array, region
         profiles = table.chart.tabulate("profile", a_sub, ca_sub).reshape(-1, *table.chart.values("profile").shape[2:])
         flat = np.full(len(profiles), np.nan)
         ok = np.flatnonzero(np.isfinite(profiles).all(axis=(1, 2)))
-        for chunk in np.array_split(ok, max(1, len(ok) // 32)):
-            d = polygon_distances(recorded, profiles[chunk])
-            flat[chunk] = samples * np.mean(d**2, axis=1) / sigma2
+        if ok.size:
+            d = polygon_distances(recorded, np.ascontiguousarray(profiles[ok]))
+            flat[ok] = samples * np.mean(d**2, axis=1) / sigma2
         surface = flat.reshape(CONTOUR_GRID, CONTOUR_GRID)
         a_grid, ca_grid = np.meshgrid(a_sub, ca_sub, indexing="ij")
         if "vo_over_V" in capsule.observed:
@@ -190,10 +207,23 @@ def _contour_surface(table: ChartTable, capsule: Capsule, contour: Array, region
     return a_grid, ca_grid, surface
 
 
-def polygon_distances(points: Array, polygons: Array) -> Array:
+@njit(cache=True, parallel=True)
+def polygon_distances(points: Array, polygons: Array) -> Array:  # pragma: no cover - numba
     """Distance of each point ``(k, 2)`` to each closed polygon ``(p, n, 2)`` (its nearest segment): ``(p, k)``."""
-    a = polygons
-    ab = np.roll(polygons, -1, axis=1) - a
-    ap = points[None, :, None, :] - a[:, None, :, :]
-    s = np.clip(np.einsum("pkni,pni->pkn", ap, ab) / np.einsum("pni,pni->pn", ab, ab)[:, None, :], 0.0, 1.0)
-    return np.linalg.norm(ap - s[..., None] * ab[:, None, :, :], axis=-1).min(axis=-1)
+    out = np.empty((polygons.shape[0], points.shape[0]))
+    n = polygons.shape[1]
+    for q in prange(polygons.shape[0]):
+        for k in range(points.shape[0]):
+            px, py = points[k, 0], points[k, 1]
+            best = np.inf
+            for m in range(n):
+                ax, ay = polygons[q, m, 0], polygons[q, m, 1]
+                bx, by = polygons[q, (m + 1) % n, 0], polygons[q, (m + 1) % n, 1]
+                ex, ey = bx - ax, by - ay
+                length2 = ex * ex + ey * ey
+                t = ((px - ax) * ex + (py - ay) * ey) / length2 if length2 > 0 else 0.0
+                t = min(max(t, 0.0), 1.0)
+                dx, dy = px - ax - t * ex, py - ay - t * ey
+                best = min(best, dx * dx + dy * dy)
+            out[q, k] = np.sqrt(best)
+    return out

@@ -78,7 +78,7 @@ def _one(table: ChartTable, capsule: Capsule, apparent: float) -> tuple[str, flo
     """Steps 1–4 at one a_app/ℓ: (status, a/ℓ, the intersection's Ca values, their mean, message)."""
     obs = capsule.observed
     ca_grid = table.capillary_numbers
-    width = np.gradient(ca_grid)
+    width = table.ca_widths
     ca = 0.5 * (ca_grid[0] + ca_grid[-1])
     for _ in range(MAX_ITERATIONS):
         a = size_ratio_from_apparent(table, apparent, ca)

@@ -34,7 +34,7 @@ from capsulekit.inverse.table import ChartTable
 PROFILE_DELTA = 16.0
 """Δχ² of the region of each capsule's (a/ℓ, Ca) plane its G_s profile is taken over (4 σ)."""
 
-PROFILE_POINTS = 1500
+PROFILE_POINTS = 600
 """At most this many points of that region (evenly strided)."""
 
 LOG_G_POINTS = 400
@@ -76,9 +76,10 @@ class PopulationFit:
     p_shared: float = math.nan
     trends: list[Trend] = field(default_factory=list)
     verdict: str = ""
+    profiles: GsProfiles | None = field(default=None, repr=False)
 
     def as_dict(self) -> dict:
-        return asdict(self)
+        return {k: v for k, v in asdict(self).items() if k != "profiles"}
 
 
 def trend(fits: list[CapsuleFit], x: Array, against: str) -> Trend:
@@ -105,25 +106,51 @@ def trend(fits: list[CapsuleFit], x: Array, against: str) -> Trend:
     return Trend(against, slope, slope - 1.96 * se, slope + 1.96 * se, span, drifts, words)
 
 
-SLOPES = np.linspace(-10.0, 10.0, 401)
-"""Slopes of ln G_s per unit of the quantity scanned by :func:`profile_trend` (0.05 apart)."""
+SLOPES = np.linspace(-10.0, 10.0, 201)
+"""Slopes of ln G_s per unit of the quantity scanned by :func:`profile_trend` (0.1 apart)."""
 
 TREND_DELTA = 3.84
 """Δχ² of a 95 % interval of one parameter."""
 
 
-def profile_trend(profiles: Array, log_g: Array, x: Array, against: str) -> Trend:
-    """The slope b of ln G_s = ln G_0 + b (x − x̄) from the capsules' G_s profile likelihoods
-    ``profiles`` ``(n, len(log_g))`` (:func:`shared_profile`), G_0 profiled out: its best value and 95 %
-    interval (Δχ² ≤ 3.84); a drift when b = 0 lies outside it (the likelihood-ratio test at 5 %).
-    Unlike a least-squares line through the best fits it uses each capsule's whole, often lopsided,
-    likelihood (a capsule at small Ca has a long tail towards large G_s)."""
+@dataclass(frozen=True, eq=False)
+class GsProfiles:
+    """The capsules' G_s profile likelihoods χ²_i(G) (module docstring) on two ln G_s grids: ``wide``
+    (uniform, spanning every capsule's interval three times over: where drifts are scanned) and
+    ``fine`` (over the batch's Δχ² ≤ :data:`PROFILE_DELTA` region: where the shared G_s is read)."""
+
+    capsules: tuple[str, ...]
+    wide_grid: Array
+    wide: Array
+    fine_grid: Array
+    fine: Array
+
+    def subset(self, names: set[str]) -> GsProfiles:
+        keep = [k for k, n in enumerate(self.capsules) if n in names]
+        return GsProfiles(tuple(self.capsules[k] for k in keep), self.wide_grid, self.wide[keep],
+                          self.fine_grid, self.fine[keep])
+
+
+def profile_trend(profiles: GsProfiles, x: Array, against: str) -> Trend:
+    """The slope b of ln G_s = ln G_0 + b (x − x̄) from the capsules' G_s profile likelihoods, G_0
+    profiled out: its best value and 95 % interval (Δχ² ≤ 3.84); a drift when b = 0 lies outside it (the
+    likelihood-ratio test at 5 %). Unlike a least-squares line through the best fits it uses each
+    capsule's whole, often lopsided, likelihood (a capsule at small Ca has a long tail towards large G_s)."""
+    grid, values = profiles.wide_grid, profiles.wide
+    step = grid[1] - grid[0]
     dx = x - x.mean()
+    n, B = values.shape
+    base = np.arange(B, dtype=float)
+    rows = np.arange(n)[:, None]
     best = np.empty(len(SLOPES))
     for k, b in enumerate(SLOPES):
-        shifted = log_g[:, None] + b * dx[None, :]
-        total = sum(np.interp(shifted[:, i], log_g, profiles[i], left=np.inf, right=np.inf) for i in range(len(x)))
-        best[k] = np.min(total)
+        position = base[None, :] + (b * dx / step)[:, None]  # capsule i's value at ln G_0 + b dx_i
+        low = np.floor(position).astype(int)
+        ok = (low >= 0) & (low < B - 1)
+        low = np.clip(low, 0, B - 2)
+        t = position - low
+        at = (1 - t) * values[rows, low] + t * values[rows, low + 1]
+        best[k] = np.min(np.where(ok, at, np.inf).sum(axis=0))
     k = int(np.argmin(best))
     inside = SLOPES[best <= best[k] + TREND_DELTA]
     zero = float(np.interp(0.0, SLOPES, best))
@@ -138,34 +165,37 @@ def profile_trend(profiles: Array, log_g: Array, x: Array, against: str) -> Tren
     return Trend(against, slope, float(inside.min()), float(inside.max()), span, bool(drifts), words)
 
 
-def shared_profile(table: ChartTable, capsule: Capsule, log_g: Array) -> Array:
-    """χ²_i(G) of one capsule on the grid ``log_g`` of ln G_s (module docstring)."""
+def profile_points(table: ChartTable, capsule: Capsule) -> tuple[Array, Array, float]:
+    """The points of one capsule's (a/ℓ, Ca) plane its G_s profile is taken over: (χ², ln G_s, σ), σ the
+    relative error of μ and V; at most :data:`PROFILE_POINTS` of its Δχ² ≤ :data:`PROFILE_DELTA` region."""
     surface = chi2_surface(table, capsule)
-    finite = np.isfinite(surface)
-    region = finite & (surface <= np.nanmin(surface) + PROFILE_DELTA)
-    idx = np.flatnonzero(region)
+    idx = np.flatnonzero(np.isfinite(surface) & (surface <= np.nanmin(surface) + PROFILE_DELTA))
     idx = idx[:: max(1, len(idx) // PROFILE_POINTS)]
     i, j = np.unravel_index(idx, surface.shape)
-    a, ca = table.size_ratios[i], table.capillary_numbers[j]
-    g = np.log(shear_modulus(table, capsule, a, ca))
+    g = np.log(shear_modulus(table, capsule, table.size_ratios[i], table.capillary_numbers[j]))
     rel = math.hypot(capsule.relative_error["mu"],
                      capsule.relative_error["V"] if capsule.has_flow_rate else capsule.relative_error["vo"])
-    return np.min(surface[i, j][None, :] + (log_g[:, None] - g[None, :]) ** 2 / rel**2, axis=1)
+    return surface[i, j], g, rel
 
 
-def batch_profiles(table: ChartTable, fits: list[CapsuleFit], capsules: dict[str, Capsule]) -> tuple[Array, Array]:
-    """Every capsule's G_s profile likelihood (:func:`shared_profile`) on one ln G_s grid, ``(n, B)``: a
-    first grid from a third of the smallest interval's low end to three times the largest's high end,
-    then :data:`LOG_G_POINTS` points over where the batch's sum is within :data:`PROFILE_DELTA` of its
-    minimum (so the shared G_s is resolved far below its interval)."""
-    log_g = np.linspace(np.log(np.min([f.Gs_low_N_m for f in fits]) / 3),
-                        np.log(np.max([f.Gs_high_N_m for f in fits]) * 3), LOG_G_POINTS)
-    profiles = np.array([shared_profile(table, capsules[f.capsule], log_g) for f in fits])
-    total = profiles.sum(axis=0)
+def shared_profile(points: tuple[Array, Array, float], log_g: Array) -> Array:
+    """χ²_i(G) of one capsule (module docstring) on the grid ``log_g`` of ln G_s, from its
+    :func:`profile_points`."""
+    chi2, g, rel = points
+    return np.min(chi2[None, :] + (log_g[:, None] - g[None, :]) ** 2 / rel**2, axis=1)
+
+
+def batch_profiles(table: ChartTable, fits: list[CapsuleFit], capsules: dict[str, Capsule]) -> GsProfiles:
+    """Every fitted capsule's G_s profile likelihood (:class:`GsProfiles`)."""
+    points = [profile_points(table, capsules[f.capsule]) for f in fits]
+    wide_grid = np.linspace(np.log(np.min([f.Gs_low_N_m for f in fits]) / 3),
+                            np.log(np.max([f.Gs_high_N_m for f in fits]) * 3), LOG_G_POINTS)
+    wide = np.array([shared_profile(p, wide_grid) for p in points])
+    total = wide.sum(axis=0)
     near = np.flatnonzero(total <= total.min() + PROFILE_DELTA)
-    low, high = log_g[max(near[0] - 1, 0)], log_g[min(near[-1] + 1, len(log_g) - 1)]
-    log_g = np.linspace(low, high, LOG_G_POINTS)
-    return log_g, np.array([shared_profile(table, capsules[f.capsule], log_g) for f in fits])
+    fine_grid = np.linspace(wide_grid[max(near[0] - 1, 0)], wide_grid[min(near[-1] + 1, LOG_G_POINTS - 1)], LOG_G_POINTS)
+    fine = np.array([shared_profile(p, fine_grid) for p in points])
+    return GsProfiles(tuple(f.capsule for f in fits), wide_grid, wide, fine_grid, fine)
 
 
 def population_fit(law: str, method: str, fits: list[CapsuleFit], capsules: dict[str, Capsule],
@@ -184,17 +214,17 @@ def population_fit(law: str, method: str, fits: list[CapsuleFit], capsules: dict
     if np.isfinite(rates).all():
         quantities["V [mm/s]"] = rates * 1e3
     if method == "likelihood" and table is not None:
-        log_g, profiles = batch_profiles(table, good, capsules)
-        total = profiles.sum(axis=0)
+        profiles = batch_profiles(table, good, capsules)
+        total = profiles.fine.sum(axis=0)
         k = int(np.argmin(total))
-        inside = log_g[total <= total[k] + 1.0]
-        out.Gs_N_m, out.Gs_low_N_m, out.Gs_high_N_m = (float(np.exp(log_g[k])), float(np.exp(inside.min())),
+        inside = profiles.fine_grid[total <= total[k] + 1.0]
+        out.Gs_N_m, out.Gs_low_N_m, out.Gs_high_N_m = (float(np.exp(profiles.fine_grid[k])), float(np.exp(inside.min())),
                                                         float(np.exp(inside.max())))
         out.chi2_shared = float(total[k])
-        out.chi2_individual = float(sum(f.chi2 for f in good if not f.uses_contour) +
-                                    sum(float(np.nanmin(chi2_surface(table, capsules[f.capsule]))) for f in good if f.uses_contour))
+        out.chi2_individual = float(sum(float(np.nanmin(chi2_surface(table, capsules[f.capsule]))) for f in good))
         out.p_shared = float(chi2_distribution.sf(max(out.chi2_shared - out.chi2_individual, 0.0), len(good) - 1))
-        out.trends = [profile_trend(profiles, log_g, x, name) for name, x in quantities.items()]
+        out.trends = [profile_trend(profiles, x, name) for name, x in quantities.items()]
+        out.profiles = profiles
     else:
         sigma = np.array([(f.Gs_high_N_m - f.Gs_low_N_m) / 2 for f in good])
         w = 1.0 / np.maximum(sigma, 1e-12 * G) ** 2
@@ -221,20 +251,17 @@ class LawComparison:
     words: str
 
 
-def compare_laws(tables: dict[str, ChartTable], fits: dict[str, list[CapsuleFit]],
-                 capsules: dict[str, Capsule]) -> LawComparison | None:
-    """The shared-G_s χ² of each law over the capsules every law fitted (module docstring); None with
-    fewer than two laws or two such capsules."""
-    laws = list(tables)
-    if len(laws) < 2:
+def compare_laws(populations: dict[str, PopulationFit]) -> LawComparison | None:
+    """The shared-G_s χ² of each law (likelihood populations, :func:`population_fit`) over the capsules
+    every law fitted (module docstring); None with fewer than two laws or two such capsules."""
+    laws = [law for law, p in populations.items() if p.profiles is not None]
+    if len(laws) < 2 or len(laws) < len(populations):
         return None
-    common = set.intersection(*({f.capsule for f in fits[law] if f.fitted and f.method == "likelihood"} for law in laws))
+    common = set.intersection(*(set(populations[law].profiles.capsules) for law in laws))  # type: ignore[union-attr]
     if len(common) < 2:
         return None
-    chi2 = {}
-    for law in laws:
-        good = [f for f in fits[law] if f.capsule in common and f.method == "likelihood"]
-        chi2[law] = float(np.min(batch_profiles(tables[law], good, capsules)[1].sum(axis=0)))
+    chi2 = {law: float(np.min(populations[law].profiles.subset(common).fine.sum(axis=0)))  # type: ignore[union-attr]
+            for law in laws}
     ranked = sorted(laws, key=lambda law: chi2[law])
     delta = chi2[ranked[1]] - chi2[ranked[0]]
     words = next(w for upper, w in PREFERENCE if delta < upper)

@@ -92,6 +92,11 @@ class ChartTable:
         return out
 
     @cached_property
+    def ca_widths(self) -> Array:
+        """The width in Ca each fine Ca node stands for (an integral over Ca is Σ width f)."""
+        return np.gradient(self.capillary_numbers)
+
+    @cached_property
     def apparent_clipped(self) -> Array:
         """a_app/ℓ ``(n, m)`` with each row's Ca clipped to its domain (the row's first or last steady
         value beyond it), NaN on rows outside the chart: the paper's step 2 (:mod:`.paper`)."""

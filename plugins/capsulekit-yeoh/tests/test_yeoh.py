@@ -30,3 +30,27 @@ def test_hardening_stiffens_large_strain_only():
 def test_invalid_parameter_is_refused():
     with pytest.raises(ck.ParameterError, match="non-negative"):
         ck.get_law("yeoh", hardening=-1)
+
+
+def test_the_inverse_runs_on_the_plugin_law_through_a_chart_of_its_own(tmp_path):
+    """A registered plugin law is inverted like NH and SK once it has a chart (here a tiny tube chart,
+    13 meridian nodes, 2 × 2 cases, about 5 s); without one the inverse names the command that builds it."""
+    from capsulekit.charts import ChartSpec, build_chart, read_charts
+    from capsulekit.inverse import MissingChartError, infer, read_measurements
+
+    spec = ChartSpec(law="yeoh", law_parameters={"hardening": 0.5}, geometry="circular", nodes=13,
+                     size_ratios=(0.8, 0.9), capillary_numbers=(0.04, 0.07))
+    build_chart(spec, tmp_path / "yeoh.h5", workers=2)
+    (chart,) = read_charts(tmp_path / "yeoh.h5")
+    a, ca, ell = 0.86, 0.05, 30.0
+    q = chart.query(a, ca)
+    table = read_measurements({"capsule": ["y1"], "channel": ["circular"], "ell_um": [ell],
+                               "L_um": [q["L"] * ell], "Lp_um": [q["Lp"] * ell], "a_app_um": [q["a_app"] * ell],
+                               "vo_mm_s": [q["vo_over_V"] * 0.04 * ca * 1e3], "mu_Pa_s": [1.0]})
+    result = infer(table, ["yeoh"], charts=[chart], methods=("likelihood",), resolution=False)
+    (fit,) = result.fits
+    assert fit.status == "fitted" and fit.chart == chart.key and "yeoh" in result.charts["yeoh (circular)"]
+    assert fit.size_ratio == pytest.approx(a, abs=0.003) and fit.ca == pytest.approx(ca, rel=0.03)
+    assert fit.Gs_N_m == pytest.approx(0.04, rel=0.03)
+    with pytest.raises(MissingChartError, match="capsulekit chart build --law yeoh --geometry circular"):
+        infer(table, ["yeoh"], charts=[], methods=("likelihood",))
