@@ -1,11 +1,13 @@
 # capsulekit: `make demo` sets up and runs the default case (square channel, NH, a/ℓ = 1.05, Ca = 0.05,
-# 2562 nodes, to steady state, every output), `make test` sets up and runs the tests.
+# 2562 nodes, to steady state, every output), then the inverse analysis of the example population
+# (18 simulated NH capsules in a tube, fitted with NH and with SK); `make test` sets up and runs the tests.
 PYTHON ?= python3
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 STAMP  := $(VENV)/.capsulekit-installed
 DEMO_OUT ?= demo-output
 DEMO_ARGS ?=
+DEMO_INVERSE_ARGS ?= --contours examples/inverse/contours
 
 .PHONY: setup demo test validate clean
 
@@ -19,6 +21,8 @@ setup: $(STAMP)
 
 demo: $(STAMP)
 	$(VENV)/bin/capsulekit simulate --overwrite --out $(DEMO_OUT) $(DEMO_ARGS)
+	$(VENV)/bin/capsulekit infer examples/inverse/measurements_nh.csv --law nh --law sk \
+		--out $(DEMO_OUT)/inverse $(DEMO_INVERSE_ARGS)
 
 test: $(STAMP)
 	$(VENV)/bin/ruff check capsulekit tests examples benchmarks plugins

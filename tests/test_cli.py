@@ -106,7 +106,8 @@ def test_make_demo_runs_from_a_clean_copy_of_the_repository(tmp_path):
     env = {**os.environ, "HOME": str(tmp_path / "home"), "CAPSULEKIT_CACHE": str(tmp_path / "cache"),
            "MESA_SHADER_CACHE_DIR": str(tmp_path / "mesa")}
     args = "--nodes 162 --size-ratio 0.6 --save-interval 0.5 --wall-element-size 0.5"  # steady at t = 3.3, seconds
-    run = subprocess.run(["make", "demo", f"VENV={venv}", f"STAMP={stamp}", f"DEMO_ARGS={args}"], cwd=clone, env=env,
+    inverse = "DEMO_INVERSE_ARGS=--method paper --no-overlays"  # the scalar paper fit: seconds (contours: tests/test_inverse.py)
+    run = subprocess.run(["make", "demo", f"VENV={venv}", f"STAMP={stamp}", f"DEMO_ARGS={args}", inverse], cwd=clone, env=env,
                          check=False,
                          capture_output=True, text=True, timeout=600)
     assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-2000:]
@@ -116,10 +117,11 @@ def test_make_demo_runs_from_a_clean_copy_of_the_repository(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert summary["geometry"] == "SquareChannel" and summary["size_ratio"] == 0.6 and summary["law"] == "NeoHookean"
     assert summary["outcome"] == "steady"
-    again = subprocess.run(["make", "demo", f"VENV={venv}", f"STAMP={stamp}", f"DEMO_ARGS={args}"], cwd=clone,
+    again = subprocess.run(["make", "demo", f"VENV={venv}", f"STAMP={stamp}", f"DEMO_ARGS={args}", inverse], cwd=clone,
                            env=env, check=False, capture_output=True, text=True, timeout=600)
     assert again.returncode == 0, again.stdout[-2000:]  # a second demo replaces the first (--overwrite)
     assert "where to look" in run.stdout
+    assert (out / "inverse" / "capsules.csv").exists() and "Verdict" in run.stdout and "nh (paper)" in run.stdout
     assert "factoring the wall matrix" in " ".join(run.stdout.split())  # a fresh cache: the pause is explained
 
 
