@@ -135,6 +135,12 @@ def test_tiff_stack_png_folder_and_video_read_the_same_frames(tmp_path):
     rgb = np.repeat(frames[0][..., None], 3, axis=2)
     iio.imwrite(tmp_path / "one.png", rgb)
     np.testing.assert_allclose(read_recording(tmp_path / "one.png").frames[0], frames[0])
+    movie = np.zeros((3, 48, 64), dtype=np.uint8)
+    movie[:, 10:30, 20:40] = 200
+    iio.imwrite(tmp_path / "movie.avi", movie, fps=25, extension=".avi")
+    video = read_recording(tmp_path / "movie.avi")  # lossy: the shape and the frame rate are exact
+    assert video.frames.shape == movie.shape and video.file_metadata == {"frame_rate_hz": 25.0}
+    assert abs(float(video.frames[:, 20, 30].mean()) - 200) < 20
 
 
 def _tiny_rtdc(path: Path, *, pixel: float = 0.34) -> None:
@@ -274,6 +280,8 @@ def test_cli_errors_are_one_line_and_exit_2(tmp_path):
     assert result.exit_code == 2 and "no such recording" in result.output
     result = runner.invoke(app, ["render", str(tmp_path), "--out", str(tmp_path / "r")])
     assert result.exit_code == 2 and "not a simulation output folder" in result.output
+    result = runner.invoke(app, ["measure", str(tmp_path / "f.tif"), "--edge", "inner", "--out", str(tmp_path / "o")])
+    assert result.exit_code == 2 and "edge must be one of membrane, outer" in result.output
 
 
 def test_cli_no_capsule_exits_3(tmp_path):

@@ -19,9 +19,9 @@ their uncertainties (paper §II E, physics.md §5).
    sensitivity (half the median change between the measurements at the two shifted levels) and ε the
    edge-localisation floor of :data:`EDGE_FLOOR_PX`; v_o is the
    least-squares slope of the area centroid's z against the frame times, its uncertainty the slope's
-   standard error.
+   standard error and a floor for a centroid bias drifting by :data:`CENTROID_FLOOR_PX` along the track.
 
-In an RT-DC file every event is one capsule (its id the event index): the largest object of its frame,
+In an RT-DC file every event is one capsule (its id the event index): the largest object (by area) of its frame,
 measured once (no v_o, the uncertainty the threshold sensitivity alone).
 """
 
@@ -36,12 +36,14 @@ import numpy as np
 from scipy import ndimage
 
 from capsulekit._typing import Array
+from capsulekit.errors import ParameterError
 from capsulekit.recordings.metadata import MetadataError, RecordingMetadata, read_sidecar, resolve
 from capsulekit.recordings.profile import QUANTITIES, contour_measures, mean_contour
 from capsulekit.recordings.readers import Recording, read_recording
 from capsulekit.recordings.segmentation import (
     LEVEL_FRACTION,
     PEAK_PERCENTILE,
+    POLARITIES,
     contrast_image,
     detect_objects,
     detection_image,
@@ -73,6 +75,13 @@ EDGE_FLOOR_PX = 0.5
 frame: a sharp rim rounded by the blur, a band's asymmetry) [px]: it enters each uncertainty as that of
 two independent edges (L, L_a, L_p: √2 δ), a uniform shift of the contour (S: δ P, P: 2π δ) and
 a_app through S."""
+
+CENTROID_FLOOR_PX = 0.1
+"""Bias of the area centroid that can vary along a track (pixel locking of the sub-pixel contour) [px]:
+v_o's uncertainty adds 2 δ / (the centroid's travel) of v_o to the slope's standard error."""
+
+EDGES = ("membrane", "outer")
+"""The edges a contour can follow (:class:`MeasureOptions`)."""
 
 COLUMNS = {"L": "L_um", "La": "La_um", "Lp": "Lp_um", "S": "S_um2", "a_app": "a_app_um",
            "perimeter": "perimeter_um"}
@@ -114,6 +123,20 @@ class MeasureOptions:
     contour_smoothing_px: float = 1.0
     contour_level: float | None = None
 
+    def __post_init__(self) -> None:
+        if self.edge not in EDGES:
+            raise ParameterError(f"edge must be one of {', '.join(EDGES)}, got {self.edge!r}")
+        if self.polarity not in POLARITIES:
+            raise ParameterError(f"polarity must be one of {', '.join(POLARITIES)}, got {self.polarity!r}")
+        numbers = {"sigma_px": self.sigma_px, "contour_smoothing_px": self.contour_smoothing_px,
+                   "detect_sigmas": self.detect_sigmas, "threshold_step": self.threshold_step,
+                   "contour_level": 1.0 if self.contour_level is None else self.contour_level}
+        for name, value in numbers.items():
+            if not value > 0:
+                raise ParameterError(f"{name} must be positive, got {value}")
+        if self.threshold_step >= 1:
+            raise ParameterError(f"threshold_step must be below 1, got {self.threshold_step}")
+
 
 @dataclass(frozen=True, eq=False)
 class Measurements:
@@ -148,7 +171,8 @@ class Measurements:
 class _Detection:
     frame: int
     centre: Array  # (row, col)
-    size: float  # px
+    size: float  # length along the flow, px
+    area: int  # px
     contours: list[Array | None]  # at the level [, level (1 - step), level (1 + step)]; (row, col)
     reason: str
 
@@ -187,7 +211,8 @@ def _segment(diff: Array, threshold: float, options: MeasureOptions, frame: int,
         reason = ("touches the field edge" if blob.touches_edge and cut else "overlaps another object" if near
                   else "no closed contour" if any(c is None for c in contours) else "")
         centre = np.array([(r0 + r1 - 1) / 2, (c0 + c1 - 1) / 2]) if contours[0] is None else contours[0].mean(axis=0)
-        out.append(_Detection(frame=frame, centre=centre, size=float(c1 - c0), contours=contours, reason=reason))
+        out.append(_Detection(frame=frame, centre=centre, size=float(c1 - c0), area=blob.area_px, contours=contours,
+                              reason=reason))
     return out
 
 
@@ -251,7 +276,7 @@ def measure_recording(recording: Recording, metadata: RecordingMetadata, *,
             progress(i + 1, n)
 
     if recording.events:
-        tracks = [[(f, int(np.argmax([d.size for d in dets])))] for f, dets in enumerate(detections) if dets]
+        tracks = [[(f, int(np.argmax([d.area for d in dets])))] for f, dets in enumerate(detections) if dets]
         ids = [f for f, dets in enumerate(detections) if dets]
     else:
         tracks = link([np.array([d.centre[::-1] for d in dets]).reshape(-1, 2) for dets in detections],
@@ -356,7 +381,11 @@ def _capsule_row(cid: int, good: list[dict], metadata: RecordingMetadata, *, eve
     if events:
         vo, err = float("nan"), float("nan")
     else:
-        vo, err = velocity(np.array([r["time_s"] for r in good]), np.array([r["zc"] for r in good]))
+        z = np.array([r["zc"] for r in good])
+        vo, err = velocity(np.array([r["time_s"] for r in good]), z)
+        travel = float(np.ptp(z))
+        if travel > 0:
+            err = math.hypot(err, 2 * CENTROID_FLOOR_PX * metadata.pixel_size_um / travel * abs(vo))
     row["vo_mm_s"], row["vo_mm_s_err"] = vo / 1000.0, err / 1000.0
     row["mu_Pa_s"] = metadata.viscosity_Pa_s
     if metadata.flow_rate_ul_min is not None:
