@@ -23,6 +23,7 @@ from capsulekit.recordings import (
     Microscope,
     Recording,
     RecordingError,
+    SourceError,
     SteadyCapsule,
     compare_with_instrument,
     measure_file,
@@ -303,3 +304,16 @@ def test_tables_round_trip_through_csv(charts, tmp_path):
     assert len((tmp_path / "frames.csv").read_text().splitlines()) == 7
     paths = write_synthetic(frames, truth, tmp_path / "synthetic")
     assert read_recording(paths[0]).frames.shape == frames.shape
+
+
+def test_sections_off_the_mid_plane_and_a_depth_of_field(charts):
+    t = np.linspace(0, 2 * np.pi, 200, endpoint=False)
+    sphere = SteadyCapsule(profile=np.stack([np.cos(t), np.sin(t)], axis=1), vo_over_V=1.0, channel="circular")
+    section = sphere.section(0.6)
+    assert np.abs(section[:, 1]).max() == pytest.approx(0.8, abs=0.01)  # √(1 − 0.6²)
+    with pytest.raises(SourceError, match="needs the 3D shape"):
+        SteadyCapsule(profile=sphere.profile, vo_over_V=1.0, channel="square").section(0.1)
+    frames, truth = render(_capsule(charts, "nh", 1.0, 0.03), frames=8,
+                           microscope=Microscope(depth_of_field_um=4.0, focal_slices=3, **SMALL))
+    m = measure_recording(_recording(frames), resolve_metadata({}, sidecar(truth)))
+    assert m.capsules[0]["L_um"] == pytest.approx(truth["L_um"], abs=LENGTH_TOLERANCE_UM)

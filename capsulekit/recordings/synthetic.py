@@ -2,7 +2,8 @@
 (paper §II D), with a manifest of the true values it was made from.
 
 The capsule is its mid-plane profile (physics.md §5) drawn as a dark membrane band of thickness
-``membrane_um`` centred on the profile, the channel walls as dark lines at y = ±W/2, over a background
+``membrane_um`` centred on the profile (or, with a depth of field, the mean of the bands of its sections
+by the planes within it: :class:`Microscope`), the channel walls as dark lines at y = ±W/2, over a background
 of grey level ``background`` with a mild vignette; the optics are a Gaussian point-spread function of
 standard deviation ``blur_px``, the camera adds Gaussian noise of ``noise`` grey levels and quantises to
 8 bits. Between frames the capsule moves downstream (to increasing columns) by v_o / frame rate; its
@@ -43,7 +44,7 @@ class SourceError(CapsulekitError, ValueError):
     """A steady state to render cannot be had from the given source."""
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class SteadyCapsule:
     """A steady mid-plane profile and how fast it goes.
 
@@ -66,6 +67,28 @@ class SteadyCapsule:
     channel: str
     width_over_depth: float = 1.0
     description: dict = field(default_factory=dict)
+    mesh: Any = field(default=None, repr=False)
+
+    def section(self, offset: float) -> Array | None:
+        """The closed section ``(k, 2)`` (z, y) over ℓ of the capsule by the plane x = ``offset`` (over ℓ),
+        parallel to the mid-plane; None where the plane misses it. From the surface ``mesh`` when there is
+        one, else from the profile as the meridian of an axisymmetric shape (a tube's chart state):
+        y → sign(y) √(y² − x²)."""
+        if offset == 0.0:
+            return self.profile
+        if self.mesh is not None:
+            from capsulekit.geometry.sections import plane_section
+
+            loops = plane_section(self.mesh, axis=0, offset=offset)
+            return max(loops, key=len)[:, [2, 1]] if loops else None
+        if self.channel != "circular":
+            raise SourceError("a section off the mid-plane needs the 3D shape (a simulation folder) or an "
+                              "axisymmetric one (a tube's chart state)")
+        z, y = self.profile[:, 0], self.profile[:, 1]
+        keep = np.abs(y) > abs(offset)
+        if keep.sum() < 3:
+            return None
+        return np.stack([z[keep], np.sign(y[keep]) * np.sqrt(y[keep] ** 2 - offset**2)], axis=1)
 
     @classmethod
     def from_chart(cls, chart: Any, size_ratio: float, capillary_number: float) -> SteadyCapsule:
@@ -108,7 +131,7 @@ class SteadyCapsule:
         surface = pv.read(vtps[-1])
         mesh = SurfaceMesh(np.asarray(surface.points, dtype=float),
                            np.asarray(surface.faces, dtype=np.int64).reshape(-1, 4)[:, 1:])
-        return cls(profile=mid_plane_profile(mesh), vo_over_V=float(summary["vo_over_V"]),
+        return cls(profile=mid_plane_profile(mesh), vo_over_V=float(summary["vo_over_V"]), mesh=mesh,
                    channel=CHANNEL_NAMES[summary["geometry"]],
                    width_over_depth=float(summary.get("width_over_depth", 1.0)),
                    description={"source": f"simulation {folder}", "law": summary.get("law"),
@@ -137,6 +160,12 @@ class Microscope:
         Background grey level and the darkening of the membrane band and of the walls.
     supersample
         Sub-pixel grid on which the band is drawn.
+    depth_of_field_um
+        0: only the mid-plane profile is imaged. Otherwise the membrane seen by a microscope focused on
+        the mid-plane with this depth of field [µm]: the mean of the bands of the capsule's sections by
+        ``focal_slices`` planes x = const spread evenly over it (:meth:`SteadyCapsule.section`).
+    focal_slices
+        Planes averaged over the depth of field.
     """
 
     pixel_size_um: float = 0.425
@@ -149,6 +178,8 @@ class Microscope:
     contrast: float = 70.0
     wall_contrast: float = 60.0
     supersample: int = 8
+    depth_of_field_um: float = 0.0
+    focal_slices: int = 9
 
 
 def _band(profile_px: Array, shape: tuple[int, int], half_width: float) -> Array:
@@ -219,9 +250,19 @@ def render(capsule: SteadyCapsule, *, ell_um: float = 20.0, mean_velocity_mm_s: 
     if r0 < 0 or r0 + nr > mic.rows or width / p >= mic.rows:
         raise SourceError(f"a {width:g} µm channel does not fit {mic.rows} rows of {p:g} µm: give a smaller "
                           "ell_um or more rows")
-    # fine grid: row index (row − r0 + 0.5) s − 0.5 ...; a fine cell (i, j) covers pixel row r0 + i // s
-    fine = np.stack([(axis_row - zy[:, 1] / p - r0 + 0.5) * s, (zy[:, 0] / p - math.floor(zmin) + 0.5) * s], axis=1)
-    band = _band(fine, (nr * s, (nc + 1) * s), 0.5 * mic.membrane_um / p * s)
+    # fine grid: a fine cell (i, j) covers pixel row r0 + i // s, its centre at pixel row r0 − 0.5 + (i + 0.5)/s
+    offsets = (np.linspace(-0.5, 0.5, mic.focal_slices) * mic.depth_of_field_um / ell_um
+               if mic.depth_of_field_um > 0 else np.zeros(1))
+    bands = []
+    for offset in offsets:
+        section = capsule.section(float(offset))
+        if section is None:
+            continue
+        zy_k = section * ell_um - np.array([truth["zc"], 0.0])
+        fine = np.stack([(axis_row - zy_k[:, 1] / p - r0 + 0.5) * s,
+                         (zy_k[:, 0] / p - math.floor(zmin) + 0.5) * s], axis=1)
+        bands.append(_band(fine, (nr * s, (nc + 1) * s), 0.5 * mic.membrane_um / p * s))
+    band = np.mean(bands, axis=0)
 
     rng = np.random.default_rng(seed)
     rows, cols = np.mgrid[0:mic.rows, 0:mic.cols].astype(np.float32)
