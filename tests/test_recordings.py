@@ -317,3 +317,28 @@ def test_sections_off_the_mid_plane_and_a_depth_of_field(charts):
                            microscope=Microscope(depth_of_field_um=4.0, focal_slices=3, **SMALL))
     m = measure_recording(_recording(frames), resolve_metadata({}, sidecar(truth)))
     assert m.capsules[0]["L_um"] == pytest.approx(truth["L_um"], abs=LENGTH_TOLERANCE_UM)
+
+
+def test_render_from_a_simulation_folder(tmp_path):
+    import pyvista as pv
+
+    import capsulekit as ck
+
+    mesh = ck.icosphere(3)
+    points = mesh.points * np.array([0.8, 0.8, 1.2])  # a prolate capsule along the flow, over ℓ
+    folder = tmp_path / "run"
+    (folder / "vtk").mkdir(parents=True)
+    faces = np.hstack([np.full((len(mesh.triangles), 1), 3), mesh.triangles]).ravel()
+    pv.PolyData(points, faces).save(folder / "vtk" / "capsule_00003.vtp")
+    summary = {"steady": True, "outcome": "steady", "geometry": "SquareChannel", "vo_over_V": 1.3,
+               "law": "NeoHookean", "size_ratio": 0.95, "capillary_number": 0.05}
+    (folder / "summary.json").write_text(json.dumps(summary))
+    capsule = SteadyCapsule.from_simulation(folder)
+    assert capsule.channel == "square" and np.ptp(capsule.profile[:, 0]) == pytest.approx(2.4, abs=0.02)
+    assert np.abs(capsule.section(0.4)[:, 1]).max() < 0.8
+    frames, truth = render(capsule, frames=4, microscope=Microscope(**SMALL))
+    assert frames.shape == (4, 160, 768) and truth["L_um"] == pytest.approx(48.0, abs=0.5)
+    assert truth["shear_modulus_N_m"] == pytest.approx(0.1 * 1e-3 / 0.05)
+    (folder / "summary.json").write_text(json.dumps({**summary, "steady": False, "outcome": "max-time"}))
+    with pytest.raises(SourceError, match="did not end steady"):
+        SteadyCapsule.from_simulation(folder)
