@@ -24,10 +24,12 @@ demo: $(STAMP)
 	$(VENV)/bin/capsulekit infer examples/inverse/measurements_nh.csv --law nh --law sk \
 		--out $(DEMO_OUT)/inverse $(DEMO_INVERSE_ARGS)
 
+# Two pytest workers on the two cores, each with one numba and BLAS thread (the suite is mostly serial
+# Python and subprocesses between kernels): 8 minutes here instead of 14 in one process.
 test: $(STAMP)
 	$(VENV)/bin/ruff check capsulekit tests examples benchmarks plugins
 	$(VENV)/bin/mypy
-	$(PY) -m pytest -q
+	NUMBA_NUM_THREADS=1 OMP_NUM_THREADS=1 OPENBLAS_NUM_THREADS=1 MKL_NUM_THREADS=1 $(PY) -m pytest -q -n 2
 
 clean:
 	rm -rf $(VENV) $(DEMO_OUT) .pytest_cache

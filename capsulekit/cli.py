@@ -287,7 +287,8 @@ def validate(
 
     if not cases:
         for name, func in CASES.items():
-            console.print(f"[bold]{name}[/bold]: {_first_paragraph(func.__doc__)}", highlight=False)
+            console.print(f"[bold]{name}[/bold]: {_first_paragraph(func.__doc__)}", highlight=False,
+                          soft_wrap=True)  # one line a case, whatever the terminal's width: greppable
         return
     unknown = sorted(set(cases) - set(CASES))
     if unknown:
@@ -491,11 +492,11 @@ def infer(
     except (CapsulekitError, ChartFileError, ValueError) as err:
         console.print(f"[red]error:[/red] {err}", highlight=False)
         raise typer.Exit(USAGE_EXIT_CODE) from None
-    from capsulekit.inverse.report import HEADER, _fmt
+    from capsulekit.inverse.report import HEADER, table_cells
 
     view = Table(*HEADER, title=f"{len(table)} capsules from {measurements}")
     for fit in result.fits:
-        view.add_row(*_fmt(fit))
+        view.add_row(*table_cells(fit))
     console.print(view)
     for row in table.rejected:
         console.print(f"[yellow]left out:[/yellow] {row}", highlight=False)
@@ -505,3 +506,165 @@ def infer(
     for line in result.verdict().splitlines():
         console.print(f"  {line}", highlight=False)
     console.print(f"wrote {out}/capsules.csv, population.json, fig10.png, report.html")
+
+
+# --- recordings: measure, render, compare-masks (capsulekit.recordings) ---------------------------
+
+NO_CAPSULE_EXIT_CODE = 3
+"""Exit status of ``capsulekit measure`` when no capsule could be measured (summary.json says why)."""
+
+
+@app.command()
+def measure(
+    recording: Path = typer.Argument(..., help="A folder of PNG/TIFF frames, a TIFF stack, an AVI/MP4 video or "
+                                                "an RT-DC .rtdc file."),
+    meta: Path = typer.Option(None, help="Metadata file (YAML or JSON: pixel_size_um, frame_rate_hz, "
+                                         "channel_width_um, channel_depth_um, viscosity_Pa_s, ...)."),
+    out: Path = typer.Option(Path("capsulekit-measure"), help="Output folder."),
+    edge: str = typer.Option("membrane", help="membrane (a dark band's mid-line where one shows) or outer."),
+    polarity: str = typer.Option("dark", help="dark, bright or any: the objects against the background."),
+    sigma: float = typer.Option(1.5, help="Smoothing of the contrast image [px]."),
+    contour_level: float = typer.Option(None, help="Contour at this contrast [grey levels] instead of half "
+                                                   "each object's peak."),
+    overlays: bool = typer.Option(True, help="Write DIR/overlays/ (sampled frames with their contours)."),
+    rerun: bool = typer.Option(True, help="Write DIR/recording.rrd (frames and contours)."),
+    overwrite: bool = typer.Option(False, help="Replace a measurement already in the output folder."),
+) -> None:
+    """Measure every capsule of a recording: DIR/measurements.csv (what `capsulekit infer` reads),
+    frames.csv, contours/, summary.json, overlays and a rerun recording.
+
+    Exit status 0 when at least one capsule was measured, 3 when none could be (summary.json says
+    why), 2 for an unreadable recording, missing or contradictory metadata or a bad option.
+    """
+    from capsulekit.recordings import MeasureOptions, measure_file, write_overlays, write_rerun, write_tables
+    from capsulekit.recordings.segmentation import oriented
+
+    try:
+        options = MeasureOptions(sigma_px=sigma, polarity=polarity, edge=edge, contour_level=contour_level)
+    except ck.CapsulekitError as err:
+        console.print(f"[red]error:[/red] {err}", highlight=False, soft_wrap=True)
+        raise typer.Exit(USAGE_EXIT_CODE) from None
+    if (out / "measurements.csv").exists() and not overwrite:
+        console.print(f"[red]error:[/red] {out} already holds a measurement: give another --out or --overwrite",
+                      highlight=False, soft_wrap=True)
+        raise typer.Exit(USAGE_EXIT_CODE)
+    for old in [*(out / "contours").glob("*.csv"), *(out / "overlays").glob("frame_*.png")]:
+        old.unlink()
+    try:
+        with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
+                      TimeElapsedColumn(), console=console) as bar:
+            task = bar.add_task(f"measuring {recording.name}", total=None)
+            rec, measured = measure_file(recording, meta, options=options,
+                                         progress=lambda done, total: bar.update(task, completed=done, total=total))
+        paths = write_tables(measured, out)
+    except (ck.CapsulekitError, OSError) as err:
+        console.print(f"[red]error:[/red] {err}", highlight=False, soft_wrap=True)
+        raise typer.Exit(USAGE_EXIT_CODE) from None
+    frames = oriented(rec.frames, measured.metadata.flow_direction)
+    if overlays:
+        paths += write_overlays(measured, frames, out)
+    if rerun:
+        paths.append(write_rerun(measured, frames, out / "recording.rrd"))
+    s = measured.summary
+    console.print(f"{s['capsules_measured']} capsule(s) measured of {s['capsules_found']} found; frames "
+                  f"{s['frames_used']} used of {s['frames']}" + ("; rejected: " + ", ".join(
+                      f"{n} {why}" for why, n in sorted(s["rejections"].items())) if s["rejections"] else ""),
+                  highlight=False)
+    for row in measured.capsules:
+        console.print(f"  capsule {row['capsule']}: L {row['L_um']:.2f} ± {row['L_um_err']:.2f} µm, L_p "
+                      f"{row['Lp_um']:.2f} ± {row['Lp_um_err']:.2f} µm, a_app {row['a_app_um']:.2f} ± "
+                      f"{row['a_app_um_err']:.2f} µm, v_o {row['vo_mm_s']:.4g} mm/s ({row['frames_used']} frames)",
+                      highlight=False)
+    console.print(f"wrote {out}/measurements.csv, frames.csv, contours/, summary.json"
+                  + (", overlays/" if overlays else "") + (", recording.rrd" if rerun else ""))
+    if not measured.capsules:
+        why = "; ".join(f"capsule {k}: {v}" for k, v in s["unmeasured_capsules"].items()) or "no object found"
+        console.print(f"[yellow]no capsule measured[/yellow]: {why}", highlight=False, soft_wrap=True)
+        raise typer.Exit(NO_CAPSULE_EXIT_CODE)
+
+
+@app.command()
+def render(
+    source: str = typer.Argument(..., help="A `capsulekit simulate --out` folder, or `chart` (a shipped chart's "
+                                           "steady state: --law, --size-ratio, --ca)."),
+    out: Path = typer.Option(Path("capsulekit-render"), help="Output folder: frames.tif, meta.yaml, manifest.json."),
+    law: str = typer.Option("nh", help="With `chart`: the chart's law."),
+    size_ratio: float = typer.Option(1.0, help="With `chart`: a/ℓ (a grid node of the chart)."),
+    ca: float = typer.Option(0.05, help="With `chart`: Ca (a grid node of the chart)."),
+    ell_um: float = typer.Option(20.0, help="ℓ [µm] (a tube's radius)."),
+    mean_velocity: float = typer.Option(1.0, help="Mean flow velocity V [mm/s]."),
+    viscosity: float = typer.Option(0.1, help="Carrier viscosity μ [Pa s] (G_s = μV/Ca in the manifest)."),
+    frames: int = typer.Option(40, help="Number of frames."),
+    frame_rate: float = typer.Option(None, help="Frames per second [default: crossing the field over the frames]."),
+    pixel_size: float = typer.Option(0.425, help="Pixel size [µm]."),
+    rows: int = typer.Option(256, help="Frame height [px]."),
+    cols: int = typer.Option(1024, help="Frame width [px] (along the flow)."),
+    membrane: float = typer.Option(1.0, help="Membrane band thickness [µm]."),
+    blur: float = typer.Option(1.0, help="Point-spread function standard deviation [px]."),
+    noise: float = typer.Option(3.0, help="Camera noise standard deviation [grey levels]."),
+    contrast: float = typer.Option(70.0, help="Darkening of the membrane band [grey levels]."),
+    depth_of_field: float = typer.Option(0.0, help="Depth of field [µm]: image the sections within it, not "
+                                                   "only the mid-plane (0: the mid-plane profile)."),
+    seed: int = typer.Option(0, help="Noise seed."),
+) -> None:
+    """Render a synthetic microscope recording of a steady capsule, with the true values in manifest.json."""
+    from capsulekit.recordings import Microscope, SteadyCapsule, write_synthetic
+    from capsulekit.recordings import render as render_frames
+
+    try:
+        if source == "chart":
+            from capsulekit.charts import find_chart, shipped_charts
+
+            capsule = SteadyCapsule.from_chart(find_chart(shipped_charts(), law=law, geometry="circular"),
+                                               size_ratio, ca)
+        else:
+            capsule = SteadyCapsule.from_simulation(source)
+        mic = Microscope(pixel_size_um=pixel_size, rows=rows, cols=cols, membrane_um=membrane, blur_px=blur,
+                         noise=noise, contrast=contrast, depth_of_field_um=depth_of_field)
+        images, manifest = render_frames(capsule, ell_um=ell_um, mean_velocity_mm_s=mean_velocity,
+                                         viscosity_Pa_s=viscosity, frames=frames, frame_rate_hz=frame_rate,
+                                         microscope=mic, seed=seed)
+        paths = write_synthetic(images, manifest, out)
+    except (ck.CapsulekitError, OSError, ValueError) as err:
+        console.print(f"[red]error:[/red] {err}", highlight=False, soft_wrap=True)
+        raise typer.Exit(USAGE_EXIT_CODE) from None
+    console.print(f"true L {manifest['L_um']:.3f} µm, L_p {manifest['Lp_um']:.3f} µm, a_app {manifest['a_app_um']:.3f} "
+                  f"µm, v_o {manifest['vo_mm_s']:.4g} mm/s; {frames} frames at {manifest['frame_rate_hz']:.4g} Hz",
+                  highlight=False)
+    console.print("wrote " + ", ".join(str(p) for p in paths) + f"; measure with `capsulekit measure "
+                  f"{out}/frames.tif --meta {out}/meta.yaml`", highlight=False, soft_wrap=True)
+
+
+@app.command("compare-masks")
+def compare_masks(
+    paths: list[Path] = typer.Argument(..., help="RT-DC files, or folders of them (e.g. ../shared/data/rtdc)."),
+    contour_level: float = typer.Option(None, help="Contour at this contrast [grey levels] (the instrument's "
+                                                   "threshold) instead of half each object's peak."),
+    json_out: Path = typer.Option(None, "--json", help="Also write the rows to this JSON file."),
+) -> None:
+    """Measure every event of RT-DC files and compare the contours with the instrument's masks (area,
+    length along the flow)."""
+    from capsulekit.recordings import MeasureOptions, compare_with_instrument
+
+    files = [f for p in paths for f in (sorted(p.glob("*.rtdc")) if p.is_dir() else [p])]
+    if not files:
+        console.print(f"[red]error:[/red] no .rtdc file in {', '.join(map(str, paths))}")
+        raise typer.Exit(USAGE_EXIT_CODE)
+    options = MeasureOptions(edge="outer", contour_level=contour_level)
+    table = Table(title="capsulekit contours against the instrument's masks")
+    for column in ("file", "event", "S µm²", "mask µm²", "ΔS %", "L µm", "mask µm", "ΔL µm", "note"):
+        table.add_column(column)
+    rows = []
+    try:
+        for f in files:
+            rows += compare_with_instrument(f, options=options)
+    except ck.CapsulekitError as err:
+        console.print(f"[red]error:[/red] {err}", highlight=False, soft_wrap=True)
+        raise typer.Exit(USAGE_EXIT_CODE) from None
+    for r in rows:
+        table.add_row(r["file"], str(r["event"]), f"{r['S_um2']:.1f}", f"{r['mask_area_um2']:.1f}",
+                      f"{r['area_diff_percent']:+.1f}", f"{r['L_um']:.2f}", f"{r['mask_length_um']:.2f}",
+                      f"{r['length_diff_um']:+.2f}", r["reason"])
+    console.print(table)
+    if json_out is not None:
+        write_json_atomic(json_out, {"rows": rows})

@@ -106,3 +106,17 @@ def test_write_a_law_plugin(tmp_path, coarse):
     l1, l2 = example.STRETCHES
     assert np.allclose(example.MooneyRivlin(second_invariant_weight=0.0).tensions(l1, l2),
                        ck.NeoHookean().tensions(l1, l2), rtol=1e-13)
+
+
+def test_run_inverse_recovers_the_example_populations_shear_modulus(tmp_path):
+    """The inverse example on its committed measurements (no contours: seconds): the shared G_s under
+    the true law holds the truth, 0.036 N/m, within its interval widened to 3 %, and the verdict
+    prefers the true law."""
+    spec = importlib.util.spec_from_file_location("run_inverse", EXAMPLES / "inverse" / "run_inverse.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    outcome = module.run("nh", tmp_path, contours=False)
+    shared = outcome["shared"]
+    assert shared.Gs_low_N_m * 0.97 <= 0.036 <= shared.Gs_high_N_m * 1.03
+    assert "prefers nh over sk" in outcome["verdict"] and (tmp_path / "fig10.png").exists()
+    assert len(outcome["rows"]) == 36  # 18 capsules × 2 methods under the true law

@@ -98,8 +98,10 @@ class InverseResult:
         return next(p for p in self.populations if p.law == law and p.method == method)
 
     def verdict(self) -> str:
-        """The batch's verdict in words: each law's Λ drift (likelihood), then the comparison."""
-        lines = [p.verdict for p in self.populations if p.method == "likelihood" or len(self.populations) == len(self.laws)]
+        """The batch's verdict in words: each law's Λ drift (by the likelihood when it ran, else by the
+        paper's method), then the law comparison."""
+        method = "likelihood" if any(p.method == "likelihood" for p in self.populations) else "paper"
+        lines = [p.verdict for p in self.populations if p.method == method]
         if self.comparison is not None:
             lines.append(self.comparison.words)
         return "\n".join(lines)

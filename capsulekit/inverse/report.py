@@ -179,7 +179,8 @@ def _safe(name: str) -> str:
     return "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in name)
 
 
-def _fmt(f: CapsuleFit) -> list[str]:
+def table_cells(f: CapsuleFit) -> list[str]:
+    """One fit as the cells of :data:`HEADER` (the console and report tables)."""
     def g(x: float, spec: str = ".4g") -> str:
         return "–" if not math.isfinite(x) else format(x, spec)
 
@@ -198,7 +199,7 @@ def report_text(result: InverseResult) -> str:
         lines += ["", "Notes:", *("  " + n for n in result.notes)]
     if result.measurements.rejected:
         lines += ["", "Rows left out:", *(f"  {r}" for r in result.measurements.rejected)]
-    rows = [HEADER, *(_fmt(f) for f in result.fits)]
+    rows = [HEADER, *(table_cells(f) for f in result.fits)]
     widths = [max(len(r[k]) for r in rows) for k in range(len(HEADER))]
     lines += ["", "Capsules (paper: G_s mean ∓ std; likelihood: best fit and 68 % interval):"]
     lines += ["  " + "  ".join(c.ljust(w) for c, w in zip(r, widths, strict=True)) for r in rows]
@@ -210,7 +211,7 @@ def report_text(result: InverseResult) -> str:
 
 
 def report_html(result: InverseResult, text: str) -> str:
-    rows = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in _fmt(f)) + "</tr>" for f in result.fits)
+    rows = "".join("<tr>" + "".join(f"<td>{html.escape(c)}</td>" for c in table_cells(f)) + "</tr>" for f in result.fits)
     head = "".join(f"<th>{html.escape(h)}</th>" for h in HEADER)
     verdict = "".join(f"<li>{html.escape(v)}</li>" for v in result.verdict().splitlines())
     return (f"<!doctype html><meta charset='utf-8'><title>capsulekit inverse</title>"
