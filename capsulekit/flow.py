@@ -29,12 +29,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from capsulekit.bem.mirror import MirrorSymmetry
 from capsulekit.bem.operators import single_layer_apply
 from capsulekit.bem.wall import WallSolver
 from capsulekit.fem import MembraneReference, bending_load, membrane_load
 from capsulekit.geometry.channels import Channel, UndisturbedFlow
 from capsulekit.geometry.mesh import Array, SurfaceMesh
 from capsulekit.laws.base import MembraneLaw
+
+MIRROR_TOLERANCE = 1e-8
+"""Largest departure [ℓ] of a start shape's node from the mirror image of its partner for the run to
+be solved in the mirror-symmetric subspace (:meth:`capsulekit.simulation.Simulation.capsule_flow`)."""
 
 
 def volume_flux(mesh: SurfaceMesh, u: Array) -> float:
@@ -78,6 +83,9 @@ class CapsuleFlow:
         bending-free membrane of the paper.
     comoving
         Subtract the centroid velocity along z (the capsule frame of paper §III C).
+    symmetry
+        How the channel's two mirrors permute the capsule's nodes (:mod:`capsulekit.bem.mirror`),
+        required when ``wall`` is reduced to them.
     volume_correction
         Add the uniform normal velocity that cancels the discrete volume flux (module docstring).
     """
@@ -91,6 +99,7 @@ class CapsuleFlow:
     bending_modulus: float = 0.0
     comoving: bool = True
     volume_correction: bool = True
+    symmetry: MirrorSymmetry | None = None
 
     @property
     def viscosity(self) -> float:
@@ -108,21 +117,41 @@ class CapsuleFlow:
         return q
 
     def wall_density(self, capsule: SurfaceMesh, q: Array) -> Array:
-        """φ on the wall nodes with S_B[φ] = S_C[q] there (u_d = 0 on B)."""
+        """φ on the wall nodes with S_B[φ] = S_C[q] there (u_d = 0 on B); for a wall reduced to the
+        mirror symmetries, the symmetric φ of a symmetric capsule and load."""
         if self.wall is None:
             raise ValueError("unbounded flow: there is no wall density")
-        return self.wall.density(single_layer_apply(capsule, q, self.wall.mesh.points))
+        return self.wall.density(single_layer_apply(capsule, q, self.wall.targets))
+
+    @property
+    def mirrored(self) -> bool:
+        """The wall is solved in the mirror-symmetric subspace (:mod:`capsulekit.bem.mirror`)."""
+        return self.wall is not None and self.wall.symmetry is not None
+
+    def symmetric_part(self, points: Array) -> Array:
+        """``points`` projected onto the mirror-symmetric shapes when :attr:`mirrored` (a symmetric
+        shape is unchanged; RKC's power iteration perturbs the shape in every direction), else as given."""
+        return self.symmetry.symmetrise(points) if self.mirrored and self.symmetry is not None else points
 
     def disturbance(self, points: Array, q: Array) -> Array:
-        """u_d = (1/μ)(−S_C[q] + S_B[φ]) at the membrane nodes for a load q (n, 3), lab frame."""
+        """u_d = (1/μ)(−S_C[q] + S_B[φ]) at the membrane nodes for a load q (n, 3), lab frame. When
+        :attr:`mirrored` (a symmetric shape and load), evaluated on one node of each mirror orbit of the
+        capsule and carried to the others by symmetry (a quarter of the two capsule-target applies)."""
         capsule = self.mesh(points)
-        u = -single_layer_apply(capsule, q)
+        symmetry = self.symmetry if self.mirrored else None
+        targets = points if symmetry is None else points[symmetry.representatives]
+        u = -single_layer_apply(capsule, q, None if symmetry is None else targets)
         if self.wall is not None:
-            u += single_layer_apply(self.wall.mesh, self.wall_density(capsule, q), points)
+            u += single_layer_apply(self.wall.mesh, self.wall_density(capsule, q), targets)
+        if symmetry is not None:
+            u = symmetry.expand(symmetry.restrict(u))
         return u / self.viscosity
 
     def lab_velocity(self, points: Array) -> Array:
-        """u = u∞ + u_d at the membrane nodes, in the laboratory (channel) frame, (n, 3)."""
+        """u = u∞ + u_d at the membrane nodes, in the laboratory (channel) frame, (n, 3). When
+        :attr:`mirrored`, that of the shape's symmetric part (:meth:`symmetric_part`), a symmetric field:
+        the dynamics restricted to the mirror-symmetric subspace (:mod:`capsulekit.bem.mirror`)."""
+        points = self.symmetric_part(points)
         return self.undisturbed.undisturbed_velocity(points) + self.disturbance(points, self.load(points))
 
     def volume_flux_correction(self, mesh: SurfaceMesh, u: Array) -> float:
@@ -140,6 +169,7 @@ class CapsuleFlow:
 
     def __call__(self, points: Array) -> Array:
         """Node velocities in the integration frame: lab velocity, volume-corrected, comoving."""
+        points = self.symmetric_part(points)
         return self.to_frame(self.mesh(points), self.lab_velocity(points))
 
 

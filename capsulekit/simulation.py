@@ -20,11 +20,12 @@ import numpy as np
 from capsulekit._typing import Array
 from capsulekit.axisym.solver import DEFAULT_NODES as AXISYMMETRIC_NODES
 from capsulekit.axisym.solver import AxisymmetricResult, AxisymmetricSolver
+from capsulekit.bem.mirror import mirror_symmetry
 from capsulekit.bem.wall import WallSolver, wall_solver
 from capsulekit.dynamics import RunResult, Solver, StopCriteria, ending
 from capsulekit.errors import ParameterError, WallCrossedError
 from capsulekit.fem import reference_configuration
-from capsulekit.flow import CapsuleFlow, centroid_velocity, pressure_drop
+from capsulekit.flow import MIRROR_TOLERANCE, CapsuleFlow, centroid_velocity, pressure_drop
 from capsulekit.geometry.channel_mesh import MESH_DEFAULTS
 from capsulekit.geometry.channels import (
     CircularChannel,
@@ -99,6 +100,11 @@ class Simulation:
         Helfrich bending stiffness k_b over G_s ℓ² (over G_s a² in shear), physics.md §7; 0 (default):
         the bending-free membrane of the paper. Both solvers take it (:mod:`capsulekit.fem.bending`,
         :mod:`capsulekit.axisym.membrane`).
+    mirror_wall
+        Solve the channel wall in the subspace of its two mirror symmetries (x → −x, y → −y) whenever
+        the start shape has them (:meth:`capsule_flow`, :mod:`capsulekit.bem.mirror`): the same numbers
+        to rounding, a sixteenth of the wall factorisation's storage and of each wall solve, a quarter of
+        the capsule-to-wall evaluation. False: always the full wall.
     """
 
     law: MembraneLaw
@@ -112,6 +118,7 @@ class Simulation:
     wall_half_length: float | None = None
     cache_dir: Path | None = None
     bending_modulus: float = 0.0
+    mirror_wall: bool = True
 
     def __post_init__(self) -> None:
         if type(self.flow) not in _UNIT_FLOW:
@@ -195,17 +202,31 @@ class Simulation:
             raise ParameterError("the start shape crosses the channel wall")
         return start
 
-    def capsule_flow(self, wall: WallSolver | None = None) -> CapsuleFlow:
+    def capsule_flow(self, wall: WallSolver | None = None, *, start: SurfaceMesh | None = None) -> CapsuleFlow:
         """The velocity callable (assembles or loads the wall factorisation for channels, unless
-        ``wall``, one already factored for this channel and wall mesh, is given)."""
+        ``wall``, one already factored for this channel and wall mesh, is given).
+
+        With :attr:`mirror_wall`, the wall is solved in the channel's mirror-symmetric subspace when the
+        capsule mesh and the ``start`` shape (default :meth:`initial_mesh`) have both mirror symmetries
+        (:mod:`capsulekit.bem.mirror`; exact, a sixteenth of the wall's storage and solve); otherwise,
+        e.g. for an asymmetric start, the full wall.
+        """
         unit = _UNIT_FLOW[type(self.flow)](self.flow)
+        mesh = self.reference_mesh()
+        symmetry = mirror_symmetry(mesh) if self.bounded and self.mirror_wall else None
+        if symmetry is not None:
+            shape = self.initial_mesh() if start is None else start
+            if symmetry.asymmetry(shape.points) > MIRROR_TOLERANCE:
+                symmetry = None
         if self.bounded and wall is None:
             boundary = unit.boundary_mesh(element_size=self.wall_element_size, half_length=self.wall_half_length)
-            wall = wall_solver(boundary, cache_dir=self.cache_dir)
-        mesh = self.reference_mesh()
+            mirror = symmetry is not None and mirror_symmetry(boundary) is not None
+            wall = wall_solver(boundary, cache_dir=self.cache_dir, mirror=mirror)
+        if wall is not None and wall.symmetry is None:
+            symmetry = None
         return CapsuleFlow(law=self.law, reference=reference_configuration(mesh), triangles=mesh.triangles,
                            undisturbed=unit, capillary_number=self.capillary_number, wall=wall,
-                           bending_modulus=self.bending_modulus, comoving=self.bounded)
+                           bending_modulus=self.bending_modulus, comoving=self.bounded, symmetry=symmetry)
 
     def run(self, progress: Callable[[float, Any], None] | None = None, *,
             start: SurfaceMesh | Array | None = None, outputs: Sequence[SnapshotSink] = (),
@@ -245,7 +266,7 @@ class Simulation:
         if start is not None and not isinstance(start, SurfaceMesh):
             raise ParameterError("the 3D solver starts from a SurfaceMesh")
         mesh = self.initial_mesh() if start is None else self._checked_start(start)
-        flow = self.capsule_flow()
+        flow = self.capsule_flow(start=mesh)
         solver, criteria = cast(Solver, self.solver), cast(StopCriteria, self.criteria)  # set in __post_init__
         recorder = None
         if outputs:

@@ -133,3 +133,68 @@ def test_pressure_drop_by_reciprocity_matches_the_wall_density_extrapolated(tmp_
     # size of ΔP are what this test pins down
     assert intercept == pytest.approx(reciprocal, rel=0.12)
     assert abs(slope * lengths[-1]) > 0.1 * abs(reciprocal)  # the leak is real: extrapolation needed
+
+
+# --- the mirror-reduced wall (capsulekit.bem.mirror) ----------------------------------------------
+
+def symmetric_pairs():
+    """The force pair of PAIR/FORCE with its three mirror images: a load with both mirror symmetries."""
+    from capsulekit.bem.mirror import MIRRORS
+
+    return np.vstack([PAIR * m for m in MIRRORS]), np.vstack([FORCE * m for m in MIRRORS])
+
+
+def test_the_channel_and_capsule_meshes_have_both_mirrors_and_a_shifted_one_has_not():
+    from capsulekit.bem.mirror import mirror_symmetry
+
+    wall = ck.SquareChannel().boundary_mesh(element_size=0.3, half_length=3.0)
+    sym = mirror_symmetry(wall)
+    assert sym is not None and sym.size < 0.3 * 3 * wall.n_points  # about a quarter of the unknowns
+    assert mirror_symmetry(ck.icosphere(3)) is not None
+    assert mirror_symmetry(ck.icosphere(3).with_points(ck.icosphere(3).points + [0.01, 0.0, 0.0])) is None
+    field = np.random.default_rng(1).normal(size=(wall.n_points, 3))
+    symmetric = sym.symmetrise(field)
+    assert np.allclose(sym.symmetrise(symmetric), symmetric, atol=1e-15)  # a projection
+    assert np.allclose(sym.expand(sym.restrict(symmetric[sym.representatives])), symmetric, atol=1e-15)
+    assert sym.asymmetry(wall.points) == 0.0
+
+
+def test_the_mirror_reduced_wall_gives_the_full_walls_density_for_a_symmetric_load(square_wall, tmp_path):
+    """Four mirror-image force pairs: the reduced solve (a quarter of the unknowns) gives the full
+    solve's density and disturbance to rounding, on the wall and inside the channel."""
+    reduced = wall_solver(square_wall.mesh, cache_dir=tmp_path, mirror=True)
+    assert reduced.lu.shape[0] < 0.3 * square_wall.lu.shape[0]
+    points, forces = symmetric_pairs()
+
+    def velocity(x):
+        return stokeslet_sum(x, points, forces) / EIGHT_PI
+
+    full = square_wall.density(velocity(square_wall.targets))
+    mirrored = reduced.density(velocity(reduced.targets))
+    assert np.abs(mirrored - full).max() <= 1e-10 * np.abs(full).max()
+    inside = np.array([[0.3, -0.4, 0.5], [0.0, 0.6, -0.2], [-0.5, 0.1, 1.1]])
+    assert np.allclose(single_layer_apply(reduced.mesh, mirrored, inside),
+                       single_layer_apply(square_wall.mesh, full, inside), rtol=0, atol=1e-12)
+    with pytest.raises(ValueError, match="not symmetric"):
+        wall_solver(square_wall.mesh.with_points(square_wall.mesh.points + [0.01, 0, 0]), use_cache=False, mirror=True)
+
+
+def test_a_run_on_the_mirror_reduced_wall_lands_on_the_full_walls_steady_state(tmp_path):
+    """Same coarse case, both walls: the first velocity agrees to rounding; the steady states agree
+    within the steady-state tolerance (the two runs take different steps: RKC's power iteration and the
+    rounding-seeded asymmetric modes differ). An asymmetric start gets the full wall."""
+    runs = {}
+    for mirror in (False, True):
+        sim = ck.Simulation(law=ck.get_law("nh"), flow=ck.SquareChannel(), size_ratio=0.9, capillary_number=0.05,
+                            nodes=162, wall_element_size=0.4, wall_half_length=3.0, mirror_wall=mirror, cache_dir=tmp_path)
+        flow = sim.capsule_flow()
+        assert flow.mirrored == mirror
+        runs[mirror] = (flow(sim.initial_mesh().points), sim.run().summary())
+    (u_full, full), (u_mirror, mirrored) = runs[False], runs[True]
+    assert np.abs(u_mirror - u_full).max() <= 1e-11 * np.abs(u_full).max()
+    assert full["outcome"] == mirrored["outcome"] == "steady"
+    for key in ("L", "vo_over_V", "delta_p"):
+        assert mirrored[key] == pytest.approx(full[key], rel=1e-4), key
+    assert mirrored["Lp"] == pytest.approx(full["Lp"], abs=1e-4)
+    skewed = sim.initial_mesh().with_points(sim.initial_mesh().points + [0.01, 0.0, 0.0])
+    assert not sim.capsule_flow(start=skewed).mirrored

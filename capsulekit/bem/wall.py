@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 from scipy.linalg import lu_factor, lu_solve
 
+from capsulekit.bem.mirror import MirrorSymmetry, mirror_symmetry
 from capsulekit.bem.operators import SingleLayerQuadrature, single_layer_matrix
 from capsulekit.geometry.mesh import Array, SurfaceMesh
 
@@ -67,26 +68,47 @@ def _checksum(*arrays: np.ndarray) -> str:
 class WallSolver:
     """LU factorisation of the deflated wall single-layer matrix, for one channel boundary mesh.
 
-    Build it with :func:`wall_solver`. ``density(r)`` returns φ with S_B[φ] = r on the nodes of B.
+    Build it with :func:`wall_solver`. ``density(r)`` returns φ with S_B[φ] = r on B, r given at
+    :attr:`targets`: every node of B, or with ``symmetry`` (:mod:`capsulekit.bem.mirror`) only one node
+    of each mirror orbit, for a right-hand side with the channel's two mirror symmetries.
     """
 
     mesh: SurfaceMesh
     deflation: float
     lu: np.ndarray = field(repr=False)
     piv: np.ndarray = field(repr=False)
+    symmetry: MirrorSymmetry | None = field(default=None, repr=False)
+
+    @property
+    def targets(self) -> Array:
+        """The points where :meth:`density` needs the velocity: the nodes of B, or their mirror
+        representatives."""
+        if self.symmetry is None:
+            return self.mesh.points
+        return self.mesh.points[self.symmetry.representatives]
 
     def density(self, velocity: Array) -> Array:
-        """Single-layer density φ (n_B, 3) whose velocity S_B[φ] equals ``velocity`` (n_B, 3) on B."""
-        r = np.asarray(velocity, dtype=float).reshape(-1)
-        return lu_solve((self.lu, self.piv), r, check_finite=False).reshape(-1, 3)
+        """Single-layer density φ (n_B, 3) whose velocity S_B[φ] equals ``velocity`` on B, given at
+        :attr:`targets` (``(len(targets), 3)``)."""
+        r = np.asarray(velocity, dtype=float)
+        if self.symmetry is None:
+            return lu_solve((self.lu, self.piv), r.reshape(-1), check_finite=False).reshape(-1, 3)
+        reduced = lu_solve((self.lu, self.piv), self.symmetry.restrict(r), check_finite=False)
+        return self.symmetry.expand(reduced)
 
 
-def _assemble(mesh: SurfaceMesh, deflation: float,
-              quadrature: SingleLayerQuadrature) -> tuple[np.ndarray, np.ndarray]:
-    A = single_layer_matrix(mesh, quadrature=quadrature)
-    n = mesh.vertex_normals.reshape(-1)
+def _assemble(mesh: SurfaceMesh, deflation: float, quadrature: SingleLayerQuadrature,
+              symmetry: MirrorSymmetry | None = None) -> tuple[np.ndarray, np.ndarray]:
+    n = mesh.vertex_normals
     w = (mesh.vertex_normals * mesh.vertex_areas[:, None]).reshape(-1)
-    A += deflation * np.outer(n, w)
+    if symmetry is None:
+        A = single_layer_matrix(mesh, quadrature=quadrature)
+        A += deflation * np.outer(n.reshape(-1), w)
+    else:  # the rows of the representatives, their columns folded over each orbit (bem/mirror.py)
+        reps = symmetry.representatives
+        rows = single_layer_matrix(mesh, mesh.points[reps], quadrature=quadrature)
+        rows += deflation * np.outer(n[reps].reshape(-1), w)
+        A = symmetry.reduce_columns(rows)[symmetry.free.reshape(-1)]
     return lu_factor(A, overwrite_a=True, check_finite=False)
 
 
@@ -108,7 +130,7 @@ def _load(path: Path, key: str, size: int) -> tuple[np.ndarray, np.ndarray] | No
 
 def wall_solver(mesh: SurfaceMesh, *, deflation: float = 1.0,
                 quadrature: SingleLayerQuadrature | None = None,
-                cache_dir: Path | str | None = None, use_cache: bool = True) -> WallSolver:
+                cache_dir: Path | str | None = None, use_cache: bool = True, mirror: bool = False) -> WallSolver:
     """Assemble and LU-factor the wall matrix of a channel boundary, or load it from the disk cache.
 
     Parameters
@@ -124,27 +146,36 @@ def wall_solver(mesh: SurfaceMesh, *, deflation: float = 1.0,
         Folder of the factorisation cache (default :func:`default_cache_dir`).
     use_cache
         False to neither read nor write the cache.
+    mirror
+        Factor the wall equation reduced to the channel's two mirror symmetries
+        (:mod:`capsulekit.bem.mirror`): for right-hand sides with those symmetries only, a sixteenth of
+        the storage and of each solve. A mesh without them raises ``ValueError``.
 
     Notes
     -----
     Cost: assembly O(n_B²) kernel evaluations, LU (3 n_B)³/3 flops, storage (3 n_B)² doubles
     (2000 nodes: 290 MB). The cache file is written atomically (temporary name, then rename).
     """
-    size = 3 * mesh.n_points
+    symmetry = mirror_symmetry(mesh) if mirror else None
+    if mirror and symmetry is None:
+        raise ValueError("the wall mesh is not symmetric under x -> -x and y -> -y: no mirror reduction")
+    size = 3 * mesh.n_points if symmetry is None else symmetry.size
     quadrature = quadrature or SingleLayerQuadrature()
-    key = mesh_key(mesh, deflation, quadrature)
+    key = mesh_key(mesh, deflation, quadrature, *(("mirror",) if mirror else ()))  # the full wall's key as before
     path = Path(cache_dir or default_cache_dir()) / f"wall-{key[:24]}.npz"
     if use_cache and path.exists():
         loaded = _load(path, key, size)
         if loaded is not None:
             log.info("wall factorisation loaded from %s", path)
-            return WallSolver(mesh, deflation, *loaded)
-    log.info("assembling and factoring the wall matrix (%d unknowns, %.1f GB; minutes for thousands of "
-             "nodes%s)", size, 8 * size**2 / 1e9, f", then cached in {path.parent}" if use_cache else "")
-    lu, piv = _assemble(mesh, deflation, quadrature)
+            return WallSolver(mesh, deflation, *loaded, symmetry=symmetry)
+    log.info("assembling and factoring the wall matrix (%d unknowns%s, %.2f GB; %s%s)", size,
+             ", reduced to the channel's mirror symmetries" if symmetry is not None else "", 8 * size**2 / 1e9,
+             "seconds to a minute" if symmetry is not None else "minutes for thousands of nodes",
+             f", then cached in {path.parent}" if use_cache else "")
+    lu, piv = _assemble(mesh, deflation, quadrature, symmetry)
     if use_cache:
         path.parent.mkdir(parents=True, exist_ok=True)
         tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp.npz")
         np.savez(tmp, key=key, lu=lu, piv=piv, checksum=_checksum(lu, piv))
         tmp.replace(path)
-    return WallSolver(mesh, deflation, lu, piv)
+    return WallSolver(mesh, deflation, lu, piv, symmetry)
