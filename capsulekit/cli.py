@@ -328,18 +328,25 @@ app.add_typer(chart_app)
 
 
 def _grid(text: str, option: str) -> tuple[float, ...]:
-    """``0.85,0.9,1.0`` or ``START:STOP:STEP`` (STOP included) as increasing floats."""
+    """A comma-separated list of values and ``START:STOP:STEP`` ranges (STOP included), e.g.
+    ``0.85,0.9,1.0``, ``0.01:0.15:0.01`` or ``0.005,0.01:0.15:0.01``, as floats in the order given."""
+    values: list[float] = []
     try:
-        if ":" in text:
-            start, stop, step = (float(v) for v in text.split(":"))
-            if not step > 0:
-                raise ValueError
-            count = math.floor((stop - start) / step + 1e-9) + 1
-            return tuple(round(start + k * step, 10) for k in range(count))
-        return tuple(float(v) for v in text.split(",") if v.strip())
+        for item in (part.strip() for part in text.split(",")):
+            if not item:
+                continue
+            if ":" in item:
+                start, stop, step = (float(v) for v in item.split(":"))
+                if not step > 0:
+                    raise ValueError
+                count = math.floor((stop - start) / step + 1e-9) + 1
+                values += [round(start + k * step, 10) for k in range(count)]
+            else:
+                values.append(float(item))
     except ValueError:
-        raise typer.BadParameter(f"expected a list 0.85,0.9 or START:STOP:STEP, got {text!r}",
-                                 param_hint=option) from None
+        raise typer.BadParameter(f"expected values and START:STOP:STEP ranges separated by commas (0.85,0.9 or "
+                                 f"0.01:0.15:0.01 or 0.005,0.01:0.15:0.01), got {text!r}", param_hint=option) from None
+    return tuple(values)
 
 
 @chart_app.command("build")
@@ -349,7 +356,7 @@ def chart_build(
     geometry: str = typer.Option("square", help="square, rectangular or circular."),
     width_over_depth: float = typer.Option(1.0, help="W/h of a rectangular channel (ℓ = √(Wh)/2)."),
     size_ratios: str = typer.Option(..., help="a/ℓ values: 0.85,0.9,1.0 or 0.85:1.2:0.05."),
-    ca: str = typer.Option(..., help="Ca values: 0.01,0.02 or 0.01:0.1:0.01."),
+    ca: str = typer.Option(..., help="Ca values and ranges: 0.01,0.02 or 0.01:0.1:0.01 or 0.005,0.01:0.15:0.01."),
     nodes: int = typer.Option(None, help="Capsule nodes (default 2562; meridian nodes, default 33, in a tube)."),
     solver: str = typer.Option(None, help="3d or axisymmetric (default: axisymmetric in a circular channel)."),
     bending_modulus: float = typer.Option(0.0, help="Helfrich k_b/(G_s ℓ²)."),

@@ -220,8 +220,13 @@ def test_an_nh_population_is_flat_under_nh_falls_under_sk_and_prefers_nh(charts)
 
 def test_a_law_without_a_chart_is_refused_with_the_command_that_builds_one(charts):
     table = read_measurements(columns([row_from_chart(charts["nh"], "x", 1.0, 0.03)]))
-    with pytest.raises(MissingChartError, match="capsulekit chart build --law yeoh --geometry circular"):
+    with pytest.raises(MissingChartError, match="capsulekit chart build --law yeoh --geometry circular") as refused:
         infer(table, ["yeoh"], charts=list(charts.values()))
+    from capsulekit.cli import _grid  # the command it prints is one the CLI takes
+
+    words = str(refused.value).split("capsulekit chart build")[1].split()
+    grid = {words[k]: _grid(words[k + 1], words[k]) for k in range(len(words) - 1) if words[k] in ("--size-ratios", "--ca")}
+    assert grid["--size-ratios"][0] == 0.85 and grid["--size-ratios"][-1] == 1.2 and len(grid["--ca"]) > 10
     with pytest.raises(MissingChartError, match="unknown law 'mooney'"):
         infer(table, ["mooney"], charts=list(charts.values()))
 

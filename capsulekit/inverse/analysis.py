@@ -31,7 +31,7 @@ class MissingChartError(CapsulekitError, LookupError):
 
 def build_command(law: str, geometry: str, width_over_depth: float = 1.0) -> str:
     """The ``capsulekit chart build`` command of a chart over the paper's ranges for ``law``."""
-    ca = "0.005,0.01:0.15:0.01" if law == "nh" else "0.01:0.5:0.02"
+    ca = "0.005,0.01:0.15:0.01" if law == "nh" else "0.01:0.05:0.01,0.06:0.5:0.02"  # the shipped grids
     aspect = f" --width-over-depth {width_over_depth:.4g}" if geometry == "rectangular" else ""
     return (f"capsulekit chart build --law {law} --geometry {geometry}{aspect} --size-ratios 0.85:1.2:0.05 "
             f"--ca {ca} --out charts.h5")
