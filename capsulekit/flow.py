@@ -37,10 +37,6 @@ from capsulekit.geometry.channels import Channel, UndisturbedFlow
 from capsulekit.geometry.mesh import Array, SurfaceMesh
 from capsulekit.laws.base import MembraneLaw
 
-MIRROR_TOLERANCE = 1e-8
-"""Largest departure [ℓ] of a start shape's node from the mirror image of its partner for the run to
-be solved in the mirror-symmetric subspace (:meth:`capsulekit.simulation.Simulation.capsule_flow`)."""
-
 
 def volume_flux(mesh: SurfaceMesh, u: Array) -> float:
     """dV/dt = ∮ u·n dS, exact for P1 velocities on flat triangles: Σ_T A_T n_T·(u_0 + u_1 + u_2)/3."""
@@ -151,7 +147,9 @@ class CapsuleFlow:
         """u = u∞ + u_d at the membrane nodes, in the laboratory (channel) frame, (n, 3). When
         :attr:`mirrored`, that of the shape's symmetric part (:meth:`symmetric_part`), a symmetric field:
         the dynamics restricted to the mirror-symmetric subspace (:mod:`capsulekit.bem.mirror`)."""
-        points = self.symmetric_part(points)
+        return self._lab_velocity(self.symmetric_part(points))
+
+    def _lab_velocity(self, points: Array) -> Array:
         return self.undisturbed.undisturbed_velocity(points) + self.disturbance(points, self.load(points))
 
     def volume_flux_correction(self, mesh: SurfaceMesh, u: Array) -> float:
@@ -170,7 +168,7 @@ class CapsuleFlow:
     def __call__(self, points: Array) -> Array:
         """Node velocities in the integration frame: lab velocity, volume-corrected, comoving."""
         points = self.symmetric_part(points)
-        return self.to_frame(self.mesh(points), self.lab_velocity(points))
+        return self.to_frame(self.mesh(points), self._lab_velocity(points))
 
 
 def pressure_drop(flow: CapsuleFlow, points: Array) -> float:

@@ -50,7 +50,7 @@ class ProfileObservables:
         return asdict(self)
 
 
-def _axis_crossings(zy: Array) -> Array:
+def axis_crossings(zy: Array) -> Array:
     """z where the closed polygon ``zy`` (k, 2) crosses the axis y = 0."""
     z, y = zy[:, 0], zy[:, 1]
     z2, y2 = np.roll(z, -1), np.roll(y, -1)
@@ -96,7 +96,7 @@ def profile_observables(mesh: SurfaceMesh, *, length_scale: float = 1.0,
     zy = mid_plane_profile(mesh)
     z, y = zy[:, 0], zy[:, 1]
     L = float(z.max() - z.min())
-    on_axis = _axis_crossings(zy)
+    on_axis = axis_crossings(zy)
     if len(on_axis) < 2:
         raise MeshError("the profile does not cross the axis y = 0 twice")
     La = float(on_axis.max() - on_axis.min())

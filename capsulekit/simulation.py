@@ -20,12 +20,12 @@ import numpy as np
 from capsulekit._typing import Array
 from capsulekit.axisym.solver import DEFAULT_NODES as AXISYMMETRIC_NODES
 from capsulekit.axisym.solver import AxisymmetricResult, AxisymmetricSolver
-from capsulekit.bem.mirror import mirror_symmetry
+from capsulekit.bem.mirror import SYMMETRIC_START_TOLERANCE, mirror_symmetry
 from capsulekit.bem.wall import WallSolver, wall_solver
 from capsulekit.dynamics import RunResult, Solver, StopCriteria, ending
 from capsulekit.errors import ParameterError, WallCrossedError
 from capsulekit.fem import reference_configuration
-from capsulekit.flow import MIRROR_TOLERANCE, CapsuleFlow, centroid_velocity, pressure_drop
+from capsulekit.flow import CapsuleFlow, centroid_velocity, pressure_drop
 from capsulekit.geometry.channel_mesh import MESH_DEFAULTS
 from capsulekit.geometry.channels import (
     CircularChannel,
@@ -216,7 +216,7 @@ class Simulation:
         symmetry = mirror_symmetry(mesh) if self.bounded and self.mirror_wall else None
         if symmetry is not None:
             shape = self.initial_mesh() if start is None else start
-            if symmetry.asymmetry(shape.points) > MIRROR_TOLERANCE:
+            if symmetry.asymmetry(shape.points) > SYMMETRIC_START_TOLERANCE:
                 symmetry = None
         if self.bounded and wall is None:
             boundary = unit.boundary_mesh(element_size=self.wall_element_size, half_length=self.wall_half_length)

@@ -38,6 +38,10 @@ from capsulekit.geometry.mesh import Array, SurfaceMesh
 MIRRORS = np.array([[1.0, 1.0, 1.0], [-1.0, 1.0, 1.0], [1.0, -1.0, 1.0], [-1.0, -1.0, 1.0]])
 """The diagonals of the four elements of G: I, M_x, M_y, M_x M_y."""
 
+SYMMETRIC_START_TOLERANCE = 1e-8
+"""Largest departure [ℓ] of a start shape's node from the mirror image of its partner for a run to be
+solved in the mirror-symmetric subspace (:meth:`capsulekit.simulation.Simulation.capsule_flow`)."""
+
 MATCH_TOLERANCE = 1e-9
 """A node's mirror image must lie this close (relative to the mesh's size) to another node."""
 

@@ -82,16 +82,6 @@ class ChartTable:
                    np.asarray(np.isfinite(stacked).all(axis=-1)))
 
     @cached_property
-    def ca_range(self) -> Array:
-        """Per fine a/ℓ row, the first and last Ca of the domain, ``(n, 2)`` (NaN for a row outside)."""
-        out = np.full((len(self.size_ratios), 2), np.nan)
-        for i, row in enumerate(self.inside):
-            idx = np.flatnonzero(row)
-            if idx.size:
-                out[i] = self.capillary_numbers[idx[0]], self.capillary_numbers[idx[-1]]
-        return out
-
-    @cached_property
     def ca_widths(self) -> Array:
         """The width in Ca each fine Ca node stands for (an integral over Ca is Σ width f)."""
         return np.gradient(self.capillary_numbers)

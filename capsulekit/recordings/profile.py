@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from capsulekit._typing import Array
-from capsulekit.observables import _axis_crossings
+from capsulekit.observables import axis_crossings
 
 QUANTITIES = ("L", "La", "Lp", "S", "a_app", "perimeter")
 """What :func:`contour_measures` returns besides the centroid, in that order."""
@@ -31,7 +31,7 @@ def contour_measures(zy: Array, ell: float) -> dict[str, float]:
     area = abs(signed)
     zc = float(((z + z2) * cross).sum() / (6.0 * signed))
     yc = float(((y + y2) * cross).sum() / (6.0 * signed))
-    on_axis = _axis_crossings(zy)
+    on_axis = axis_crossings(zy)
     L = float(z.max() - z.min())
     La = float(on_axis.max() - on_axis.min()) if len(on_axis) >= 2 else float("nan")
     return {"L": L, "La": La, "Lp": L - La, "S": area,

@@ -40,6 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from capsulekit.charts import ChartSpec, find_chart, run_case, shipped_charts
+from capsulekit.charts.chart import area_centroid_z
 
 HERE = Path(__file__).resolve().parent
 TUBE_RADIUS_UM = 30.0
@@ -112,19 +113,11 @@ def measurements(law: str, cache: dict, seed: int | None = None,
         truth.append({"capsule": name, "law": law, "size_ratio": case["size_ratio"],
                       "ca": case["capillary_number"], "Gs_N_m": SHEAR_MODULUS_N_M, "Lambda": obs["Lambda"]})
         profile = np.asarray(case["profile"]) * ell
-        profile[:, 0] -= centroid_z(profile)
+        profile[:, 0] -= area_centroid_z(profile)
         noisy = profile + rng.normal(0.0, CONTOUR_ERROR_UM, profile.shape)
         if contours is not None:
             write_csv(contours / f"{name}.csv", [{"z_um": round(z, 4), "y_um": round(y, 4)} for z, y in noisy])
     return rows, truth
-
-
-def centroid_z(polygon: np.ndarray) -> float:
-    """Axial coordinate of the area centroid of a closed polygon (z, y)."""
-    z, y = polygon[:, 0], polygon[:, 1]
-    z1, y1 = np.roll(z, -1), np.roll(y, -1)
-    cross = z * y1 - z1 * y
-    return float(np.sum((z + z1) * cross) / (3.0 * np.sum(cross)))
 
 
 def write_csv(path: Path, rows: list[dict]) -> None:

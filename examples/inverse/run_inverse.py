@@ -10,7 +10,7 @@ What it shows
     fitted a/ℓ, Ca and G_s under the true law beside the true values.
 
 How long
-    About 20 s with the contours (a contour fit is about 0.4 s a capsule and law), 3 s with ``--no-contours``.
+    About 20 s with the contours (a contour fit is 0.13–0.4 s a capsule and law), 3 s with ``--no-contours``.
 
 How to run
     python examples/inverse/run_inverse.py --population nh --out inverse-nh
