@@ -366,10 +366,14 @@ def chart_build(
     threads_per_worker: int = typer.Option(1, help="BLAS and numba threads per case."),
     scheduler: str = typer.Option(None, help="Run on the dask.distributed cluster at this address (tcp://HOST:PORT)."),
     continuation: bool = typer.Option(True, help="Start each case from its row's previous steady shape."),
+    check_tips: str = typer.Option("auto", help="Steady tips stretched > 2: rerun (one resolution finer), flag "
+                                                "(unresolved, no rerun), off; auto: rerun in a tube's "
+                                                "axisymmetric charts, flag in 3D."),
     out: Path = typer.Option(Path("charts.h5"), help="Chart file (created or extended; other charts kept)."),
 ) -> None:
     """Sweep a chart's grid into an HDF5 chart file; run the same command again to resume."""
     from capsulekit.charts import ChartSpec, SweepProgress, build_chart, executor_for
+    from capsulekit.charts.cases import tip_check_mode
 
     try:
         spec = ChartSpec(law=law, law_parameters=_law_parameter_names(law, _parse_law_params(law_param)),
@@ -377,6 +381,7 @@ def chart_build(
                          capillary_numbers=_grid(ca, "--ca"), solver=solver, nodes=nodes,
                          width_over_depth=width_over_depth, bending_modulus=bending_modulus, max_time=max_time,
                          area_tolerance=area_tolerance)
+        tip_check_mode(spec, check_tips)
     except ValueError as err:
         console.print(f"[red]error:[/red] {err}")
         raise typer.Exit(USAGE_EXIT_CODE) from None
@@ -396,7 +401,7 @@ def chart_build(
         try:
             with executor_for(workers, scheduler) as executor:
                 results = build_chart(spec, out, executor=executor, threads=threads_per_worker,
-                                      continuation=continuation, progress=show)
+                                      continuation=continuation, check_tips=check_tips, progress=show)
         except KeyboardInterrupt:
             console.print(f"[yellow]interrupted[/yellow]: the finished cases are in {out} (and {out}.parts/); "
                           "run the same command again to resume")

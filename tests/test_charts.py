@@ -31,6 +31,7 @@ from capsulekit.charts import (
     run_case,
 )
 from capsulekit.charts.store import journal_folder
+from capsulekit.charts.sweep import rescaled_start
 from capsulekit.cli import app
 
 TINY = {"law": "nh", "geometry": "circular", "nodes": 13, "size_ratios": (0.8, 0.9),
@@ -102,7 +103,7 @@ def test_a_chart_file_holds_every_case_continued_along_its_rows_and_readable_wit
         assert group["observables/L"].shape == (2, 3) and group["shape"].shape == (2, 3, 13, 2)
         assert group["profile"].shape == (2, 3, 256, 2)
         starts = group["start"][()]
-    assert starts[:, 0].tolist() == [[-1, -1], [-1, -1]]  # each row's first case from rest
+    assert starts[:, 0].tolist() == [[-1, -1], [0, 0]]  # row 0 from rest, row 1 from row 0's first case
     assert starts[0, 1].tolist() == [0, 0] and starts[1, 2].tolist() == [1, 1]  # the others from their neighbour
     assert not journal_folder(tiny_chart, ChartSpec(**TINY)).exists()  # done: the journal is gone
 
@@ -118,6 +119,28 @@ def test_a_continued_case_lands_on_the_steady_state_of_a_run_from_rest():
         assert continued.observables[name] == pytest.approx(rest.observables[name], rel=tol)
     assert abs(continued.observables["Lp"] - rest.observables["Lp"]) < 0.003
     assert continued.evaluations < rest.evaluations / 2  # measured: 233 against 737
+
+
+def test_a_row_start_continued_from_the_row_below_lands_on_the_steady_state_of_a_run_from_rest():
+    spec = ChartSpec(**dict(TINY, capillary_numbers=(0.03,)))
+    below = run_case(spec, (0, 0))
+    start = rescaled_start(below.shape, 0.8, 0.9)
+    continued, rest = run_case(spec, (1, 0), start, (0, 0)), run_case(spec, (1, 0))
+    assert continued.steady and rest.steady
+    for name, tol in CONTINUATION_TOLERANCE.items():
+        assert continued.observables[name] == pytest.approx(rest.observables[name], rel=tol)
+    assert abs(continued.observables["Lp"] - rest.observables["Lp"]) < 0.003
+
+
+def test_a_rescaled_start_has_the_new_volume_and_the_old_cross_section():
+    sphere = ck.Simulation(law=ck.get_law("nh"), flow=ck.SquareChannel(), size_ratio=0.8, capillary_number=0.05,
+                           nodes=162).reference_mesh()
+    stretched = rescaled_start(sphere.points, 0.8, 0.9)
+    assert type(sphere)(stretched, sphere.triangles).volume == pytest.approx(sphere.volume * (0.9 / 0.8) ** 3,
+                                                                                rel=1e-12)
+    assert np.array_equal(stretched[:, :2], sphere.points[:, :2])
+    meridian = np.column_stack([np.linspace(-1, 1, 5), np.linspace(0, 1, 5)])
+    assert np.allclose(rescaled_start(meridian, 1.0, 2.0), np.column_stack([8 * meridian[:, 0], meridian[:, 1]]))
 
 
 def test_a_sweep_killed_midway_resumes_to_the_same_chart(tiny_chart, tmp_path):

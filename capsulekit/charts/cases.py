@@ -21,7 +21,7 @@ from capsulekit._typing import Array
 from capsulekit.axisym.observables import profile as meridian_profile
 from capsulekit.axisym.solver import AxisymmetricResult
 from capsulekit.charts.spec import ChartSpec
-from capsulekit.errors import CapsulekitError, RunInterrupted
+from capsulekit.errors import CapsulekitError, ParameterError, RunInterrupted
 from capsulekit.geometry.mesh import SurfaceMesh
 from capsulekit.observables import TIP_CHECK_STRETCH, TIP_TOLERANCE, mid_plane_profile, widest_cross_section
 from capsulekit.simulation import SimulationResult
@@ -106,22 +106,45 @@ def _blank(index: tuple[int, int], outcome: str, reason: str, start, wall_time_s
                       wall_time_s=wall_time_s, start=start)
 
 
+TIP_CHECKS = ("auto", "rerun", "flag", "off")
+"""How a chart treats a steady state whose front tip is stretched more than
+:data:`~capsulekit.observables.TIP_CHECK_STRETCH` (:func:`run_case`)."""
+
+
+def tip_check_mode(spec: ChartSpec, mode: str | bool) -> str:
+    """The tip check ``mode`` resolved for ``spec``: ``auto`` is ``rerun`` for the axisymmetric solver
+    and ``flag`` for the 3D one, whose next resolution (10242 nodes) costs about 20 times a case;
+    True and False (the former flag) mean ``auto`` and ``off``."""
+    mode = {True: "auto", False: "off"}.get(mode, mode) if isinstance(mode, bool) else mode
+    if mode not in TIP_CHECKS:
+        raise ParameterError(f"unknown tip check {mode!r}; choose from {list(TIP_CHECKS)}")
+    if mode == "auto":
+        return "rerun" if spec.solver == "axisymmetric" else "flag"
+    return mode
+
+
 def run_case(spec: ChartSpec, index: tuple[int, int], start_shape: Array | None = None,
-             start: tuple[int, int] | None = None, threads: int = 1, check_tip: bool = True) -> CaseResult:
+             start: tuple[int, int] | None = None, threads: int = 1, check_tip: str | bool = "auto") -> CaseResult:
     """Run grid point ``index`` of ``spec`` (from ``start_shape``, the final shape of grid point
     ``start``, or from rest) with ``threads`` BLAS and numba threads; never raises but for an interrupt.
 
-    With ``check_tip``, a steady state whose front tip is stretched more than
-    :data:`~capsulekit.observables.TIP_CHECK_STRETCH` is run again one resolution finer, continued
-    from it: unless that run is steady with a tip stretch within
-    :data:`~capsulekit.observables.TIP_TOLERANCE`, the case is ``unresolved`` (a strain-softening
-    tip the mesh holds up: no steady state this chart can claim; docs/validation.md, "The front-tip
-    stretch").
+    A steady state whose front tip is stretched more than
+    :data:`~capsulekit.observables.TIP_CHECK_STRETCH` may be a strain-softening tip the mesh holds up
+    (docs/validation.md, "The front-tip stretch"). ``check_tip`` (:func:`tip_check_mode`) says what
+    is done with it: ``rerun`` runs it again one resolution finer, continued from it, and unless that
+    run is steady with a tip stretch within :data:`~capsulekit.observables.TIP_TOLERANCE` the case is
+    ``unresolved`` (no steady state this chart can claim); ``flag`` calls it ``unresolved`` without the
+    finer run (the chart claims only tips its resolution resolves); ``off`` keeps it steady.
     """
+    mode = tip_check_mode(spec, check_tip)
     result = _run(spec, index, start_shape, start, threads)
     tip = result.observables["tip_stretch"]
-    if not (check_tip and result.steady and tip > TIP_CHECK_STRETCH):
+    if not (mode != "off" and result.steady and tip > TIP_CHECK_STRETCH):
         return result
+    if mode == "flag":
+        return replace(result, outcome="unresolved",
+                       reason=(f"{result.reason}; tip stretch {tip:.3g} > {TIP_CHECK_STRETCH:g} at {spec.nodes} "
+                               f"nodes, not checked one resolution finer ('flag' tip check): unresolved"))
     finer = spec.refined()
     check = _run(finer, index, spec.refined_shape(cast(Array, result.shape)), index, threads)
     finer_tip = check.observables["tip_stretch"]

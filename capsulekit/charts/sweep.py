@@ -2,8 +2,9 @@
 
 The grid is run row by row (one a/ℓ per row): a row is a chain in increasing Ca, each case started
 from the steady shape of the one before it (continuation: a steady neighbour is much closer to the
-new steady state than the sphere is), the first from rest. Rows are independent, so as many run at
-once as the executor has workers. The driver submits the next case of a chain when its predecessor
+new steady state than the sphere is), the first from the first case of the row below with its volume
+rescaled (:func:`rescaled_start`), or from rest every :data:`ROW_CHAIN` rows. Rows then run side by
+side, as many at once as the executor has workers. The driver submits the next case of a chain when its predecessor
 ends, so any ``concurrent.futures`` executor works: local processes by default
 (:class:`~concurrent.futures.ProcessPoolExecutor`, spawned), or a dask.distributed cluster's
 (``Client(address).get_executor()``), which then schedules the chains' cases on its workers.
@@ -31,7 +32,8 @@ from typing import cast
 
 import numpy as np
 
-from capsulekit.charts.cases import PROFILE_POINTS, CaseResult, run_case
+from capsulekit._typing import Array
+from capsulekit.charts.cases import PROFILE_POINTS, CaseResult, run_case, tip_check_mode
 from capsulekit.charts.spec import ChartSpec
 from capsulekit.charts.store import (
     journal_folder,
@@ -49,6 +51,25 @@ STOPS_A_ROW = ("no-steady-state", "wall-crossed", "unresolved")
 """Outcomes after which the larger Ca of the same row are not run (recorded as ``skipped``): no steady
 state, a capsule that reached the wall (the film closes: in the tube, how NH fails above Ca_max), or a
 steady state held by the mesh (:func:`~capsulekit.charts.cases.run_case`)."""
+
+
+ROW_CHAIN = 4
+"""Rows per chain of row starts: the first case of a row is continued from the first case of the row
+below (:func:`rescaled_start`) except in every ``ROW_CHAIN``-th row, which starts from rest, so that
+that many rows can begin at once on a sweep's workers. Fixed, not taken from the executor, so that a
+chart does not depend on where it was built."""
+
+
+def rescaled_start(shape: Array, size_ratio: float, new_size_ratio: float) -> Array:
+    """A steady shape of a capsule of ``size_ratio`` made a start for one of ``new_size_ratio``: stretched
+    along the channel axis z about its mean z by (a′/a)³, which gives it the new capsule's volume and
+    keeps its cross-section (so it fits the channel as the old one did); a 3D surface ``(n, 3)`` or an
+    axisymmetric meridian ``(n, 2)`` (z, r)."""
+    points = np.array(shape, dtype=float)
+    axis = 2 if points.shape[1] == 3 else 0
+    z = points[:, axis]
+    points[:, axis] = z.mean() + (new_size_ratio / size_ratio) ** 3 * (z - z.mean())
+    return points
 
 
 @dataclass(frozen=True)
@@ -84,7 +105,7 @@ def _skipped(index: tuple[int, int], blocker: CaseResult, spec: ChartSpec) -> Ca
 
 
 def build_chart(spec: ChartSpec, path: str | Path, *, executor: Executor | None = None, workers: int = 2,
-                threads: int = 1, continuation: bool = True, check_tips: bool = True,
+                threads: int = 1, continuation: bool = True, check_tips: str | bool = "auto",
                 progress: Callable[[SweepProgress], None] | None = None) -> dict[tuple[int, int], CaseResult]:
     """Run every grid point of ``spec`` not yet finished and store the chart in the HDF5 file ``path``.
 
@@ -102,7 +123,8 @@ def build_chart(spec: ChartSpec, path: str | Path, *, executor: Executor | None 
     continuation
         Start each case from its row's previous steady shape (False: every case from rest).
     check_tips
-        Check strongly stretched steady tips one resolution finer (:func:`~capsulekit.charts.cases.run_case`).
+        What is done with strongly stretched steady tips: ``auto``, ``rerun``, ``flag`` or ``off``
+        (:func:`~capsulekit.charts.cases.tip_check_mode`, :func:`~capsulekit.charts.cases.run_case`).
     progress
         Called after each case with a :class:`SweepProgress`.
 
@@ -111,6 +133,7 @@ def build_chart(spec: ChartSpec, path: str | Path, *, executor: Executor | None 
     Every case of the grid by index, ``skipped`` ones included.
     """
     path = Path(path)
+    check_tips = tip_check_mode(spec, check_tips)
     journal = journal_folder(path, spec)
     results: dict[tuple[int, int], CaseResult] = {}
     if path.exists():
@@ -148,9 +171,16 @@ def _drive(spec, path, journal, results, executor, options, continuation, proven
                 results[i, j] = _skipped((i, j), blocker, spec)
                 write_journal_entry(journal, spec, results[i, j])
                 continue
-            start = previous if continuation and previous is not None and previous.steady else None
-            future = executor.submit(run_case, spec, (i, j), None if start is None else start.shape,
-                                     None if start is None else start.index, *options)
+            start, shape = (previous, previous.shape) if continuation and previous is not None and previous.steady \
+                else (None, None)
+            if continuation and j == 0 and i % ROW_CHAIN != 0:
+                below = results.get((i - 1, 0))
+                if below is None:  # wait for the row below: advance(i) is called again when it ends
+                    cursor[i] = 0
+                    return
+                if below.steady:
+                    start, shape = below, rescaled_start(below.shape, spec.size_ratios[i - 1], spec.size_ratios[i])
+            future = executor.submit(run_case, spec, (i, j), shape, None if start is None else start.index, *options)
             running[future] = (i, j)
             return
 
@@ -170,6 +200,8 @@ def _drive(spec, path, journal, results, executor, options, continuation, proven
                 log.info("%s a/ℓ %g Ca %g: %s in %.1f s", spec.key, spec.size_ratios[i], spec.capillary_numbers[j],
                          result.outcome, result.wall_time_s)
                 advance(i)
+                if j == 0 and i + 1 < n_a and cursor[i + 1] == 0:
+                    advance(i + 1)
             write_chart(path, spec, results, provenance=provenance)
             if progress is not None:
                 failed = sum(r.outcome in ("error", "diverged") for r in results.values())
