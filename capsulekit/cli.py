@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import logging
 import math
 import os
 import re
 import signal
+import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import replace
@@ -124,6 +126,7 @@ def simulate(
     wall_element_size: float = typer.Option(None, help="Channel wall element size over ℓ [default: 0.1]."),
     solver: str = typer.Option("3d", help="3d, or axisymmetric (circular tube only: the meridian solver)."),
     bending_modulus: float = typer.Option(0.0, help="Helfrich bending stiffness k_b/(G_s ℓ²) (0: none, the paper's)."),
+    prestress: float = typer.Option(0.0, help="Osmotic inflation α: stress-free radius a/(1+α) (0: none, the paper's)."),
     save_interval: float = typer.Option(0.25, help="Time between saved snapshots (ℓ/V; 1/γ̇ in shear)."),
     vtk: bool = typer.Option(True, help="Write the ParaView series DIR/vtk/capsule.pvd."),
     rerun: bool = typer.Option(True, help="Write the rerun recording DIR/capsule.rrd."),
@@ -158,7 +161,8 @@ def simulate(
         sim = Simulation(law=ck.get_law(law, **_parse_law_params(law_param)),
                          flow=GEOMETRIES[geometry](width, depth), size_ratio=size_ratio,
                          capillary_number=ca, nodes=nodes, wall_element_size=wall_element_size,
-                         bending_modulus=bending_modulus, solver=AxisymmetricSolver() if solver == "axisymmetric" else None)
+                         bending_modulus=bending_modulus, prestress=prestress,
+                         solver=AxisymmetricSolver() if solver == "axisymmetric" else None)
         sim = replace(sim, criteria=replace(cast(StopCriteria, sim.criteria), max_time=max_time,
                                             max_length=max_length))
     except ValueError as err:
@@ -352,14 +356,16 @@ def _grid(text: str, option: str) -> tuple[float, ...]:
 @chart_app.command("build")
 def chart_build(
     law: str = typer.Option(..., help="Membrane law name (see `capsulekit laws`)."),
-    law_param: list[str] = typer.Option([], help="Law parameter NAME=VALUE, repeatable (e.g. C=1)."),
+    law_param: list[str] = typer.Option([], help="Law parameter NAME=VALUES, repeatable (e.g. C=1, or K=1,3,10: "
+                                                 "one chart per value)."),
     geometry: str = typer.Option("square", help="square, rectangular or circular."),
     width_over_depth: float = typer.Option(1.0, help="W/h of a rectangular channel (ℓ = √(Wh)/2)."),
     size_ratios: str = typer.Option(..., help="a/ℓ values: 0.85,0.9,1.0 or 0.85:1.2:0.05."),
     ca: str = typer.Option(..., help="Ca values and ranges: 0.01,0.02 or 0.01:0.1:0.01 or 0.005,0.01:0.15:0.01."),
     nodes: int = typer.Option(None, help="Capsule nodes (default 2562; meridian nodes, default 33, in a tube)."),
     solver: str = typer.Option(None, help="3d or axisymmetric (default: axisymmetric in a circular channel)."),
-    bending_modulus: float = typer.Option(0.0, help="Helfrich k_b/(G_s ℓ²)."),
+    bending_modulus: str = typer.Option("0", help="Helfrich k_b/(G_s ℓ²); a list (0,0.01,0.05) builds one chart each."),
+    prestress: str = typer.Option("0", help="Osmotic inflation α; a list (0,0.02,0.05) builds one chart each."),
     max_time: float = typer.Option(40.0, help="Time limit of each case (ℓ/V)."),
     area_tolerance: float = typer.Option(1e-4, help="Steady-state area tolerance of each case (the paper's: 5e-4)."),
     workers: int = typer.Option(2, help="Local worker processes (ignored with --scheduler)."),
@@ -372,22 +378,48 @@ def chart_build(
     out: Path = typer.Option(Path("charts.h5"), help="Chart file (created or extended; other charts kept)."),
 ) -> None:
     """Sweep a chart's grid into an HDF5 chart file; run the same command again to resume."""
-    from capsulekit.charts import ChartSpec, SweepProgress, build_chart, executor_for
+    from capsulekit.charts import ChartSpec
     from capsulekit.charts.cases import tip_check_mode
 
     try:
-        spec = ChartSpec(law=law, law_parameters=_law_parameter_names(law, _parse_law_params(law_param)),
-                         geometry=geometry, size_ratios=_grid(size_ratios, "--size-ratios"),
-                         capillary_numbers=_grid(ca, "--ca"), solver=solver, nodes=nodes,
-                         width_over_depth=width_over_depth, bending_modulus=bending_modulus, max_time=max_time,
-                         area_tolerance=area_tolerance)
-        tip_check_mode(spec, check_tips)
+        specs = [ChartSpec(law=law, law_parameters=_law_parameter_names(law, params), geometry=geometry,
+                           size_ratios=_grid(size_ratios, "--size-ratios"), capillary_numbers=_grid(ca, "--ca"),
+                           solver=solver, nodes=nodes, width_over_depth=width_over_depth, bending_modulus=kb,
+                           prestress=alpha, max_time=max_time, area_tolerance=area_tolerance)
+                 for params in _law_parameter_lists(law_param)
+                 for kb in _grid(bending_modulus, "--bending-modulus") for alpha in _grid(prestress, "--prestress")]
+        for spec in specs:
+            tip_check_mode(spec, check_tips)
     except ValueError as err:
         console.print(f"[red]error:[/red] {err}")
         raise typer.Exit(USAGE_EXIT_CODE) from None
     if not 1 <= workers <= 64 or not 1 <= threads_per_worker <= 64:
         raise typer.BadParameter("workers and threads per worker must be 1 to 64", param_hint="--workers")
     _log_to_console(logging.WARNING)
+    if len(specs) > 1:
+        console.print(f"{len(specs)} charts, one after the other (one per value of the listed parameters)")
+    for spec in specs:
+        _build_one_chart(spec, out, workers, scheduler, threads_per_worker, continuation, check_tips)
+
+
+def _law_parameter_lists(items: list[str]) -> list[dict[str, float]]:
+    """``--law-param NAME=VALUES`` items as every combination of their values (``K=1,3`` → two dicts)."""
+    names, grids = [], []
+    for item in items:
+        key, sep, values = item.partition("=")
+        if not sep or not key.strip():
+            raise typer.BadParameter(f"expected NAME=VALUES, got {item!r}", param_hint="--law-param")
+        names.append(key.strip())
+        grids.append(_grid(values, "--law-param"))
+    return [dict(zip(names, combo, strict=True)) for combo in itertools.product(*grids)]
+
+
+def _build_one_chart(spec, out: Path, workers: int, scheduler: str | None, threads_per_worker: int,
+                     continuation: bool, check_tips: str) -> None:
+    """Sweep one :class:`~capsulekit.charts.ChartSpec` into ``out`` with a progress bar (one line per
+    case instead when the output is not a terminal, e.g. a log file)."""
+    from capsulekit.charts import SweepProgress, build_chart, executor_for
+
     total = spec.shape[0] * spec.shape[1]
     console.print(f"chart {spec.key}: {total} cases into {out}")
     with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
@@ -395,8 +427,12 @@ def chart_build(
         task = bar.add_task("starting", total=total)
 
         def show(p: SweepProgress) -> None:
-            bar.update(task, completed=p.done, description=f"done {p.done}, failed {p.failed}, remaining "
-                                                           f"{p.remaining}, {p.seconds_per_case:.1f} s/case")
+            words = f"done {p.done}, failed {p.failed}, remaining {p.remaining}, {p.seconds_per_case:.1f} s/case"
+            bar.update(task, completed=p.done, description=words)
+            if not console.is_terminal and p.last is not None:
+                i, j = p.last.index
+                console.print(f"{time.strftime('%H:%M:%S')} a/ℓ {spec.size_ratios[i]:g} Ca {spec.capillary_numbers[j]:g}: "
+                              f"{p.last.outcome} in {p.last.wall_time_s:.0f} s ({p.last.evaluations} evaluations); {words}")
 
         try:
             with executor_for(workers, scheduler) as executor:
@@ -445,18 +481,33 @@ def chart_query(
     size_ratio: float = typer.Option(..., help="a/ℓ."),
     ca: float = typer.Option(..., help="Ca."),
     nodes: int = typer.Option(None, help="Pick the chart of this resolution when several match."),
+    prestress: float = typer.Option(None, help="The chart at this prestress α (interpolated between charts that "
+                                               "bracket it)."),
+    bending_modulus: float = typer.Option(None, help="The chart at this k_b/(G_s ℓ²) (likewise)."),
 ) -> None:
-    """Print the observables interpolated at (a/ℓ, Ca) as JSON (summary.json's keys)."""
+    """Print the observables interpolated at (a/ℓ, Ca) as JSON (summary.json's keys); the law may carry
+    parameters (``--law sk:C=2``), and a family of charts is interpolated in them."""
     from capsulekit.charts import ChartFileError, OutsideChartError, find_chart, read_charts
+    from capsulekit.charts.family import select_chart
 
+    physics = {k: v for k, v in {"prestress": prestress, "bending_modulus": bending_modulus}.items() if v is not None}
     try:
-        chart = find_chart(read_charts(_chart_file(file)), law=law, geometry=geometry,
-                           **({"nodes": nodes} if nodes is not None else {}))
+        charts = read_charts(_chart_file(file))
+        if physics or ":" in law:
+            found = select_chart(charts, law, geometry, lambda c: nodes is None or c.attrs.get("nodes") == nodes,
+                                 **physics)
+            if found is None:
+                have = "; ".join(c.describe() for c in charts) or "no chart"
+                raise ChartFileError(f"no {law} chart in the {geometry} channel at {physics or 'its defaults'}, "
+                                     f"nor a family that brackets it; there is: {have}")
+            chart = found
+        else:
+            chart = find_chart(charts, law=law, geometry=geometry, **({"nodes": nodes} if nodes is not None else {}))
         values = chart.query(size_ratio, ca)
-    except (ChartFileError, OutsideChartError) as err:
+    except (ChartFileError, OutsideChartError, ValueError) as err:
         console.print(f"[red]error:[/red] {err}")
         raise typer.Exit(USAGE_EXIT_CODE) from None
-    typer.echo(json.dumps({"chart": chart.key, "size_ratio": size_ratio, "capillary_number": ca, **values},
+    typer.echo(json.dumps({"chart": chart.key, "size_ratio": size_ratio, "capillary_number": ca, **physics, **values},
                           indent=2))
 
 
@@ -481,8 +532,12 @@ def chart_plot(
 @app.command()
 def infer(
     measurements: Path = typer.Argument(..., help="Measurements CSV (one row per capsule; docs/inverse.md)."),
-    law: list[str] = typer.Option(..., help="Membrane law to fit, repeatable (e.g. --law nh --law sk)."),
+    law: list[str] = typer.Option(..., help="Membrane law to fit, repeatable (e.g. --law nh --law sk; with "
+                                            "parameters --law sk:C=2)."),
     chart: list[Path] = typer.Option([], help="Chart file to read before the shipped charts, repeatable."),
+    prestress: float = typer.Option(0.0, help="Hold the charts at this prestress α (interpolated between charts "
+                                              "that bracket it)."),
+    bending_modulus: float = typer.Option(0.0, help="Hold the charts at this k_b/(G_s ℓ²) (likewise)."),
     geometry: str = typer.Option(None, help="square, rectangular or circular, for a table without a channel column."),
     contours: Path = typer.Option(None, help="Folder of recorded contours <capsule>.csv (z_um,y_um)."),
     method: list[str] = typer.Option(["paper", "likelihood"], help="paper and/or likelihood (repeatable)."),
@@ -499,7 +554,9 @@ def infer(
     try:
         table = read_measurements(measurements, geometry=geometry, contours=contours)
         result = run_inverse(table, law, charts=load_charts(chart), methods=tuple(method),
-                             resolution=resolution_error)
+                             resolution=resolution_error,
+                             physics={k: v for k, v in {"prestress": prestress,
+                                                        "bending_modulus": bending_modulus}.items() if v})
         write_report(result, out, overlays=overlays)
     except (CapsulekitError, ChartFileError, ValueError) as err:
         console.print(f"[red]error:[/red] {err}", highlight=False)

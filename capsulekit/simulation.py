@@ -36,6 +36,7 @@ from capsulekit.geometry.channels import (
 from capsulekit.geometry.mesh import SurfaceMesh
 from capsulekit.geometry.shapes import icosphere, icosphere_level
 from capsulekit.laws.base import MembraneLaw
+from capsulekit.laws.prestress import check_prestress
 from capsulekit.observables import profile_observables, taylor_deformation, tip_stretch
 from capsulekit.outcomes import unless_interrupted
 from capsulekit.output.snapshot import Snapshot, SnapshotRecorder, SnapshotSink, chain, take_snapshot
@@ -74,8 +75,8 @@ class Simulation:
     flow
         A channel (any size: it is rescaled to ℓ = 1, V = 1) or :class:`SimpleShear`.
     size_ratio
-        a/ℓ, radius of the stress-free spherical capsule over the channel length scale (ignored,
-        must be 1, for simple shear where lengths are over a).
+        a/ℓ, radius of the spherical capsule at rest over the channel length scale (ignored, must be
+        1, for simple shear where lengths are over a); the stress-free radius unless ``prestress``.
     capillary_number
         Ca = μV/G_s (μγ̇a/G_s for shear).
     nodes
@@ -100,6 +101,11 @@ class Simulation:
         Helfrich bending stiffness k_b over G_s ℓ² (over G_s a² in shear), physics.md §7; 0 (default):
         the bending-free membrane of the paper. Both solvers take it (:mod:`capsulekit.fem.bending`,
         :mod:`capsulekit.axisym.membrane`).
+    prestress
+        Osmotic inflation α ≥ 0 (physics.md §7): the stress-free sphere has radius a₀ = a/(1+α) and the
+        capsule at rest is the sphere of radius a, stretched isotropically by 1+α and held by the
+        internal overpressure Δp = 2τ(1+α)/a (:func:`capsulekit.laws.prestress.rest_tension`); 0 (default):
+        the stress-free capsule of the paper. Both solvers take it.
     mirror_wall
         Solve the channel wall in the subspace of its two mirror symmetries (x → −x, y → −y) whenever
         the start shape has them (:meth:`capsule_flow`, :mod:`capsulekit.bem.mirror`): the same numbers
@@ -118,6 +124,7 @@ class Simulation:
     wall_half_length: float | None = None
     cache_dir: Path | None = None
     bending_modulus: float = 0.0
+    prestress: float = 0.0
     mirror_wall: bool = True
 
     def __post_init__(self) -> None:
@@ -130,6 +137,7 @@ class Simulation:
             raise ParameterError(f"size ratio a/ℓ must be positive, got {self.size_ratio!r}")
         if not (math.isfinite(self.bending_modulus) and self.bending_modulus >= 0):
             raise ParameterError(f"bending modulus k_b/(G_s ℓ²) must be ≥ 0, got {self.bending_modulus!r}")
+        check_prestress(self.prestress)
         if isinstance(self.flow, SimpleShear) and self.size_ratio != 1.0:
             raise ParameterError("in simple shear lengths are over a: size_ratio must be 1")
         if not isinstance(self.flow, SimpleShear) and self.size_ratio >= 1.6:
@@ -163,17 +171,22 @@ class Simulation:
         return isinstance(self.solver, AxisymmetricSolver)
 
     def reference_mesh(self) -> SurfaceMesh:
-        """The stress-free sphere of radius a/ℓ, centred at the origin (3D solver)."""
+        """The stress-free sphere of radius a₀/ℓ = (a/ℓ)/(1+α), centred at the origin (3D solver)."""
+        return self.rest_mesh().with_points(self.rest_mesh().points / (1.0 + self.prestress))
+
+    def rest_mesh(self) -> SurfaceMesh:
+        """The capsule at rest: the sphere of radius a/ℓ, centred at the origin (3D solver); the
+        stress-free sphere unless the membrane is prestressed."""
         if self.axisymmetric:
             raise ParameterError("the axisymmetric solver has a meridian, not a surface mesh")
         return icosphere(icosphere_level(cast(int, self.nodes)), radius=self.size_ratio)
 
     def initial_mesh(self) -> SurfaceMesh:
-        """The shape the run starts from: the stress-free sphere when it fits in the channel with a
-        gap of at least 10 % of the wall distance; otherwise the prolate spheroid of the same volume
-        with equatorial radius 0.9 × the wall distance (a/ℓ ≳ 0.9 cannot start as a sphere: it would
-        cross the wall). The membrane is then pre-deformed; its reference stays the sphere."""
-        sphere = self.reference_mesh()
+        """The shape the run starts from: the sphere at rest (:meth:`rest_mesh`) when it fits in the
+        channel with a gap of at least 10 % of the wall distance; otherwise the prolate spheroid of the
+        same volume with equatorial radius 0.9 × the wall distance (a/ℓ ≳ 0.9 cannot start as a sphere:
+        it would cross the wall). The membrane is then pre-deformed; its reference stays the sphere."""
+        sphere = self.rest_mesh()
         if not self.bounded:
             return sphere
         room = 0.9 * float(_UNIT_FLOW[type(self.flow)](self.flow).wall_distance(np.zeros((1, 3)))[0])
@@ -260,7 +273,8 @@ class Simulation:
         if isinstance(self.solver, AxisymmetricSolver):
             return self.solver.simulate(self.law, self.size_ratio, self.capillary_number, nodes=cast(int, self.nodes),
                                         criteria=cast(StopCriteria, self.criteria),
-                                        bending_modulus=self.bending_modulus, progress=progress,
+                                        bending_modulus=self.bending_modulus, prestress=self.prestress,
+                                        progress=progress,
                                         start=None if start is None else np.asarray(start), outputs=outputs,
                                         save_interval=save_interval)
         if start is not None and not isinstance(start, SurfaceMesh):
@@ -294,6 +308,8 @@ class Simulation:
                      "method": "axisymmetric" if self.axisymmetric else "3d"}
         if self.bending_modulus:
             out["bending_modulus"] = self.bending_modulus
+        if self.prestress:
+            out["prestress"] = self.prestress
         if isinstance(self.flow, RectangularChannel):
             out["width_over_depth"] = self.flow.width / self.flow.depth
         return out
@@ -334,7 +350,7 @@ class SimulationResult:
             "vo_over_V": float(v_o[2]),
             "max_node_speed_capsule_frame": float(np.linalg.norm(self.flow(mesh.points), axis=1).max()),
             "volume_drift": mesh.volume / self.initial.volume - 1.0,
-            "area": mesh.area / sim.reference_mesh().area,
+            "area": mesh.area / sim.rest_mesh().area,
             "time": self.run.time, "steps": self.run.steps,
             "velocity_evaluations": self.run.velocity_evaluations,
             "wall_time_s": self.run.wall_time_s,

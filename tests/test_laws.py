@@ -30,7 +30,7 @@ def invariants(l1, l2):
 
 
 def test_builtins_and_the_example_plugin_are_registered():
-    assert {"nh", "sk", "yeoh"} <= set(LAWS)
+    assert {"nh", "sk", "es", "mr", "yeoh"} <= set(LAWS)
 
 
 def test_denergy_matches_finite_differences_of_energy(law):
@@ -90,7 +90,9 @@ def test_small_strain_shear_modulus_is_shear_modulus(law):
 
 
 @pytest.mark.parametrize("name, params, expected", [
-    ("nh", {}, 3.0), ("sk", {"C": 1.0}, 3.0), ("sk", {"C": 0.5}, 2.0), ("sk", {"C": 10.0}, 21.0)])
+    ("nh", {}, 3.0), ("sk", {"C": 1.0}, 3.0), ("sk", {"C": 0.5}, 2.0), ("sk", {"C": 10.0}, 21.0),
+    ("es", {}, 3.0), ("es", {"K": 1.0}, 1.0), ("es", {"K": 10.0}, 10.0),
+    ("mr", {"psi": 0.0}, 3.0), ("mr", {"psi": 0.5}, 3.0), ("mr", {"psi": 1.0}, 3.0)])
 def test_small_strain_area_modulus(name, params, expected):
     # NH: K_s = 3 G_s; SK: K_s = G_s (1 + 2C) (paper §III B)
     assert ck.get_law(name, **params).area_modulus == pytest.approx(expected, rel=MODULUS_TOL)
@@ -132,8 +134,40 @@ def test_nh_softens_and_sk_hardens_under_isotropic_tension():
     assert np.all(np.diff(nh / (lam - 1)) < 0) and np.all(np.diff(sk / (lam - 1)) > 0)
 
 
+@pytest.mark.parametrize("K", [1.0, 3.0, 10.0])
+def test_evans_skalak_isotropic_and_constant_area_closed_forms(K):
+    """Isotropic λ: τ = K_s (λ² − 1). At constant area (λ2 = 1/λ1) only the shear term acts:
+    τ1 = (1/λ2) ∂w/∂λ1 = (G_s/2)(1/λ2² − 1/λ1²) = (G_s/2)(λ1² − λ1⁻²) = −τ2, whatever K_s."""
+    law = ck.get_law("es", shear_modulus=0.7, K=K)
+    lam = np.linspace(0.7, 2.0, 9)
+    assert np.allclose(law.tensions(lam, lam)[0], 0.7 * K * (lam**2 - 1), rtol=CLOSED_FORM_TOL, atol=1e-15)
+    t1, t2 = law.tensions(lam, 1 / lam)
+    assert np.allclose(t1, 0.35 * (lam**2 - lam**-2), rtol=1e-12, atol=1e-14)
+    assert np.allclose(t2, -t1, rtol=1e-12, atol=1e-14)
+
+
+@pytest.mark.parametrize("psi", [0.0, 0.3, 1.0])
+def test_mooney_rivlin_isotropic_tension_closed_form(psi):
+    """τ = G_s [ψ (1 − λ⁻⁶) + (1 − ψ)(λ² − λ⁻⁴)]; ψ = 1 is NH everywhere."""
+    law = ck.get_law("mr", shear_modulus=1.3, psi=psi)
+    lam = np.linspace(0.7, 2.5, 10)
+    expected = 1.3 * (psi * (1 - lam**-6) + (1 - psi) * (lam**2 - lam**-4))
+    assert np.allclose(law.tensions(lam, lam)[0], expected, rtol=CLOSED_FORM_TOL, atol=1e-15)
+    if psi == 1.0:
+        l1, l2 = STRETCHES
+        assert np.allclose(law.tensions(l1, l2), ck.get_law("nh", shear_modulus=1.3).tensions(l1, l2), rtol=1e-12)
+
+
+def test_the_mooney_rivlin_family_goes_from_softening_to_hardening():
+    lam = np.array([1.2, 1.5, 2.0, 3.0])
+    secant = {psi: ck.get_law("mr", psi=psi).tensions(lam, lam)[0] / (lam - 1) for psi in (0.0, 0.5, 1.0)}
+    assert np.all(np.diff(secant[1.0]) < 0)  # NH: softening at every stretch
+    assert secant[0.0][-1] > secant[0.0][-2] and secant[0.5][-1] > secant[0.5][-2]  # ψ < 1: hardening at large λ
+    assert np.all(secant[0.0] > secant[0.5]) and np.all(secant[0.5] > secant[1.0])  # stiffer as ψ falls
+
+
 def test_unknown_law_lists_the_available_ones():
-    with pytest.raises(ValueError, match=r"unknown law 'mooney'; available: \['nh', 'sk'"):
+    with pytest.raises(ValueError, match=r"unknown law 'mooney'; available: \['es', 'mr', 'nh', 'sk'"):
         ck.get_law("mooney")
 
 

@@ -39,6 +39,7 @@ from capsulekit.errors import ConvergenceError, ParameterError, WallCrossedError
 from capsulekit.geometry.channels import CircularChannel
 from capsulekit.geometry.mesh import SurfaceMesh
 from capsulekit.laws.base import MembraneLaw
+from capsulekit.laws.prestress import check_prestress
 from capsulekit.outcomes import unless_interrupted
 from capsulekit.output.snapshot import Snapshot, SnapshotRecorder, SnapshotSink, chain
 from capsulekit.rkc import RKC2
@@ -123,8 +124,8 @@ class AxisymmetricRKC(RKC2):
 
 
 def initial_meridian(basis: MeridianBasis, size_ratio: float, bounded: bool) -> Meridian:
-    """The stress-free sphere, or, when it does not fit with a gap of 10 % of R, the prolate spheroid of
-    the same volume with equatorial radius 0.9 R (as :meth:`capsulekit.Simulation.initial_mesh`)."""
+    """The sphere at rest (radius a/R), or, when it does not fit with a gap of 10 % of R, the prolate
+    spheroid of the same volume with equatorial radius 0.9 R (as :meth:`capsulekit.Simulation.initial_mesh`)."""
     sphere = sphere_nodes(basis.theta, size_ratio)
     room = 0.9
     if not bounded or size_ratio <= room:
@@ -133,13 +134,13 @@ def initial_meridian(basis: MeridianBasis, size_ratio: float, bounded: bool) -> 
     return Meridian(basis, sphere * [axial / size_ratio, room / size_ratio])
 
 
-def describe(flow: AxisymmetricFlow, size_ratio: float, solver: str) -> dict:
+def describe(flow: AxisymmetricFlow, size_ratio: float, solver: str, prestress: float = 0.0) -> dict:
     """The run's parameters, JSON-ready (the keys of :meth:`capsulekit.Simulation.description`)."""
     return {"law": type(flow.law).__name__, "law_parameters": flow.law.parameters(),
             "geometry": "CircularChannel" if flow.wall is not None else "UnboundedPoiseuille",
             "method": "axisymmetric", "size_ratio": size_ratio, "capillary_number": flow.capillary_number,
             "nodes": flow.reference.basis.n, "solver": solver, "wrinkling": flow.wrinkling,
-            "bending_modulus": flow.bending_modulus}
+            "bending_modulus": flow.bending_modulus, **({"prestress": prestress} if prestress else {})}
 
 
 @dataclass(frozen=True, eq=False)
@@ -151,6 +152,7 @@ class AxisymmetricResult:
     run: RunResult
     size_ratio: float
     solver: str
+    prestress: float = 0.0
 
     @property
     def meridian(self) -> Meridian:
@@ -163,7 +165,7 @@ class AxisymmetricResult:
         return revolve(self.meridian)
 
     def description(self) -> dict:
-        return describe(self.flow, self.size_ratio, self.solver)
+        return describe(self.flow, self.size_ratio, self.solver, self.prestress)
 
     def snapshot(self) -> Snapshot:
         """The final state as an output :class:`~capsulekit.output.Snapshot` (revolved surface)."""
@@ -200,7 +202,7 @@ def run_axisymmetric(law: MembraneLaw, size_ratio: float, capillary_number: floa
                      nodes: int = DEFAULT_NODES, wall: bool | TubeWall = True,
                      criteria: StopCriteria | None = None, solver: AxisymmetricRKC | None = None,
                      start: Array | None = None, volume_correction: bool = True, wrinkling: bool = True,
-                     bending_modulus: float = 0.0, progress: Progress | None = None,
+                     bending_modulus: float = 0.0, prestress: float = 0.0, progress: Progress | None = None,
                      outputs: Sequence[SnapshotSink] = (), save_interval: float = 0.25) -> AxisymmetricResult:
     """Run an axisymmetric capsule on the axis of a circular tube (R = 1, V = 1) to its steady state.
 
@@ -209,7 +211,7 @@ def run_axisymmetric(law: MembraneLaw, size_ratio: float, capillary_number: floa
     law
         Any registered membrane law (``capsulekit.get_law``), G_s = 1.
     size_ratio
-        a/R, radius of the stress-free sphere over the tube radius.
+        a/R, radius of the spherical capsule at rest over the tube radius.
     capillary_number
         Ca = μV/G_s.
     nodes
@@ -235,6 +237,8 @@ def run_axisymmetric(law: MembraneLaw, size_ratio: float, capillary_number: floa
         is stable under it), a stiffer model.
     bending_modulus
         Helfrich bending modulus k_b over G_s R² (0: the bending-free model of the paper).
+    prestress
+        Osmotic inflation α: the stress-free sphere has radius a/(1+α) (:mod:`capsulekit.laws.prestress`).
     progress
         Called as ``progress(t, meridian)`` after every accepted step.
     outputs, save_interval
@@ -260,7 +264,7 @@ def run_axisymmetric(law: MembraneLaw, size_ratio: float, capillary_number: floa
         raise ParameterError(f"size ratio a/R must be in (0, 1.6), got {size_ratio!r}")
     basis = MeridianBasis(uniform_theta(nodes))
     tube = TubeWall() if wall is True else (wall or None)
-    reference = Meridian(basis, sphere_nodes(basis.theta, size_ratio))
+    reference = Meridian(basis, sphere_nodes(basis.theta, size_ratio / (1.0 + check_prestress(prestress))))
     flow = AxisymmetricFlow(law=law, reference=reference, capillary_number=capillary_number, wall=tube,
                             volume_correction=volume_correction, wrinkling=wrinkling,
                             bending_modulus=bending_modulus)
@@ -273,7 +277,7 @@ def run_axisymmetric(law: MembraneLaw, size_ratio: float, capillary_number: floa
         recorder = SnapshotRecorder(partial(axisymmetric_snapshot, flow, size_ratio=size_ratio,
                                             initial_volume=first.volume), outputs, save_interval)
         boundary = None if tube is None else CircularChannel().boundary_mesh(half_length=tube.half_length)
-        recorder.start(describe(flow, size_ratio, type(integrator).__name__), boundary, first)
+        recorder.start(describe(flow, size_ratio, type(integrator).__name__, prestress), boundary, first)
     try:
         result = integrator.run(flow, first, criteria or StopCriteria(),
                                 progress=chain(progress, recorder.progress if recorder else None),
@@ -284,8 +288,8 @@ def run_axisymmetric(law: MembraneLaw, size_ratio: float, capillary_number: floa
         raise
     if recorder is not None:
         recorder.finish(result.time, first.with_nodes(result.points), result.outcome)
-    return unless_interrupted(AxisymmetricResult(flow, first, result, size_ratio, type(integrator).__name__),
-                              result.outcome)
+    return unless_interrupted(AxisymmetricResult(flow, first, result, size_ratio, type(integrator).__name__,
+                                                 prestress), result.outcome)
 
 
 @dataclass(frozen=True)
@@ -309,11 +313,12 @@ class AxisymmetricSolver:
     wrinkling: bool = True
 
     def simulate(self, law: MembraneLaw, size_ratio: float, capillary_number: float, *, nodes: int,
-                 criteria: StopCriteria, bending_modulus: float = 0.0, progress: Progress | None = None,
-                 start: Array | None = None, outputs: Sequence[SnapshotSink] = (),
+                 criteria: StopCriteria, bending_modulus: float = 0.0, prestress: float = 0.0,
+                 progress: Progress | None = None, start: Array | None = None, outputs: Sequence[SnapshotSink] = (),
                  save_interval: float = 0.25) -> AxisymmetricResult:
-        """One run (:func:`run_axisymmetric` with this solver's options; ``bending_modulus`` k_b over G_s ℓ²)."""
+        """One run (:func:`run_axisymmetric` with this solver's options; ``bending_modulus`` k_b over G_s ℓ²,
+        ``prestress`` α)."""
         return run_axisymmetric(law, size_ratio, capillary_number, nodes=nodes, criteria=criteria,
                                 solver=self.integrator, start=start, wrinkling=self.wrinkling,
-                                bending_modulus=bending_modulus, progress=progress, outputs=outputs,
+                                bending_modulus=bending_modulus, prestress=prestress, progress=progress, outputs=outputs,
                                 save_interval=save_interval)

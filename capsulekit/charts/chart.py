@@ -103,6 +103,7 @@ class Chart:
         params = ", ".join(f"{k}={v:g}" for k, v in self.attrs.get("law_parameters", {}).items() if k != "shear_modulus")
         extra = f", W/h {self.attrs['width_over_depth']:g}" if self.geometry == "rectangular" else ""
         kb = f", k_b {self.attrs['bending_modulus']:g}" if self.attrs.get("bending_modulus") else ""
+        kb += f", prestress α {self.attrs['prestress']:g}" if self.attrs.get("prestress") else ""
         return (f"{self.law}{f' ({params})' if params else ''} in a {self.geometry} channel{extra}{kb}, "
                 f"{self.attrs['solver']} solver, {self.attrs['nodes']} nodes: a/ℓ {self.size_ratios.min():g}–"
                 f"{self.size_ratios.max():g} ({len(self.size_ratios)}), Ca {self.capillary_numbers.min():g}–"

@@ -65,6 +65,8 @@ class ChartSpec:
         W/h of a rectangular channel (ℓ = √(Wh)/2); 1 otherwise.
     bending_modulus
         Helfrich k_b/(G_s ℓ²), 0 for the paper's bending-free membrane.
+    prestress
+        Osmotic inflation α (:mod:`capsulekit.laws.prestress`), 0 for the paper's stress-free capsule.
     max_time
         Time limit [ℓ/V] of each case's run (its outcome ``max-time`` past it).
     area_tolerance
@@ -80,6 +82,7 @@ class ChartSpec:
     nodes: int | None = None
     width_over_depth: float = 1.0
     bending_modulus: float = 0.0
+    prestress: float = 0.0
     max_time: float = 40.0
     area_tolerance: float = CHART_AREA_TOLERANCE
 
@@ -122,7 +125,8 @@ class ChartSpec:
         return {"law": self.law, "law_parameters": law.parameters(), "geometry": self.geometry,
                 "width_over_depth": self.width_over_depth, "solver": self.solver, "nodes": self.nodes,
                 "bending_modulus": self.bending_modulus, "max_time": self.max_time,
-                "area_tolerance": self.area_tolerance}
+                "area_tolerance": self.area_tolerance,
+                **({"prestress": self.prestress} if self.prestress else {})}  # absent at 0: the keys stay
 
     @property
     def key(self) -> str:
@@ -148,7 +152,7 @@ class ChartSpec:
         sim = Simulation(law=self.membrane_law(), flow=self.flow(), size_ratio=size_ratio,
                          capillary_number=capillary_number, nodes=self.nodes,
                          solver=AxisymmetricSolver() if self.solver == "axisymmetric" else None,
-                         bending_modulus=self.bending_modulus)
+                         bending_modulus=self.bending_modulus, prestress=self.prestress)
         criteria = sim.criteria if sim.criteria is not None else StopCriteria()
         return replace(sim, criteria=replace(criteria, max_time=self.max_time, area_tolerance=self.area_tolerance))
 

@@ -4,7 +4,8 @@ File layout (format ``capsulekit-charts``, version 1; readable with h5py alone):
 
     /                        attrs: format, format_version
     /charts/<key>/           one group per chart (ChartSpec.key); attrs: law, law_parameters (JSON),
-                             geometry, width_over_depth, solver, nodes, bending_modulus, max_time,
+                             geometry, width_over_depth, solver, nodes, bending_modulus, prestress
+                             (only when not 0), max_time,
                              physics (JSON), capsulekit_version, created, updated (UTC), criteria (JSON)
         size_ratio           (n_a,)   a/ℓ of the grid rows
         capillary_number     (n_ca,)  Ca of the grid columns

@@ -8,6 +8,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from capsulekit.charts import Chart, read_charts, shipped_charts, shipped_path
+from capsulekit.charts.family import parse_law, select_chart
 from capsulekit.errors import CapsulekitError
 from capsulekit.inverse.fit import CapsuleFit
 from capsulekit.inverse.likelihood import CONTOUR_ERROR_UM, likelihood_fit
@@ -29,34 +30,50 @@ class MissingChartError(CapsulekitError, LookupError):
     """No chart for a law in a channel: the message gives the ``capsulekit chart build`` command."""
 
 
-def build_command(law: str, geometry: str, width_over_depth: float = 1.0) -> str:
-    """The ``capsulekit chart build`` command of a chart over the paper's ranges for ``law``."""
-    ca = "0.005,0.01:0.15:0.01" if law == "nh" else "0.01:0.05:0.01,0.06:0.5:0.02"  # the shipped grids
+def build_command(law: str, geometry: str, width_over_depth: float = 1.0, **physics: float) -> str:
+    """The ``capsulekit chart build`` command of a chart over the paper's ranges for ``law`` (with its
+    parameters, ``sk:C=2``) and these physics parameters (``prestress``, ``bending_modulus``)."""
+    name, law_parameters = parse_law(law)
+    ca = "0.005,0.01:0.15:0.01" if name == "nh" else "0.01:0.05:0.01,0.06:0.5:0.02"  # the shipped grids
     aspect = f" --width-over-depth {width_over_depth:.4g}" if geometry == "rectangular" else ""
-    return (f"capsulekit chart build --law {law} --geometry {geometry}{aspect} --size-ratios 0.85:1.2:0.05 "
-            f"--ca {ca} --out charts.h5")
+    params = "".join(f" --law-param {k}={v:g}" for k, v in law_parameters.items())
+    extra = "".join(f" --{k.replace('_', '-')} {v:g}" for k, v in physics.items() if v)
+    return (f"capsulekit chart build --law {name}{params} --geometry {geometry}{aspect}{extra} "
+            f"--size-ratios 0.85:1.2:0.05 --ca {ca} --out charts.h5")
 
 
-def choose_chart(charts: list[Chart], law: str, geometry: str, width_over_depth: float = 1.0) -> Chart:
-    """The chart of ``law`` in ``geometry`` (for a rectangular channel, of this W/h): the first listed
-    (the user's files come before the shipped ones).
+def choose_chart(charts: list[Chart], law: str, geometry: str, width_over_depth: float = 1.0,
+                 **physics: float) -> Chart:
+    """The chart of ``law`` (``nh``, or with parameters ``sk:C=2``, :func:`~capsulekit.charts.family.parse_law`)
+    in ``geometry`` (for a rectangular channel, of this W/h) with these physics parameters (``prestress``,
+    ``bending_modulus``; unnamed: the paper's 0): the first listed (the user's files come before the
+    shipped ones), or the chart interpolated between charts that bracket a parameter's value
+    (:func:`~capsulekit.charts.family.select_chart`).
 
     Raises
     ------
     MissingChartError
         None, with the command that builds one.
     """
-    if law not in available_laws():
-        raise MissingChartError(f"unknown law {law!r}; registered laws: {', '.join(available_laws())}")
-    for chart in charts:
-        if chart.law == law and chart.geometry == geometry and (
-                geometry != "rectangular" or
-                abs(float(chart.attrs.get("width_over_depth", 1.0)) / width_over_depth - 1) <= ASPECT_TOLERANCE):
-            return chart
+    try:
+        name, law_parameters = parse_law(law)
+    except ValueError as err:
+        raise MissingChartError(f"{err}; registered laws: {', '.join(available_laws())}") from None
+
+    def aspect(chart: Chart) -> bool:
+        return geometry != "rectangular" or abs(
+            float(chart.attrs.get("width_over_depth", 1.0)) / width_over_depth - 1) <= ASPECT_TOLERANCE
+
+    chart = select_chart(charts, law, geometry, aspect, **physics)
+    if chart is not None:
+        return chart
     have = "; ".join(c.describe() for c in charts) or "none"
-    raise MissingChartError(f"no {law} chart for the {geometry} channel"
-                            f"{f' with W/h {width_over_depth:.4g}' if geometry == 'rectangular' else ''} "
-                            f"(charts read: {have}). Build one with\n  {build_command(law, geometry, width_over_depth)}\n"
+    settings = ", ".join(f"{k} {v:g}" for k, v in {**law_parameters, **physics}.items() if v or k in law_parameters)
+    raise MissingChartError(f"no {name} chart for the {geometry} channel"
+                            f"{f' with W/h {width_over_depth:.4g}' if geometry == 'rectangular' else ''}"
+                            f"{f' at {settings}' if settings else ''} "
+                            f"(charts read: {have}). Build one with\n  "
+                            f"{build_command(law, geometry, width_over_depth, **physics)}\n"
                             "and pass it with --chart charts.h5")
 
 
@@ -108,7 +125,8 @@ class InverseResult:
 
 
 def infer(measurements: Measurements, laws: list[str], *, charts: list[Chart] | None = None,
-          methods: tuple[str, ...] = METHODS, resolution: bool = True, contour_error_um: float | None = None) -> InverseResult:
+          methods: tuple[str, ...] = METHODS, resolution: bool = True, contour_error_um: float | None = None,
+          physics: dict[str, float] | None = None) -> InverseResult:
     """Fit every capsule of ``measurements`` under every law by every method, and the populations.
 
     Parameters
@@ -116,7 +134,8 @@ def infer(measurements: Measurements, laws: list[str], *, charts: list[Chart] | 
     measurements
         From :func:`~capsulekit.inverse.read_measurements`.
     laws
-        Registered law names; each needs a chart in every channel of the batch.
+        Registered law names, with parameters where not the defaults (``sk:C=2``); each needs a chart in
+        every channel of the batch.
     charts
         Where to look (default: :func:`load_charts`, the shipped charts).
     methods
@@ -126,6 +145,9 @@ def infer(measurements: Measurements, laws: list[str], *, charts: list[Chart] | 
         resolution).
     contour_error_um
         Edge error of the recorded contours [µm] (default :data:`~capsulekit.inverse.likelihood.CONTOUR_ERROR_UM`).
+    physics
+        Physics parameters the charts are held at (``prestress``, ``bending_modulus``; default the
+        paper's 0), interpolated between charts that bracket them (:func:`choose_chart`).
 
     Raises
     ------
@@ -139,7 +161,7 @@ def infer(measurements: Measurements, laws: list[str], *, charts: list[Chart] | 
         raise ValueError(f"unknown method {unknown[0]!r}; use {' or '.join(METHODS)}")
     charts = load_charts() if charts is None else charts
     channels = sorted({(c.channel, _aspect(c)) for c in measurements.capsules})
-    chosen = {(law, ch): choose_chart(charts, law, ch[0], ch[1]) for law in laws for ch in channels}
+    chosen = {(law, ch): choose_chart(charts, law, ch[0], ch[1], **(physics or {})) for law in laws for ch in channels}
     notes = sorted({n for c in measurements.capsules for n in c.notes if n.startswith("ℓ")})
     fits: list[CapsuleFit] = []
     tables: dict[str, dict] = {law: {} for law in laws}
@@ -149,9 +171,10 @@ def infer(measurements: Measurements, laws: list[str], *, charts: list[Chart] | 
             table = table_for(chart, resolution=resolution)
             tables[law][capsule.capsule] = table
             if "paper" in methods:
-                fits.append(paper_fit(table, capsule))
+                fits.append(_labelled(paper_fit(table, capsule), law))
             if "likelihood" in methods:
-                fits.append(likelihood_fit(table, capsule, contour_error_um=contour_error_um or CONTOUR_ERROR_UM))
+                fits.append(_labelled(likelihood_fit(table, capsule, contour_error_um=contour_error_um or CONTOUR_ERROR_UM),
+                                      law))
     by_name = {c.capsule: c for c in measurements.capsules}
     populations = []
     for law in laws:
@@ -163,6 +186,12 @@ def infer(measurements: Measurements, laws: list[str], *, charts: list[Chart] | 
     described = {f"{law} ({ch[0]})": chosen[(law, ch)].describe() for law in laws for ch in channels}
     used = {chart.key: chart for chart in chosen.values()}
     return InverseResult(measurements, list(laws), fits, populations, comparison, described, notes, used)
+
+
+def _labelled(fit: CapsuleFit, law: str) -> CapsuleFit:
+    """``fit`` under the law's name as the user gave it (``sk:C=2``, not the chart's bare ``sk``)."""
+    fit.law = law
+    return fit
 
 
 def _aspect(capsule: Capsule) -> float:

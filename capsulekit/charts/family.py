@@ -1,0 +1,182 @@
+"""Charts over an extra dimension: a family of charts that differ in one physics parameter, and the chart
+in between.
+
+``capsulekit chart build`` given a list for a physics parameter — the prestress α, the bending modulus
+k_b/(G_s ℓ²) or a law parameter (Evans–Skalak's K_s/G_s, Mooney–Rivlin's ψ, SK's C) — builds one
+chart per value on the same (a/ℓ, Ca) grid. :func:`chart_at` turns such a family into the chart at any
+value inside it: each grid field (observables and steady profiles) is interpolated in the parameter by
+the Lagrange polynomial through the nearest members (up to three: quadratic; two: linear), and a grid
+point is steady only where every member used is steady there. The result is an ordinary
+:class:`~capsulekit.charts.Chart`, so the chart reader, ``chart query`` and the inverse treat it like
+any other; at a member's value it is that member. Values outside the family's range raise
+:class:`~capsulekit.charts.OutsideChartError`: the family is not extrapolated.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+
+from capsulekit.charts.chart import Chart, OutsideChartError, lagrange_weights
+from capsulekit.errors import ParameterError
+
+PHYSICS_PARAMETERS = ("prestress", "bending_modulus")
+"""The physics parameters of a chart besides the law's own (whose names are the law's fields)."""
+
+FAMILY_POINTS = 3
+"""Members the interpolation in the parameter uses at most (the nearest ones): quadratic."""
+
+
+def chart_parameter(chart: Chart, name: str) -> float:
+    """The value of physics parameter ``name`` of ``chart``: ``prestress`` or ``bending_modulus`` (0 when
+    not stored: the paper's model), or one of its law's parameters (e.g. ``area_ratio``)."""
+    if name in PHYSICS_PARAMETERS:
+        return float(chart.attrs.get(name, 0.0) or 0.0)
+    from capsulekit.laws.registry import get_law
+
+    stored = dict(chart.attrs.get("law_parameters") or {})
+    defaults = get_law(chart.law).parameters()
+    if name not in defaults:
+        raise ParameterError(f"{chart.law} has no parameter {name!r}; it has {sorted(defaults)} "
+                             f"(and the physics parameters {list(PHYSICS_PARAMETERS)})")
+    return float(stored.get(name, defaults[name]))
+
+
+def _identity(chart: Chart, name: str) -> str:
+    """Everything that makes a chart what it is except parameter ``name``, as a comparable string."""
+    physics = dict(chart.attrs.get("physics") or {})
+    if isinstance(physics, str):
+        physics = json.loads(physics)
+    physics.pop(name, None)
+    law_parameters = dict(physics.pop("law_parameters", {}) or {})
+    law_parameters.pop(name, None)
+    from capsulekit.laws.registry import get_law
+
+    defaults = get_law(chart.law).parameters()
+    law_parameters = {k: v for k, v in law_parameters.items() if v != defaults.get(k)}
+    for key in PHYSICS_PARAMETERS:
+        if not physics.get(key):
+            physics.pop(key, None)
+    grid = (tuple(np.round(chart.size_ratios, 10)), tuple(np.round(chart.capillary_numbers, 10)))
+    return json.dumps([physics, law_parameters, grid], sort_keys=True, default=str)
+
+
+def family(charts: list[Chart], name: str, like: Chart) -> list[tuple[float, Chart]]:
+    """The charts of ``charts`` that differ from ``like`` in parameter ``name`` only (same law, channel,
+    resolution, other parameters and grid), as ``(value, chart)`` sorted by value, one per value."""
+    identity = _identity(like, name)
+    members: dict[float, Chart] = {}
+    for chart in charts:
+        if chart.law == like.law and _identity(chart, name) == identity:
+            members.setdefault(chart_parameter(chart, name), chart)
+    return sorted(members.items())
+
+
+def chart_at(members: list[tuple[float, Chart]], name: str, value: float) -> Chart:
+    """The chart at parameter ``name`` = ``value`` from a :func:`family` (module docstring).
+
+    Raises
+    ------
+    OutsideChartError
+        ``value`` outside the members' range (or a family of one member at another value).
+    """
+    if not members:
+        raise OutsideChartError(f"no chart to interpolate in {name}")
+    values = np.array([v for v, _ in members])
+    for v, chart in members:
+        if math.isclose(v, value, rel_tol=1e-9, abs_tol=1e-12):
+            return chart
+    if not values.min() < value < values.max():
+        raise OutsideChartError(f"{name} {value:g} is outside the charts' range [{values.min():g}, {values.max():g}] "
+                                f"({len(members)} chart{'s' if len(members) > 1 else ''} of {members[0][1].law} in the "
+                                f"{members[0][1].geometry} channel); build one at it: chart build --{name.replace('_', '-')} {value:g}")
+    nearest = np.sort(np.argsort(np.abs(values - value))[:FAMILY_POINTS])
+    used = [members[k][1] for k in nearest]
+    weights = lagrange_weights(values[nearest], value)
+    first = used[0]
+    steady = np.logical_and.reduce([c.steady for c in used])
+    observables = {}
+    for key in first.observables:
+        blended = np.tensordot(weights, np.stack([c.observables[key] for c in used]), axes=(0, 0))
+        observables[key] = np.where(steady, blended, np.nan)
+    data = {field: np.tensordot(weights, np.stack([np.asarray(c.data[field], dtype=float) for c in used]), axes=(0, 0))
+            for field in ("profile", "section")}
+    outcome = np.where(steady, "steady", "not-all-steady")
+    attrs = dict(first.attrs)
+    attrs.update(_blended_parameter(first, name, value))
+    attrs["blended_from"] = [c.key for c in used]
+    attrs["blend_weights"] = [float(w) for w in weights]
+    errors = [c.attrs.get("resolution_error") for c in used]
+    parsed = [json.loads(e) if isinstance(e, str) else dict(e or {}) for e in errors]
+    if all(parsed):
+        attrs["resolution_error"] = {k: max(float(p.get(k, 0.0)) for p in parsed) for k in parsed[0]}
+    key = f"{first.key}@{name}={value:g}"
+    return Chart(key=key, attrs=attrs, size_ratios=first.size_ratios, capillary_numbers=first.capillary_numbers,
+                 observables=observables, steady=steady, outcome=outcome, data=data, source=first.source)
+
+
+def _blended_parameter(chart: Chart, name: str, value: float) -> dict:
+    """The attributes that say the blended chart's value of ``name``."""
+    if name in PHYSICS_PARAMETERS:
+        return {name: value}
+    law_parameters = dict(chart.attrs.get("law_parameters") or {})
+    law_parameters[name] = value
+    return {"law_parameters": law_parameters}
+
+
+def parse_law(text: str) -> tuple[str, dict[str, float]]:
+    """A law as named on the command line and in reports, ``NAME`` or ``NAME:PARAM=V[,PARAM=V]`` (``sk:C=2``,
+    ``es:K=10``), as (registered name, parameters by field name).
+
+    Raises
+    ------
+    ParameterError
+        An unknown law or parameter, or a value that is not a number.
+    """
+    from capsulekit.laws.registry import get_law
+
+    name, _, rest = text.partition(":")
+    params: dict[str, float] = {}
+    for item in filter(None, (part.strip() for part in rest.split(","))):
+        key, sep, value = item.partition("=")
+        try:
+            params[key.strip()] = float(value)
+        except ValueError:
+            sep = ""
+        if not sep:
+            raise ParameterError(f"expected NAME:PARAM=VALUE[,PARAM=VALUE] (e.g. sk:C=2), got {text!r}")
+    law = get_law(name.strip(), **params)  # checks the name and the parameters
+    defaults = type(law)().parameters()
+    return name.strip().lower(), {k: v for k, v in law.parameters().items() if k != "shear_modulus"
+                                  and (k in {law.aliases.get(p, p) for p in params} or v != defaults[k])}
+
+
+def select_chart(charts: list[Chart], law: str, geometry: str, accept=lambda chart: True, **physics: float) -> Chart | None:
+    """The chart of ``law`` (:func:`parse_law`'s text) in ``geometry`` with these physics parameters
+    (``prestress``, ``bending_modulus`` and the law's own; unnamed ones at their defaults, 0 for the
+    first two), among ``charts`` that ``accept``: the first exact match, else the chart interpolated in
+    the one parameter where the others' values bracket it (:func:`chart_at`), else None."""
+    from capsulekit.laws.registry import get_law
+
+    name, law_parameters = parse_law(law)
+    wanted = {**{k: v for k, v in get_law(name).parameters().items() if k != "shear_modulus"},
+              **dict.fromkeys(PHYSICS_PARAMETERS, 0.0), **law_parameters, **physics}
+    candidates = [c for c in charts if c.law == name and c.geometry == geometry and accept(c)]
+
+    def agree(chart: Chart, skip: str | None = None) -> bool:
+        return all(math.isclose(chart_parameter(chart, k), v, rel_tol=1e-9, abs_tol=1e-12)
+                   for k, v in wanted.items() if k != skip)
+
+    for chart in candidates:
+        if agree(chart):
+            return chart
+    for parameter, value in wanted.items():
+        near = [c for c in candidates if agree(c, parameter)]
+        if len(near) >= 2:
+            members = family(near, parameter, near[0])
+            values = [v for v, _ in members]
+            if len(members) >= 2 and min(values) < value < max(values):
+                return chart_at(members, parameter, value)
+    return None

@@ -1,0 +1,112 @@
+"""Charts over an extra dimension (capsulekit.charts.family): a prestress family of tiny tube charts
+built by one ``chart build --prestress 0,0.02,0.04``, the chart in between, and the inverse held at
+a prestress."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from capsulekit.charts import OutsideChartError, read_charts
+from capsulekit.charts.family import chart_at, chart_parameter, family, parse_law, select_chart
+from capsulekit.cli import app
+from capsulekit.errors import ParameterError
+from capsulekit.inverse.analysis import MissingChartError, build_command, choose_chart
+
+ARGS = ["chart", "build", "--law", "nh", "--geometry", "circular", "--nodes", "13", "--size-ratios", "0.8,0.9",
+        "--ca", "0.03:0.09:0.03", "--workers", "2", "--prestress", "0,0.02,0.04"]
+
+
+@pytest.fixture(scope="module")
+def charts(tmp_path_factory):
+    path = tmp_path_factory.mktemp("family") / "family.h5"
+    result = CliRunner().invoke(app, [*ARGS, "--out", str(path)], env={"COLUMNS": "200"})
+    assert result.exit_code == 0, result.output
+    assert "3 charts, one after the other" in result.output
+    return read_charts(path)
+
+
+def test_one_build_makes_one_chart_per_prestress_on_the_same_grid(charts):
+    assert sorted(chart_parameter(c, "prestress") for c in charts) == [0.0, 0.02, 0.04]
+    assert all(c.steady.all() for c in charts)
+    by = {chart_parameter(c, "prestress"): c for c in charts}
+    assert "prestress" not in by[0.0].attrs  # the paper's model keeps its key (and its shipped charts)
+    # the prestress reached the runs: 4 % inflation moves L by several per cent (either way: the NH
+    # membrane is stiffer in shear but softer in area once stretched; docs/physics-effects.md)
+    assert np.abs(by[0.04].observables["L"] - by[0.0].observables["L"]).max() > 0.03
+
+
+def test_the_chart_between_two_members_is_close_to_the_member_left_out(charts):
+    outer = [(v, c) for v, c in family(charts, "prestress", charts[0]) if v != 0.02]
+    middle = next(c for c in charts if chart_parameter(c, "prestress") == 0.02)
+    blended = chart_at(outer, "prestress", 0.02)
+    assert blended.attrs["prestress"] == 0.02 and len(blended.attrs["blended_from"]) == 2
+    span = np.abs(outer[1][1].observables["L"] - outer[0][1].observables["L"]).max()
+    error = np.abs(blended.observables["L"] - middle.observables["L"]).max()
+    # linear between 0 and 0.04 across the parachute's disappearance (L_p 0.15 → 0 at Ca 0.03): measured
+    # 13 % of the span at 13 nodes; a family must be dense where the parachute comes and goes
+    assert error < 0.15 * span
+    assert blended.query(0.85, 0.05)["L"] == pytest.approx(middle.query(0.85, 0.05)["L"], abs=0.15 * span)
+    assert chart_at(outer, "prestress", 0.0) is outer[0][1]  # a member's value: the member itself
+    with pytest.raises(OutsideChartError, match="outside the charts' range"):
+        chart_at(outer, "prestress", 0.05)
+
+
+def test_the_interpolation_in_the_parameter_is_exact_on_quadratics_and_needs_every_member_steady():
+    from capsulekit.charts import OBSERVABLES, Chart
+
+    def member(alpha, steady):
+        a, ca = np.meshgrid([0.8, 0.9, 1.0], [0.02, 0.04, 0.06, 0.08], indexing="ij")
+        values = np.where(steady, a + ca + 3 * alpha - 40 * alpha**2, np.nan)
+        data = {"attrs": {"law": "nh", "geometry": "square", "solver": "3d", "nodes": 642, "law_parameters": "{}",
+                          "physics": "{}", **({"prestress": alpha} if alpha else {})},
+                "size_ratio": a[:, 0], "capillary_number": ca[0], "steady": steady.astype(np.int8),
+                "outcome": np.where(steady, b"steady", b"no-steady-state"), "profile": np.zeros((3, 4, 8, 2)),
+                "section": np.zeros((3, 4, 8, 2)), **{f"observables/{k}": values for k in OBSERVABLES}}
+        return Chart.from_group(data, f"m{alpha}")
+
+    steady = np.ones((3, 4), bool)
+    short = steady.copy()
+    short[2, 3] = False  # the stiffer member has no steady state there
+    members = family([member(0.0, steady), member(0.05, steady), member(0.1, short)], "prestress", member(0.0, steady))
+    assert [v for v, _ in members] == [0.0, 0.05, 0.1]
+    at = chart_at(members, "prestress", 0.03)
+    a, ca = np.meshgrid([0.8, 0.9, 1.0], [0.02, 0.04, 0.06, 0.08], indexing="ij")
+    expected = a + ca + 3 * 0.03 - 40 * 0.03**2
+    assert np.allclose(at.observables["L"][short], expected[short], rtol=1e-12)
+    assert not at.steady[2, 3] and np.isnan(at.observables["L"][2, 3])
+
+
+def test_the_selection_defaults_to_the_papers_model_and_interpolates_when_asked(charts):
+    assert chart_parameter(select_chart(charts, "nh", "circular"), "prestress") == 0.0
+    assert chart_parameter(select_chart(charts, "nh", "circular", prestress=0.04), "prestress") == 0.04
+    between = select_chart(charts, "nh", "circular", prestress=0.03)
+    assert between is not None and between.attrs["prestress"] == 0.03
+    assert len(between.attrs["blended_from"]) == 3  # quadratic through the three members
+    assert select_chart(charts, "nh", "circular", prestress=0.08) is None
+    assert choose_chart(charts, "nh", "circular", prestress=0.03).key.endswith("@prestress=0.03")
+    with pytest.raises(MissingChartError, match="--prestress 0.08"):
+        choose_chart(charts, "nh", "circular", prestress=0.08)
+    with pytest.raises(MissingChartError, match="no sk chart"):
+        choose_chart(charts, "sk:C=2", "circular")
+
+
+def test_the_query_verb_reads_a_family_at_a_prestress(charts):
+    result = CliRunner().invoke(app, ["chart", "query", str(charts[0].source), "--law", "nh", "--geometry",
+                                      "circular", "--size-ratio", "0.85", "--ca", "0.05", "--prestress", "0.01"])
+    assert result.exit_code == 0, result.output
+    assert '"prestress": 0.01' in result.output
+
+
+def test_laws_with_parameters_are_named_like_on_the_command_line():
+    assert parse_law("nh") == ("nh", {})
+    assert parse_law("sk:C=2") == ("sk", {"area_ratio": 2.0})
+    assert parse_law("SK") == ("sk", {})
+    assert parse_law("es:K=10") == ("es", {"dilatation_ratio": 10.0})
+    with pytest.raises(ParameterError):
+        parse_law("sk:D=2")
+    with pytest.raises(ParameterError, match="NAME:PARAM=VALUE"):
+        parse_law("sk:C=two")
+    assert "--law-param area_ratio=2" in build_command("sk:C=2", "square")
+    assert "--prestress 0.02" in build_command("nh", "square", prestress=0.02)
