@@ -88,6 +88,15 @@ def laws() -> None:
     console.print(table)
 
 
+def _pair(text: str, option: str) -> tuple[float, float]:
+    """``X,Y`` as two floats."""
+    try:
+        x, y = (float(v) for v in text.split(","))
+    except ValueError:
+        raise typer.BadParameter(f"expected X,Y (two numbers), got {text!r}", param_hint=option) from None
+    return x, y
+
+
 def _parse_law_params(items: list[str]) -> dict[str, float]:
     params = {}
     for item in items:
@@ -127,6 +136,9 @@ def simulate(
     solver: str = typer.Option("3d", help="3d, or axisymmetric (circular tube only: the meridian solver)."),
     bending_modulus: float = typer.Option(0.0, help="Helfrich bending stiffness k_b/(G_s ℓ²) (0: none, the paper's)."),
     prestress: float = typer.Option(0.0, help="Osmotic inflation α: stress-free radius a/(1+α) (0: none, the paper's)."),
+    offset: str = typer.Option("0,0", help="Start X,Y off the channel axis (over ℓ; x along the depth, the line of sight)."),
+    settling: str = typer.Option("0,0", help="Stokes settling velocity UX,UY of the capsule across the channel, over V "
+                                            "(sedimentation; gravity along x or y)."),
     save_interval: float = typer.Option(0.25, help="Time between saved snapshots (ℓ/V; 1/γ̇ in shear)."),
     vtk: bool = typer.Option(True, help="Write the ParaView series DIR/vtk/capsule.pvd."),
     rerun: bool = typer.Option(True, help="Write the rerun recording DIR/capsule.rrd."),
@@ -162,6 +174,7 @@ def simulate(
                          flow=GEOMETRIES[geometry](width, depth), size_ratio=size_ratio,
                          capillary_number=ca, nodes=nodes, wall_element_size=wall_element_size,
                          bending_modulus=bending_modulus, prestress=prestress,
+                         offset=_pair(offset, "--offset"), settling=_pair(settling, "--settling"),
                          solver=AxisymmetricSolver() if solver == "axisymmetric" else None)
         sim = replace(sim, criteria=replace(cast(StopCriteria, sim.criteria), max_time=max_time,
                                             max_length=max_length))
@@ -264,8 +277,10 @@ def _print_summary(summary: dict) -> None:
     table.add_column("quantity")
     table.add_column("value", justify="right")
     for key in ("outcome", "reason", "L", "Lp", "La", "a_app", "perimeter", "Lambda", "vo_over_V", "delta_p",
-                "tip_stretch", "D12", "angle_deg", "volume_drift", "area", "steps", "wall_time_s"):
-        if key in summary:
+                "tip_stretch", "D12", "angle_deg", "volume_drift", "area", "steps", "wall_time_s",
+                "offset_x", "offset_y", "migration_x", "migration_y"):
+        if key in summary and (not key.startswith(("offset_", "migration_")) or "start_offset" in summary
+                               or "settling" in summary):
             value = summary[key]
             table.add_row(key, f"{value:.6g}" if isinstance(value, float) else str(value))
     console.print(table)
@@ -359,7 +374,8 @@ def chart_build(
     law_param: list[str] = typer.Option([], help="Law parameter NAME=VALUES, repeatable (e.g. C=1, or K=1,3,10: "
                                                  "one chart per value)."),
     geometry: str = typer.Option("square", help="square, rectangular or circular."),
-    width_over_depth: float = typer.Option(1.0, help="W/h of a rectangular channel (ℓ = √(Wh)/2)."),
+    width_over_depth: str = typer.Option("1", help="W/h of a rectangular channel (ℓ = √(Wh)/2); a list "
+                                                   "(1.1058,1.5,2) builds one chart each."),
     size_ratios: str = typer.Option(..., help="a/ℓ values: 0.85,0.9,1.0 or 0.85:1.2:0.05."),
     ca: str = typer.Option(..., help="Ca values and ranges: 0.01,0.02 or 0.01:0.1:0.01 or 0.005,0.01:0.15:0.01."),
     nodes: int = typer.Option(None, help="Capsule nodes (default 2562; meridian nodes, default 33, in a tube)."),
@@ -384,9 +400,10 @@ def chart_build(
     try:
         specs = [ChartSpec(law=law, law_parameters=_law_parameter_names(law, params), geometry=geometry,
                            size_ratios=_grid(size_ratios, "--size-ratios"), capillary_numbers=_grid(ca, "--ca"),
-                           solver=solver, nodes=nodes, width_over_depth=width_over_depth, bending_modulus=kb,
+                           solver=solver, nodes=nodes, width_over_depth=aspect, bending_modulus=kb,
                            prestress=alpha, max_time=max_time, area_tolerance=area_tolerance)
                  for params in _law_parameter_lists(law_param)
+                 for aspect in _grid(width_over_depth, "--width-over-depth")
                  for kb in _grid(bending_modulus, "--bending-modulus") for alpha in _grid(prestress, "--prestress")]
         for spec in specs:
             tip_check_mode(spec, check_tips)

@@ -119,8 +119,13 @@ class History:
     step: list[float] = field(default_factory=list)
     deformation: list[float] = field(default_factory=list)
     angle_deg: list[float] = field(default_factory=list)
+    centroid_x: list[float] = field(default_factory=list)
+    centroid_y: list[float] = field(default_factory=list)
 
     def append(self, t: float, mesh: SurfaceMesh, u: Array, dt: float) -> None:
+        centroid = mesh.centroid
+        self.centroid_x.append(float(centroid[0]))
+        self.centroid_y.append(float(centroid[1]))
         self.time.append(t)
         self.area.append(mesh.area)
         self.volume.append(mesh.volume)

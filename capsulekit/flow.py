@@ -84,6 +84,10 @@ class CapsuleFlow:
         required when ``wall`` is reduced to them.
     volume_correction
         Add the uniform normal velocity that cancels the discrete volume flux (module docstring).
+    body_force
+        Δρ g, the capsule's excess weight per unit volume [G_s/ℓ², a 3-vector]: the hydrostatic jump
+        of the buoyancy-corrected pressure across the membrane adds −(Δρ g·x) n to the load
+        (:meth:`load`), whose integral gives the fluid the force Δρ g V; zero (default): no gravity.
     """
 
     law: MembraneLaw
@@ -96,6 +100,7 @@ class CapsuleFlow:
     comoving: bool = True
     volume_correction: bool = True
     symmetry: MirrorSymmetry | None = None
+    body_force: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     @property
     def viscosity(self) -> float:
@@ -110,6 +115,8 @@ class CapsuleFlow:
         q = membrane_load(self.law, self.reference, points)
         if self.bending_modulus:
             q = q + bending_load(points, self.triangles, self.bending_modulus)
+        if any(self.body_force):
+            q = q + sedimentation_load(self.mesh(points), np.asarray(self.body_force, dtype=float))
         return q
 
     def wall_density(self, capsule: SurfaceMesh, q: Array) -> Array:
@@ -169,6 +176,23 @@ class CapsuleFlow:
         """Node velocities in the integration frame: lab velocity, volume-corrected, comoving."""
         points = self.symmetric_part(points)
         return self.to_frame(self.mesh(points), self._lab_velocity(points))
+
+
+def sedimentation_load(mesh: SurfaceMesh, body_force: Array) -> Array:
+    """The load of a capsule heavier than the fluid by Δρ per unit volume in gravity g, ``(n, 3)``.
+
+    Inside, the fluid's pressure carries the extra hydrostatic gradient Δρ g; measured from the centroid
+    the traction jump is (Δρ g·(x − x_c)) n, and in this module's sign (the load enters the velocity as
+    −S[q]/μ) the load is q = −(Δρ g·(x − x_c)) n̂ at the nodes. ∮ (g·x) n dS = V g (divergence
+    theorem), so the capsule pushes the fluid with its excess weight Δρ g V; a freely circulating drop
+    of equal viscosity settles at Hadamard–Rybczynski's (4/15) Δρ g a²/μ (tested), a rigid-like capsule at
+    Stokes' U_s = (2/9) Δρ g a²/μ. On the mesh the lumped sum Σ A_i n_i ⊗ x_i is V·I only to O(h²) (0.4 %
+    at 642 nodes), so the gradient is taken as h = V M⁻¹ g with M = Σ A_i n_i ⊗ (x_i − x_c): the
+    discrete load then carries the weight exactly. ``body_force`` = Δρ g [G_s/ℓ²]."""
+    x = mesh.points - mesh.centroid
+    weighted = mesh.vertex_normals * mesh.vertex_areas[:, None]
+    gradient = mesh.volume * np.linalg.solve(weighted.T @ x, body_force)
+    return -(x @ gradient)[:, None] * mesh.vertex_normals
 
 
 def pressure_drop(flow: CapsuleFlow, points: Array) -> float:

@@ -84,7 +84,7 @@ def profile_observables(mesh: SurfaceMesh, *, length_scale: float = 1.0,
     length_scale
         ℓ, entering a_app = (3 ℓ S / 2π)^(1/3) [length].
     radius
-        a, the radius of the stress-free sphere, entering Λ = P / (2π a) [length].
+        a, the capsule's radius at rest (the stress-free sphere's unless prestressed), entering Λ = P / (2π a) [length].
 
     Examples
     --------

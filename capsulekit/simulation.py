@@ -106,6 +106,17 @@ class Simulation:
         capsule at rest is the sphere of radius a, stretched isotropically by 1+α and held by the
         internal overpressure Δp = 2τ(1+α)/a (:func:`capsulekit.laws.prestress.rest_tension`); 0 (default):
         the stress-free capsule of the paper. Both solvers take it.
+    offset
+        (x, y) of the capsule's start off the channel axis [ℓ] (x along the depth h, the microscope's line
+        of sight; y along the width W): no symmetry is assumed then (the full wall), the capsule
+        migrates laterally as it likes, and the summary reports its final ``offset_x``, ``offset_y`` and
+        ``migration_x``, ``migration_y`` (the lateral velocity over the last unit of time [V]); the
+        profile stays the section by the channel's mid-plane x = 0, what a microscope focused there sees.
+    settling
+        (x, y) Stokes settling velocity U_s/V of the capsule across the channel (gravity along x or y):
+        its excess weight per volume is Δρ g = (9/2) μ U_s/a² (a rigid sphere of radius a settles at
+        U_s in unbounded fluid), added to the load (:func:`capsulekit.flow.sedimentation_load`).
+        Channels only, with the full wall.
     mirror_wall
         Solve the channel wall in the subspace of its two mirror symmetries (x → −x, y → −y) whenever
         the start shape has them (:meth:`capsule_flow`, :mod:`capsulekit.bem.mirror`): the same numbers
@@ -125,6 +136,8 @@ class Simulation:
     cache_dir: Path | None = None
     bending_modulus: float = 0.0
     prestress: float = 0.0
+    offset: tuple[float, float] = (0.0, 0.0)
+    settling: tuple[float, float] = (0.0, 0.0)
     mirror_wall: bool = True
 
     def __post_init__(self) -> None:
@@ -138,11 +151,21 @@ class Simulation:
         if not (math.isfinite(self.bending_modulus) and self.bending_modulus >= 0):
             raise ParameterError(f"bending modulus k_b/(G_s ℓ²) must be ≥ 0, got {self.bending_modulus!r}")
         check_prestress(self.prestress)
+        for name in ("offset", "settling"):
+            pair = tuple(float(v) for v in getattr(self, name))
+            if len(pair) != 2 or not all(math.isfinite(v) for v in pair):
+                raise ParameterError(f"{name} must be two finite numbers (x, y), got {getattr(self, name)!r}")
+            object.__setattr__(self, name, pair)
+        if self.lateral and not self.bounded:
+            raise ParameterError("offset and settling are for channels (a capsule off the axis, settling across it)")
         if isinstance(self.flow, SimpleShear) and self.size_ratio != 1.0:
             raise ParameterError("in simple shear lengths are over a: size_ratio must be 1")
         if not isinstance(self.flow, SimpleShear) and self.size_ratio >= 1.6:
             raise ParameterError(f"a/ℓ = {self.size_ratio} leaves no lubrication film; use a/ℓ < 1.6")
         if self.axisymmetric:
+            if self.lateral:
+                raise ParameterError("the axisymmetric solver keeps the capsule on the axis: offset and settling "
+                                     "need the 3D solver")
             if type(self.flow) is not CircularChannel:
                 raise ParameterError(f"the axisymmetric solver needs a CircularChannel, got {type(self.flow).__name__}")
             if self.nodes is None:
@@ -160,6 +183,17 @@ class Simulation:
             object.__setattr__(self, "solver", RKC2())
         if self.criteria is None:
             object.__setattr__(self, "criteria", StopCriteria() if self.bounded else SHEAR_CRITERIA)
+
+    @property
+    def lateral(self) -> bool:
+        """The capsule starts off the axis or settles across it: no mirror symmetry."""
+        return any(self.offset) or any(self.settling)
+
+    @property
+    def body_force(self) -> tuple[float, float, float]:
+        """Δρ g [G_s/ℓ²] of :attr:`settling`: (9/2) μ U_s/a² with μ = Ca G_s (V = ℓ = 1)."""
+        scale = 4.5 * self.capillary_number * self.law.shear_modulus / self.size_ratio**2
+        return (scale * self.settling[0], scale * self.settling[1], 0.0)
 
     @property
     def bounded(self) -> bool:
@@ -185,16 +219,21 @@ class Simulation:
         """The shape the run starts from: the sphere at rest (:meth:`rest_mesh`) when it fits in the
         channel with a gap of at least 10 % of the wall distance; otherwise the prolate spheroid of the
         same volume with equatorial radius 0.9 × the wall distance (a/ℓ ≳ 0.9 cannot start as a sphere:
-        it would cross the wall). The membrane is then pre-deformed; its reference stays the sphere."""
+        it would cross the wall), centred at :attr:`offset`. The membrane is then pre-deformed; its
+        reference stays the sphere."""
         sphere = self.rest_mesh()
         if not self.bounded:
             return sphere
-        room = 0.9 * float(_UNIT_FLOW[type(self.flow)](self.flow).wall_distance(np.zeros((1, 3)))[0])
+        unit = _UNIT_FLOW[type(self.flow)](self.flow)
+        centre = np.array([self.offset[0], self.offset[1], 0.0])
+        room = 0.9 * float(unit.wall_distance(centre[None])[0])
         a = self.size_ratio
-        if a <= room:
-            return sphere
-        axial = a**3 / room**2
-        return sphere.with_points(sphere.points * [room / a, room / a, axial / a])
+        if self.lateral and not (room > 0.5 * a):
+            raise ParameterError(f"a capsule of a/ℓ {a:g} at offset {self.offset} does not fit the channel (its "
+                                 f"start would be squeezed to a width under half its radius)")
+        shape = sphere if a <= room else sphere.with_points(sphere.points * [room / a, room / a, a**2 / room**2])
+        shape = shape.with_points(shape.points + centre)
+        return shape
 
     def _inside_the_channel(self, t: float, mesh: SurfaceMesh) -> None:
         """Stop a run whose capsule crossed the wall: the lubrication film was not resolved (the
@@ -226,7 +265,7 @@ class Simulation:
         """
         unit = _UNIT_FLOW[type(self.flow)](self.flow)
         mesh = self.reference_mesh()
-        symmetry = mirror_symmetry(mesh) if self.bounded and self.mirror_wall else None
+        symmetry = mirror_symmetry(mesh) if self.bounded and self.mirror_wall and not self.lateral else None
         if symmetry is not None:
             shape = self.initial_mesh() if start is None else start
             if symmetry.asymmetry(shape.points) > SYMMETRIC_START_TOLERANCE:
@@ -239,7 +278,8 @@ class Simulation:
             symmetry = None
         return CapsuleFlow(law=self.law, reference=reference_configuration(mesh), triangles=mesh.triangles,
                            undisturbed=unit, capillary_number=self.capillary_number, wall=wall,
-                           bending_modulus=self.bending_modulus, comoving=self.bounded, symmetry=symmetry)
+                           bending_modulus=self.bending_modulus, comoving=self.bounded, symmetry=symmetry,
+                           body_force=self.body_force)
 
     def run(self, progress: Callable[[float, Any], None] | None = None, *,
             start: SurfaceMesh | Array | None = None, outputs: Sequence[SnapshotSink] = (),
@@ -310,9 +350,24 @@ class Simulation:
             out["bending_modulus"] = self.bending_modulus
         if self.prestress:
             out["prestress"] = self.prestress
+        if any(self.offset):
+            out["start_offset"] = list(self.offset)
+        if any(self.settling):
+            out["settling"] = list(self.settling)
         if isinstance(self.flow, RectangularChannel):
             out["width_over_depth"] = self.flow.width / self.flow.depth
         return out
+
+
+def lateral_position(history, window: float = 1.0) -> dict[str, float]:
+    """The capsule centroid's last (x, y) off the axis [ℓ] and its lateral velocity over the last
+    ``window`` of time [V] (0 for a centred capsule, which stays centred), from the run's history."""
+    t = np.asarray(history.time)
+    x, y = np.asarray(history.centroid_x), np.asarray(history.centroid_y)
+    start = max(float(t[-1]) - window, float(t[0]))
+    span = float(t[-1]) - start
+    rate = (lambda v: (float(v[-1]) - float(np.interp(start, t, v))) / span if span > 0 else 0.0)
+    return {"offset_x": float(x[-1]), "offset_y": float(y[-1]), "migration_x": rate(x), "migration_y": rate(y)}
 
 
 @dataclass(frozen=True, eq=False)
@@ -358,6 +413,7 @@ class SimulationResult:
         if sim.bounded:
             out["delta_p"] = self.pressure_drop()
             out["tip_stretch"] = tip_stretch(mesh, sim.reference_mesh())
+            out.update(lateral_position(self.run.history))
         else:
             out.update(taylor_deformation(mesh))
         return out

@@ -95,6 +95,8 @@ def record(history: History, t: float, meridian: Meridian, u: Array, dt: float) 
     history.step.append(dt)
     history.deformation.append(math.nan)
     history.angle_deg.append(math.nan)
+    history.centroid_x.append(0.0)  # on the axis
+    history.centroid_y.append(0.0)
 
 
 @dataclass(frozen=True)

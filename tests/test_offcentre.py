@@ -1,0 +1,77 @@
+"""Off-centre capsules and sedimentation (capsulekit.flow.sedimentation_load, Simulation offset and
+settling): the load against Hadamard–Rybczynski, the lateral bookkeeping, the full wall."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import capsulekit as ck
+from capsulekit.errors import ParameterError
+from capsulekit.fem import reference_configuration
+from capsulekit.flow import CapsuleFlow, centroid_velocity, sedimentation_load
+
+
+class Still:
+    """No imposed flow."""
+
+    def undisturbed_velocity(self, points):
+        return np.zeros_like(np.asarray(points, dtype=float))
+
+
+def test_the_sedimentation_load_carries_the_excess_weight_and_moves_a_drop_at_hadamard_rybczynski():
+    sphere = ck.icosphere(3)  # 642 nodes, radius 1
+    g = np.array([0.0, 0.0, -2.0])  # Δρ g [G_s/a²]
+    q = sedimentation_load(sphere, g)
+    force_on_fluid = -(q * sphere.vertex_areas[:, None]).sum(axis=0)  # the load enters u as −S[q]/μ
+    assert force_on_fluid == pytest.approx(g * sphere.volume, rel=1e-12, abs=1e-12)  # exact by construction
+    flow = CapsuleFlow(law=ck.get_law("nh"), reference=reference_configuration(sphere), triangles=sphere.triangles,
+                       undisturbed=Still(), capillary_number=0.1, comoving=False, body_force=tuple(g))
+    u = flow.disturbance(sphere.points, flow.load(sphere.points))  # the stress-free sphere: weight only
+    mu, a = flow.viscosity, 1.0
+    hadamard = (2 / 3) * (2 / 5) * np.linalg.norm(g) * a**2 / mu  # λ = 1: (2/3)(1+λ)/(2+3λ) Δρ g a²/μ
+    v = centroid_velocity(sphere, u)
+    assert v[2] == pytest.approx(-hadamard, rel=0.01) and np.abs(v[:2]).max() < 1e-3 * hadamard
+    assert 1.2 * (2 / 9) == pytest.approx(4 / 15)  # 1.2 × Stokes' rigid sphere: the membrane has not yet resisted
+
+
+def test_an_off_centre_settling_capsule_uses_the_full_wall_and_reports_its_lateral_motion(tmp_path):
+    sim = ck.Simulation(law=ck.get_law("nh"), flow=ck.SquareChannel(), size_ratio=0.5, capillary_number=0.05,
+                        nodes=162, offset=(0.2, -0.1), settling=(0.05, 0.0), wall_element_size=0.4,
+                        wall_half_length=1.5, cache_dir=tmp_path, criteria=ck.StopCriteria(max_time=0.3))
+    start = sim.initial_mesh()
+    assert start.centroid[:2] == pytest.approx([0.2, -0.1], abs=1e-12)
+    assert sim.capsule_flow().symmetry is None
+    assert sim.body_force == pytest.approx((4.5 * 0.05 * 0.05 / 0.25, 0.0, 0.0))
+    s = sim.run().summary()
+    assert s["outcome"] == "max-time" and s["start_offset"] == [0.2, -0.1] and s["settling"] == [0.05, 0.0]
+    still = replace(sim, settling=(0.0, 0.0)).run().summary()  # the same capsule without gravity
+    assert "settling" not in still and still["start_offset"] == [0.2, -0.1]
+    # gravity along +x moves it along +x, slower than U_s = 0.05 V near the wall (measured 2026-12-17:
+    # 0.009 V more than without it over the first 0.3 ℓ/V, at a gap of 0.3ℓ)
+    assert 0.003 < s["migration_x"] - still["migration_x"] < 0.05
+    assert s["offset_x"] > still["offset_x"] and abs(s["offset_y"] - still["offset_y"]) < 0.01
+
+
+@pytest.mark.parametrize("kwargs, words", [
+    ({"offset": (0.8, 0.0)}, "does not fit"),
+    ({"offset": (float("nan"), 0.0)}, "two finite numbers"),
+    ({"settling": (0.1,)}, "two finite numbers"),
+])
+def test_bad_offsets_are_refused(kwargs, words):
+    with pytest.raises(ParameterError, match=words):
+        ck.Simulation(law=ck.get_law("nh"), flow=ck.SquareChannel(), size_ratio=0.5, capillary_number=0.05,
+                      nodes=162, **kwargs).initial_mesh()
+
+
+def test_offsets_need_a_channel_and_the_3d_solver():
+    from capsulekit.axisym import AxisymmetricSolver
+
+    with pytest.raises(ParameterError, match="for channels"):
+        ck.Simulation(law=ck.get_law("nh"), flow=ck.SimpleShear(), size_ratio=1.0, capillary_number=0.05,
+                      offset=(0.1, 0.0))
+    with pytest.raises(ParameterError, match="3D solver"):
+        ck.Simulation(law=ck.get_law("nh"), flow=ck.CircularChannel(), size_ratio=0.5, capillary_number=0.05,
+                      offset=(0.1, 0.0), solver=AxisymmetricSolver())
