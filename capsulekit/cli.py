@@ -452,7 +452,7 @@ def _build_one_chart(spec, out: Path, workers: int, scheduler: str | None, threa
                               f"{p.last.outcome} in {p.last.wall_time_s:.0f} s ({p.last.evaluations} evaluations); {words}")
 
         try:
-            with executor_for(workers, scheduler) as executor:
+            with _interrupts_end_the_run_cleanly(), executor_for(workers, scheduler) as executor:
                 results = build_chart(spec, out, executor=executor, threads=threads_per_worker,
                                       continuation=continuation, check_tips=check_tips, progress=show)
         except KeyboardInterrupt:

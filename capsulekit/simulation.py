@@ -10,7 +10,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from functools import partial
 from pathlib import Path
 from typing import Any, cast
@@ -23,7 +23,7 @@ from capsulekit.axisym.solver import AxisymmetricResult, AxisymmetricSolver
 from capsulekit.bem.mirror import SYMMETRIC_START_TOLERANCE, mirror_symmetry
 from capsulekit.bem.wall import WallSolver, wall_solver
 from capsulekit.dynamics import RunResult, Solver, StopCriteria, ending
-from capsulekit.errors import ParameterError, WallCrossedError
+from capsulekit.errors import MeshError, ParameterError, WallCrossedError
 from capsulekit.fem import reference_configuration
 from capsulekit.flow import CapsuleFlow, centroid_velocity, pressure_drop
 from capsulekit.geometry.channel_mesh import MESH_DEFAULTS
@@ -37,7 +37,7 @@ from capsulekit.geometry.mesh import SurfaceMesh
 from capsulekit.geometry.shapes import icosphere, icosphere_level
 from capsulekit.laws.base import MembraneLaw
 from capsulekit.laws.prestress import check_prestress
-from capsulekit.observables import profile_observables, taylor_deformation, tip_stretch
+from capsulekit.observables import ProfileObservables, profile_observables, taylor_deformation, tip_stretch
 from capsulekit.outcomes import unless_interrupted
 from capsulekit.output.snapshot import Snapshot, SnapshotRecorder, SnapshotSink, chain, take_snapshot
 from capsulekit.rkc import RKC2
@@ -116,7 +116,8 @@ class Simulation:
         (x, y) Stokes settling velocity U_s/V of the capsule across the channel (gravity along x or y):
         its excess weight per volume is Δρ g = (9/2) μ U_s/a² (a rigid sphere of radius a settles at
         U_s in unbounded fluid), added to the load (:func:`capsulekit.flow.sedimentation_load`).
-        Channels only, with the full wall.
+        Channels only, with the full wall. An off-centre capsule tank-treads in the local shear, so its
+        default criteria drop the node-speed condition (the shape's settling decides, as in shear).
     mirror_wall
         Solve the channel wall in the subspace of its two mirror symmetries (x → −x, y → −y) whenever
         the start shape has them (:meth:`capsule_flow`, :mod:`capsulekit.bem.mirror`): the same numbers
@@ -182,7 +183,8 @@ class Simulation:
         if self.solver is None:
             object.__setattr__(self, "solver", RKC2())
         if self.criteria is None:
-            object.__setattr__(self, "criteria", StopCriteria() if self.bounded else SHEAR_CRITERIA)
+            object.__setattr__(self, "criteria", (StopCriteria(speed_tolerance=None) if self.lateral else StopCriteria())
+                               if self.bounded else SHEAR_CRITERIA)
 
     @property
     def lateral(self) -> bool:
@@ -359,6 +361,10 @@ class Simulation:
         return out
 
 
+PROFILE_KEYS = tuple(f.name for f in fields(ProfileObservables))
+"""The summary keys the mid-plane profile gives."""
+
+
 def lateral_position(history, window: float = 1.0) -> dict[str, float]:
     """The capsule centroid's last (x, y) off the axis [ℓ] and its lateral velocity over the last
     ``window`` of time [V] (0 for a centred capsule, which stays centred), from the run's history."""
@@ -396,12 +402,19 @@ class SimulationResult:
         """
         sim, mesh = self.simulation, self.mesh
         a = sim.size_ratio
-        obs = profile_observables(mesh, length_scale=1.0, radius=a)
+        try:
+            obs = profile_observables(mesh, length_scale=1.0, radius=a).as_dict()
+        except MeshError:
+            if not sim.lateral:
+                raise
+            obs = {**dict.fromkeys(PROFILE_KEYS, math.nan),
+                   "profile_note": "the channel's mid-plane x = 0 misses the capsule: a microscope focused there "
+                                   "sees no section of it"}
         u = self.flow.lab_velocity(mesh.points)
         v_o = centroid_velocity(mesh, u)
         out: dict = {
             **ending(self.run), **sim.description(),
-            **obs.as_dict(),
+            **obs,
             "vo_over_V": float(v_o[2]),
             "max_node_speed_capsule_frame": float(np.linalg.norm(self.flow(mesh.points), axis=1).max()),
             "volume_drift": mesh.volume / self.initial.volume - 1.0,

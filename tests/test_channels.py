@@ -455,3 +455,32 @@ def test_simple_shear():
 def test_doctests(module):
     failures, _ = doctest.testmod(module)
     assert failures == 0
+
+
+@pytest.mark.parametrize("aspect", [1.33, 2.0])
+def test_rectangular_duct_against_an_independent_finite_difference_solution(aspect):
+    """∇²u = −1 on the W × h section by second-order finite differences on two grids, Richardson-
+    extrapolated: u_max/V and the flux Q = ∫u of the series within 2e-5 (the extrapolated FD error)."""
+    from scipy import sparse
+    from scipy.sparse.linalg import spsolve
+
+    from capsulekit.geometry.duct_flow import duct_flux, duct_velocity
+
+    a, b = 1.0, aspect  # half-depth, half-width: W/h = aspect
+
+    def solve(n):
+        nx, ny = n, 2 * round(n * aspect / 2) + 1  # odd interior counts: the centre is a node
+        hx, hy = 2 * a / (nx + 1), 2 * b / (ny + 1)
+        lap = (sparse.kron(sparse.eye(ny), sparse.diags([1.0, -2.0, 1.0], [-1, 0, 1], (nx, nx)) / hx**2)
+               + sparse.kron(sparse.diags([1.0, -2.0, 1.0], [-1, 0, 1], (ny, ny)) / hy**2, sparse.eye(nx)))
+        u = spsolve(lap.tocsc(), -np.ones(nx * ny))
+        flux = u.sum() * hx * hy  # the trapezoidal rule with u = 0 on the walls
+        return u.max(), flux
+
+    (m1, q1), (m2, q2) = solve(59), solve(119)
+    u_max, flux = (4 * m2 - m1) / 3, (4 * q2 - q1) / 3  # both O(h²)
+    assert flux == pytest.approx(duct_flux(a, b), rel=2e-5)
+    series_max = duct_velocity(np.zeros(1), np.zeros(1), a, b)[0]
+    assert u_max == pytest.approx(series_max, rel=2e-5)
+    channel = ck.RectangularChannel(width=2 * b, depth=2 * a)
+    assert channel.max_velocity / channel.mean_velocity == pytest.approx(u_max / (flux / (4 * a * b)), rel=3e-5)

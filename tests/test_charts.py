@@ -143,6 +143,32 @@ def test_a_rescaled_start_has_the_new_volume_and_the_old_cross_section():
     assert np.allclose(rescaled_start(meridian, 1.0, 2.0), np.column_stack([8 * meridian[:, 0], meridian[:, 1]]))
 
 
+def test_sigterm_stops_a_sweep_at_once_with_its_workers_and_keeps_the_finished_cases(tmp_path):
+    path = tmp_path / "terminated.h5"
+    env = {**os.environ, "HOME": str(tmp_path / "home"), "COLUMNS": "200"}
+    proc = subprocess.Popen([sys.executable, "-m", "capsulekit", *TINY_ARGS, "--out", str(path)], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True, text=True)
+    journal = journal_folder(path, ChartSpec(**TINY))
+    deadline = time.monotonic() + 120
+    while not (journal.is_dir() and len(list(journal.glob("*.npz"))) >= 1):
+        assert proc.poll() is None and time.monotonic() < deadline
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGTERM)  # the parent only, as a batch system or `kill` does
+    output, _ = proc.communicate(timeout=30)
+    assert proc.returncode == 130, output
+    assert "run the same command again to resume" in output
+    deadline = time.monotonic() + 10  # no worker of the sweep's process group is left (the resource
+    while time.monotonic() < deadline:  # tracker exits once the parent has gone: allow it a moment)
+        try:
+            os.killpg(proc.pid, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.1)
+    else:
+        pytest.fail("processes of the terminated sweep are still running")
+    assert len(list(journal.glob("*.npz"))) >= 1
+
+
 def test_a_sweep_killed_midway_resumes_to_the_same_chart(tiny_chart, tmp_path):
     path = tmp_path / "killed.h5"
     env = {**os.environ, "HOME": str(tmp_path / "home"), "COLUMNS": "200"}

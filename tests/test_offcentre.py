@@ -55,6 +55,15 @@ def test_an_off_centre_settling_capsule_uses_the_full_wall_and_reports_its_later
     assert s["offset_x"] > still["offset_x"] and abs(s["offset_y"] - still["offset_y"]) < 0.01
 
 
+def test_a_capsule_out_of_the_focal_plane_has_no_profile_and_an_off_centre_run_drops_the_speed_condition(tmp_path):
+    sim = ck.Simulation(law=ck.get_law("nh"), flow=ck.SquareChannel(), size_ratio=0.2, capillary_number=0.05,
+                        nodes=162, offset=(0.5, 0.0), wall_element_size=0.4, wall_half_length=1.5, cache_dir=tmp_path)
+    assert sim.criteria.speed_tolerance is None  # it tank-treads in the local shear: the shape decides
+    s = replace(sim, criteria=ck.StopCriteria(max_time=0.05, speed_tolerance=None)).run().summary()
+    assert np.isnan(s["L"]) and np.isnan(s["a_app"]) and "misses the capsule" in s["profile_note"]
+    assert s["offset_x"] == pytest.approx(0.5, abs=0.01) and np.isfinite(s["vo_over_V"])
+
+
 @pytest.mark.parametrize("kwargs, words", [
     ({"offset": (0.8, 0.0)}, "does not fit"),
     ({"offset": (float("nan"), 0.0)}, "two finite numbers"),

@@ -86,10 +86,22 @@ class SweepProgress:
 @contextmanager
 def executor_for(workers: int = 2, scheduler: str | None = None) -> Iterator[Executor]:
     """Local worker processes (spawned, ``workers`` of them), or the executor of the dask.distributed
-    cluster at ``scheduler`` (``tcp://HOST:PORT``), closed on exit."""
+    cluster at ``scheduler`` (``tcp://HOST:PORT``), closed on exit. Left by an exception (an interrupt,
+    SIGTERM turned into one by the CLI), the local workers are terminated at once rather than waited
+    for: their cases are lost, the journal keeps every finished one, and no orphan keeps computing."""
     if scheduler is None:
-        with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"))
+        try:
             yield pool
+        except BaseException:
+            processes = list((getattr(pool, "_processes", None) or {}).values())  # no public handle before 3.14
+            pool.shutdown(wait=False, cancel_futures=True)
+            for process in processes:
+                process.terminate()
+            for process in processes:
+                process.join(timeout=10)
+            raise
+        pool.shutdown(wait=True)
         return
     from distributed import Client
 
