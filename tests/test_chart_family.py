@@ -110,3 +110,22 @@ def test_laws_with_parameters_are_named_like_on_the_command_line():
         parse_law("sk:C=two")
     assert "--law-param area_ratio=2" in build_command("sk:C=2", "square")
     assert "--prestress 0.02" in build_command("nh", "square", prestress=0.02)
+
+
+def test_listed_law_parameters_and_aspect_ratios_make_one_chart_each(tmp_path):
+    from capsulekit.cli import _law_parameter_lists
+
+    assert _law_parameter_lists(["K=1,3", "C=2"]) == [{"K": 1.0, "C": 2.0}, {"K": 3.0, "C": 2.0}]
+    assert _law_parameter_lists([]) == [{}]
+    path = tmp_path / "es.h5"
+    result = CliRunner().invoke(app, ["chart", "build", "--law", "es", "--law-param", "K=1,10", "--geometry", "circular",
+                                      "--nodes", "13", "--size-ratios", "0.8", "--ca", "0.05", "--workers", "1",
+                                      "--out", str(path)], env={"COLUMNS": "200"})
+    assert result.exit_code == 0, result.output
+    assert sorted(chart_parameter(c, "dilatation_ratio") for c in read_charts(path)) == [1.0, 10.0]
+    result = CliRunner().invoke(app, ["chart", "build", "--law", "nh", "--geometry", "square", "--width-over-depth",
+                                      "1,2", "--size-ratios", "0.8", "--ca", "0.05", "--out", str(tmp_path / "x.h5")])
+    assert result.exit_code == 2 and "rectangular" in result.output  # W/h 2 made a spec, refused for a square
+    result = CliRunner().invoke(app, ["chart", "build", "--law", "es", "--law-param", "K=one", "--size-ratios", "0.8",
+                                      "--ca", "0.05", "--out", str(tmp_path / "x.h5")])
+    assert result.exit_code == 2 and "--law-param" in result.output
