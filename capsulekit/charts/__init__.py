@@ -4,6 +4,8 @@
 - :func:`build_chart` sweeps its grid on local processes or a dask.distributed cluster, resumably,
   into an HDF5 chart file (:mod:`capsulekit.charts.store` documents the layout);
 - :class:`Chart` reads one back and interpolates any observable inside its steady domain;
+- :func:`select_chart` and :func:`chart_at` pick a chart by its physics (law parameters, prestress,
+  bending) and interpolate a family of charts in one of them (:mod:`capsulekit.charts.family`);
 - :func:`shipped_charts` are the charts that come with capsulekit (``capsulekit chart show``).
 """
 
@@ -14,6 +16,7 @@ from pathlib import Path
 
 from capsulekit.charts.cases import OBSERVABLES, CaseResult, run_case
 from capsulekit.charts.chart import Chart, OutsideChartError, find_chart, read_charts
+from capsulekit.charts.family import chart_at, select_chart
 from capsulekit.charts.spec import ChartSpec
 from capsulekit.charts.store import ChartFileError
 from capsulekit.charts.sweep import SweepProgress, build_chart, executor_for
@@ -33,5 +36,6 @@ def shipped_charts() -> list[Chart]:
 
 
 __all__ = ["OBSERVABLES", "CaseResult", "Chart", "ChartFileError", "ChartSpec", "OutsideChartError",
-           "SweepProgress", "build_chart", "executor_for", "find_chart", "read_charts", "run_case",
+           "SweepProgress", "build_chart", "chart_at", "executor_for", "find_chart", "read_charts", "run_case",
+           "select_chart",
            "shipped_charts", "shipped_path"]

@@ -21,6 +21,7 @@ import numpy as np
 
 from capsulekit.charts.chart import Chart, OutsideChartError, lagrange_weights
 from capsulekit.errors import ParameterError
+from capsulekit.laws.registry import get_law
 
 PHYSICS_PARAMETERS = ("prestress", "bending_modulus")
 """The physics parameters of a chart besides the law's own (whose names are the law's fields)."""
@@ -34,8 +35,6 @@ def chart_parameter(chart: Chart, name: str) -> float:
     not stored: the paper's model), or one of its law's parameters (e.g. ``area_ratio``)."""
     if name in PHYSICS_PARAMETERS:
         return float(chart.attrs.get(name, 0.0) or 0.0)
-    from capsulekit.laws.registry import get_law
-
     stored = dict(chart.attrs.get("law_parameters") or {})
     defaults = get_law(chart.law).parameters()
     if name not in defaults:
@@ -52,8 +51,6 @@ def _identity(chart: Chart, name: str) -> str:
     physics.pop(name, None)
     law_parameters = dict(physics.pop("law_parameters", {}) or {})
     law_parameters.pop(name, None)
-    from capsulekit.laws.registry import get_law
-
     defaults = get_law(chart.law).parameters()
     law_parameters = {k: v for k, v in law_parameters.items() if v != defaults.get(k)}
     for key in PHYSICS_PARAMETERS:
@@ -135,8 +132,6 @@ def parse_law(text: str) -> tuple[str, dict[str, float]]:
     ParameterError
         An unknown law or parameter, or a value that is not a number.
     """
-    from capsulekit.laws.registry import get_law
-
     name, _, rest = text.partition(":")
     params: dict[str, float] = {}
     for item in filter(None, (part.strip() for part in rest.split(","))):
@@ -158,8 +153,6 @@ def select_chart(charts: list[Chart], law: str, geometry: str, accept=lambda cha
     (``prestress``, ``bending_modulus`` and the law's own; unnamed ones at their defaults, 0 for the
     first two), among ``charts`` that ``accept``: the first exact match, else the chart interpolated in
     the one parameter where the others' values bracket it (:func:`chart_at`), else None."""
-    from capsulekit.laws.registry import get_law
-
     name, law_parameters = parse_law(law)
     wanted = {**{k: v for k, v in get_law(name).parameters().items() if k != "shear_modulus"},
               **dict.fromkeys(PHYSICS_PARAMETERS, 0.0), **law_parameters, **physics}
