@@ -136,6 +136,8 @@ def simulate(
     solver: str = typer.Option("3d", help="3d, or axisymmetric (circular tube only: the meridian solver)."),
     bending_modulus: float = typer.Option(0.0, help="Helfrich bending stiffness k_b/(G_s ℓ²) (0: none, the paper's)."),
     prestress: float = typer.Option(0.0, help="Osmotic inflation α: stress-free radius a/(1+α) (0: none, the paper's)."),
+    bending_reference: str = typer.Option("flat", help="Bending reference curvature: flat (every sphere free) or "
+                                                       "sphere (the stress-free sphere's)."),
     offset: str = typer.Option("0,0", help="Start X,Y off the channel axis (over ℓ; x along the depth, the line of sight)."),
     settling: str = typer.Option("0,0", help="Stokes settling velocity UX,UY of the capsule across the channel, over V "
                                             "(sedimentation; gravity along x or y)."),
@@ -173,7 +175,7 @@ def simulate(
         sim = Simulation(law=ck.get_law(law, **_parse_law_params(law_param)),
                          flow=GEOMETRIES[geometry](width, depth), size_ratio=size_ratio,
                          capillary_number=ca, nodes=nodes, wall_element_size=wall_element_size,
-                         bending_modulus=bending_modulus, prestress=prestress,
+                         bending_modulus=bending_modulus, prestress=prestress, bending_reference=bending_reference,
                          offset=_pair(offset, "--offset"), settling=_pair(settling, "--settling"),
                          solver=AxisymmetricSolver() if solver == "axisymmetric" else None)
         sim = replace(sim, criteria=replace(cast(StopCriteria, sim.criteria), max_time=max_time,
@@ -382,6 +384,7 @@ def chart_build(
     solver: str = typer.Option(None, help="3d or axisymmetric (default: axisymmetric in a circular channel)."),
     bending_modulus: str = typer.Option("0", help="Helfrich k_b/(G_s ℓ²); a list (0,0.01,0.05) builds one chart each."),
     prestress: str = typer.Option("0", help="Osmotic inflation α; a list (0,0.02,0.05) builds one chart each."),
+    bending_reference: str = typer.Option("flat", help="Bending reference curvature: flat or sphere."),
     max_time: float = typer.Option(40.0, help="Time limit of each case (ℓ/V)."),
     area_tolerance: float = typer.Option(1e-4, help="Steady-state area tolerance of each case (the paper's: 5e-4)."),
     workers: int = typer.Option(2, help="Local worker processes (ignored with --scheduler)."),
@@ -401,7 +404,8 @@ def chart_build(
         specs = [ChartSpec(law=law, law_parameters=_law_parameter_names(law, params), geometry=geometry,
                            size_ratios=_grid(size_ratios, "--size-ratios"), capillary_numbers=_grid(ca, "--ca"),
                            solver=solver, nodes=nodes, width_over_depth=aspect, bending_modulus=kb,
-                           prestress=alpha, max_time=max_time, area_tolerance=area_tolerance)
+                           prestress=alpha, bending_reference=bending_reference, max_time=max_time,
+                           area_tolerance=area_tolerance)
                  for params in _law_parameter_lists(law_param)
                  for aspect in _grid(width_over_depth, "--width-over-depth")
                  for kb in _grid(bending_modulus, "--bending-modulus") for alpha in _grid(prestress, "--prestress")]

@@ -84,6 +84,8 @@ class CapsuleFlow:
         required when ``wall`` is reduced to them.
     volume_correction
         Add the uniform normal velocity that cancels the discrete volume flux (module docstring).
+    spontaneous_curvature
+        H₀ [1/ℓ] of the bending energy (:mod:`capsulekit.fem.bending`); 0: every sphere is free of it.
     body_force
         Δρ g, the capsule's excess weight per unit volume [G_s/ℓ², a 3-vector]: the hydrostatic jump
         of the buoyancy-corrected pressure across the membrane adds −(Δρ g·x) n to the load
@@ -101,6 +103,7 @@ class CapsuleFlow:
     volume_correction: bool = True
     symmetry: MirrorSymmetry | None = None
     body_force: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    spontaneous_curvature: float = 0.0
 
     @property
     def viscosity(self) -> float:
@@ -114,7 +117,7 @@ class CapsuleFlow:
         """Membrane load q (n, 3) in units of G_s/ℓ: elastic, plus bending when k_b > 0."""
         q = membrane_load(self.law, self.reference, points)
         if self.bending_modulus:
-            q = q + bending_load(points, self.triangles, self.bending_modulus)
+            q = q + bending_load(points, self.triangles, self.bending_modulus, self.spontaneous_curvature)
         if any(self.body_force):
             q = q + sedimentation_load(self.mesh(points), np.asarray(self.body_force, dtype=float))
         return q

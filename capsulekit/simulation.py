@@ -25,6 +25,7 @@ from capsulekit.bem.wall import WallSolver, wall_solver
 from capsulekit.dynamics import RunResult, Solver, StopCriteria, ending
 from capsulekit.errors import MeshError, ParameterError, WallCrossedError
 from capsulekit.fem import reference_configuration
+from capsulekit.fem.bending import spontaneous_curvature
 from capsulekit.flow import CapsuleFlow, centroid_velocity, pressure_drop
 from capsulekit.geometry.channel_mesh import MESH_DEFAULTS
 from capsulekit.geometry.channels import (
@@ -101,6 +102,10 @@ class Simulation:
         Helfrich bending stiffness k_b over G_s ℓ² (over G_s a² in shear), physics.md §7; 0 (default):
         the bending-free membrane of the paper. Both solvers take it (:mod:`capsulekit.fem.bending`,
         :mod:`capsulekit.axisym.membrane`).
+    bending_reference
+        The bending energy's reference curvature: ``flat`` (default: H₀ = 0, every sphere is free of
+        bending load) or ``sphere`` (H₀ = 1/a₀, the stress-free sphere's curvature, as Pozrikidis 2001
+        bends against; :mod:`capsulekit.fem.bending`). Matters only with a bending modulus.
     prestress
         Osmotic inflation α ≥ 0 (physics.md §7): the stress-free sphere has radius a₀ = a/(1+α) and the
         capsule at rest is the sphere of radius a, stretched isotropically by 1+α and held by the
@@ -137,6 +142,7 @@ class Simulation:
     cache_dir: Path | None = None
     bending_modulus: float = 0.0
     prestress: float = 0.0
+    bending_reference: str = "flat"
     offset: tuple[float, float] = (0.0, 0.0)
     settling: tuple[float, float] = (0.0, 0.0)
     mirror_wall: bool = True
@@ -152,6 +158,7 @@ class Simulation:
         if not (math.isfinite(self.bending_modulus) and self.bending_modulus >= 0):
             raise ParameterError(f"bending modulus k_b/(G_s ℓ²) must be ≥ 0, got {self.bending_modulus!r}")
         check_prestress(self.prestress)
+        spontaneous_curvature(self.bending_reference, 1.0)
         for name in ("offset", "settling"):
             pair = tuple(float(v) for v in getattr(self, name))
             if len(pair) != 2 or not all(math.isfinite(v) for v in pair):
@@ -281,7 +288,9 @@ class Simulation:
         return CapsuleFlow(law=self.law, reference=reference_configuration(mesh), triangles=mesh.triangles,
                            undisturbed=unit, capillary_number=self.capillary_number, wall=wall,
                            bending_modulus=self.bending_modulus, comoving=self.bounded, symmetry=symmetry,
-                           body_force=self.body_force)
+                           body_force=self.body_force,
+                           spontaneous_curvature=spontaneous_curvature(self.bending_reference,
+                                                                       self.size_ratio / (1.0 + self.prestress)))
 
     def run(self, progress: Callable[[float, Any], None] | None = None, *,
             start: SurfaceMesh | Array | None = None, outputs: Sequence[SnapshotSink] = (),
@@ -316,6 +325,7 @@ class Simulation:
             return self.solver.simulate(self.law, self.size_ratio, self.capillary_number, nodes=cast(int, self.nodes),
                                         criteria=cast(StopCriteria, self.criteria),
                                         bending_modulus=self.bending_modulus, prestress=self.prestress,
+                                        bending_reference=self.bending_reference,
                                         progress=progress,
                                         start=None if start is None else np.asarray(start), outputs=outputs,
                                         save_interval=save_interval)
@@ -352,6 +362,8 @@ class Simulation:
             out["bending_modulus"] = self.bending_modulus
         if self.prestress:
             out["prestress"] = self.prestress
+        if self.bending_reference != "flat":
+            out["bending_reference"] = self.bending_reference
         if any(self.offset):
             out["start_offset"] = list(self.offset)
         if any(self.settling):

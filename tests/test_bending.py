@@ -35,6 +35,33 @@ def test_forces_are_the_exact_negative_gradient_of_the_energy():
         assert abs(-np.sum(F * v) / dE - 1) < 1e-6  # central differences: measured 3e-10
 
 
+def test_with_a_spontaneous_curvature_the_forces_are_still_the_exact_gradient():
+    m = perturbed_sphere()
+    F = bending_forces(m.points, m.triangles, 0.7, 1.3)
+    rng = np.random.default_rng(3)
+    eps = 1e-6
+    for _ in range(3):
+        v = rng.standard_normal(m.points.shape)
+        dE = (bending_energy(m.points + eps * v, m.triangles, 0.7, 1.3)
+              - bending_energy(m.points - eps * v, m.triangles, 0.7, 1.3)) / (2 * eps)
+        assert abs(-np.sum(F * v) / dE - 1) < 1e-6
+
+
+def test_with_a_spontaneous_curvature_only_its_own_sphere_is_free_and_others_feel_a_pressure():
+    """H₀ = 1/R₀: zero energy and load on the sphere of radius R₀; on radius R the uniform normal load
+    −4 k_b H₀ (1/R − H₀)/R (from E = 8π k_b (1 − H₀R)², dE/dR = 4πR² q_n); H₀ = 0: every sphere free."""
+    for radius, H0 in ((0.8, 1 / 0.8), (1.0, 1 / 0.8), (0.8, 0.0)):
+        m = ck.icosphere(4, radius=radius)
+        q = bending_load(m.points, m.triangles, 0.5, H0)
+        qn = np.einsum("ij,ij->i", q, m.vertex_normals)
+        expected = -4 * 0.5 * H0 * (1 / radius - H0) / radius
+        # the median: the nodal load of an energy gradient carries mesh-scale noise (module docstring);
+        # measured at 2562 nodes -3e-4 (own sphere), 0.6246 for 0.625, 2.6e-3 (H₀ = 0) against k_b/R² = 0.78
+        assert np.median(qn) == pytest.approx(expected, abs=5e-3 * 0.5 / radius**2)
+        assert bending_energy(m.points, m.triangles, 0.5, H0) == pytest.approx(
+            8 * np.pi * 0.5 * (1 - H0 * radius) ** 2 if H0 else 8 * np.pi * 0.5, abs=0.02)
+
+
 def test_the_energy_is_invariant_under_rigid_motions_and_scaling():
     m = perturbed_sphere()
     x, T = m.points, m.triangles
@@ -59,24 +86,27 @@ def test_sphere_energy_is_8_pi_kb_at_second_order_and_voronoi_curvature_converge
     assert max(h_errors) < 2e-4 and h_errors[-1] < h_errors[0] / 10  # measured 1.4e-4 → 8.7e-6
 
 
-def axisymmetric_shape(n: int = 129) -> tuple[Meridian, np.ndarray]:
+def axisymmetric_shape(n: int = 129, H0: float = 0.0) -> tuple[Meridian, np.ndarray]:
     """An egg-shaped meridian and its continuous Helfrich load (q_z, q_r) for k_b = 1."""
     b = MeridianBasis(uniform_theta(n))
     m = Meridian(b, np.stack([1.2 * np.cos(b.theta), 0.8 * np.sin(b.theta) * (1 + 0.2 * np.cos(b.theta))], axis=1))
     s = membrane_state(ck.get_law("nh"), m, m)
-    qn = axisymmetric_bending_load(m, (s.curvature_meridional, s.curvature_azimuthal), 1.0)
+    qn = axisymmetric_bending_load(m, (s.curvature_meridional, s.curvature_azimuthal), 1.0, H0)
     return m, qn[:, None] * m.normals
 
 
-def test_virtual_work_converges_to_the_axisymmetric_load_at_second_order():
+@pytest.mark.parametrize("H0", [0.0, 1.0])
+def test_virtual_work_converges_to_the_axisymmetric_load_at_second_order(H0):
     """On the same smooth shape, Σ_i q_i·v_i A_i of the mesh against the continuous load's, for a
-    normal and a tangential-and-normal test field. Pointwise the nodal load of an energy gradient is
-    noisy at the mesh scale (as any discrete Willmore force on a non-uniform mesh); its work converges."""
-    meridian, load = axisymmetric_shape()
+    normal and a tangential-and-normal test field, without and with a spontaneous curvature (the two
+    solvers' formulas are independent: an energy gradient on the mesh, the shape equation on the
+    meridian). Pointwise the nodal load of an energy gradient is noisy at the mesh scale (as any
+    discrete Willmore force on a non-uniform mesh); its work converges."""
+    meridian, load = axisymmetric_shape(H0=H0)
     levels, errors = (2, 3, 4), []
     for level in levels:
         mesh, reference = on_icosphere(meridian, level, load)
-        q = bending_load(mesh.points, mesh.triangles, 1.0)
+        q = bending_load(mesh.points, mesh.triangles, 1.0, H0)
         theta = np.arccos(np.clip(ck.icosphere(level).points[:, 2], -1, 1))
         p, A = mesh.points, mesh.vertex_areas[:, None]
         for v in ((np.cos(2 * theta) + 0.5)[:, None] * mesh.vertex_normals,
@@ -114,3 +144,20 @@ def test_capsule_flow_adds_the_bending_load_and_simulation_checks_it():
     assert np.allclose(q1 - q0, bending_load(m.points, m.triangles, 0.3), rtol=1e-12, atol=1e-12)
     with pytest.raises(ParameterError, match="bending modulus"):
         ck.Simulation(ck.get_law("nh"), ck.SquareChannel(), 0.9, 0.05, bending_modulus=-1.0)
+
+
+def test_the_bending_reference_sphere_sets_the_spontaneous_curvature_of_the_stress_free_sphere_in_both_solvers():
+    from capsulekit.axisym import AxisymmetricSolver
+
+    sim = ck.Simulation(law=ck.get_law("nh"), flow=ck.SimpleShear(), size_ratio=1.0, capillary_number=0.05,
+                        nodes=162, bending_modulus=0.01, bending_reference="sphere", prestress=0.05)
+    flow = sim.capsule_flow()
+    assert flow.spontaneous_curvature == pytest.approx(1.05)  # 1/a₀, a₀ = a/(1+α)
+    assert sim.description()["bending_reference"] == "sphere"
+    tube = ck.Simulation(law=ck.get_law("nh"), flow=ck.CircularChannel(), size_ratio=0.8, capillary_number=0.05,
+                         nodes=17, bending_modulus=0.01, bending_reference="sphere", solver=AxisymmetricSolver(),
+                         criteria=ck.StopCriteria(max_time=0.01))
+    assert tube.run().flow.spontaneous_curvature == pytest.approx(1 / 0.8)
+    with pytest.raises(ParameterError, match="bending reference"):
+        ck.Simulation(law=ck.get_law("nh"), flow=ck.SquareChannel(), size_ratio=0.8, capillary_number=0.05,
+                      bending_reference="curved")

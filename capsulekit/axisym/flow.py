@@ -60,6 +60,8 @@ class AxisymmetricFlow:
         Tension-field cut-off of compressive tensions (:mod:`capsulekit.axisym.membrane`).
     bending_modulus
         Helfrich k_b over G_s ℓ² (:mod:`capsulekit.axisym.membrane`); 0 for the bending-free model.
+    spontaneous_curvature
+        Its H₀ [1/ℓ]; 0: every sphere is free of bending load.
     """
 
     law: MembraneLaw
@@ -70,6 +72,7 @@ class AxisymmetricFlow:
     volume_correction: bool = True
     wrinkling: bool = True
     bending_modulus: float = 0.0
+    spontaneous_curvature: float = 0.0
 
     @property
     def viscosity(self) -> float:
@@ -81,7 +84,7 @@ class AxisymmetricFlow:
     def load(self, nodes: Array) -> Array:
         """Membrane load q ``(n, 2)`` [G_s/ℓ]."""
         return membrane_load(self.law, self.reference, self.meridian(nodes), wrinkling=self.wrinkling,
-                             bending_modulus=self.bending_modulus)
+                             bending_modulus=self.bending_modulus, spontaneous_curvature=self.spontaneous_curvature)
 
     def disturbance(self, nodes: Array, q: Array) -> Array:
         """u_d = (1/μ)(−S_C[q] + S_B[φ]) at the nodes, ``(n, 2)``."""

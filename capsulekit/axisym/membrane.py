@@ -110,12 +110,14 @@ def _laplacian(current: Meridian, f: Array, speed: Array) -> Array:
     return out
 
 
-def bending_load(current: Meridian, curvatures: tuple[Array, Array], bending_modulus: float) -> Array:
-    """Helfrich normal load q_n^b = −2 k_b [Δ_s H + 2H (H² − K)] at the nodes, ``(n,)`` (module docstring)."""
+def bending_load(current: Meridian, curvatures: tuple[Array, Array], bending_modulus: float,
+                 spontaneous_curvature: float = 0.0) -> Array:
+    """Helfrich normal load q_n^b = −2 k_b [Δ_s H + 2(H − H₀)(H² + H H₀ − K)] at the nodes, ``(n,)``
+    (module docstring; H₀ the spontaneous mean curvature, 0 by default)."""
     ks, kp = curvatures
-    H, K = 0.5 * (ks + kp), ks * kp
+    H, K, H0 = 0.5 * (ks + kp), ks * kp, spontaneous_curvature
     speed = np.hypot(*current.derivatives[0].T)
-    return -2.0 * bending_modulus * (_laplacian(current, H, speed) + 2.0 * H * (H**2 - K))
+    return -2.0 * bending_modulus * (_laplacian(current, H, speed) + 2.0 * (H - H0) * (H**2 + H * H0 - K))
 
 
 def virtual_work_load(law: MembraneLaw, reference: Meridian, current: Meridian, *,
@@ -159,7 +161,8 @@ def virtual_work_load(law: MembraneLaw, reference: Meridian, current: Meridian, 
 
 
 def membrane_state(law: MembraneLaw, reference: Meridian, current: Meridian, *,
-                   wrinkling: bool = False, bending_modulus: float = 0.0) -> AxisymmetricMembraneState:
+                   wrinkling: bool = False, bending_modulus: float = 0.0,
+                   spontaneous_curvature: float = 0.0) -> AxisymmetricMembraneState:
     """Stretches, tensions and the load q (module docstring) at the nodes of ``current``.
 
     Parameters
@@ -174,6 +177,8 @@ def membrane_state(law: MembraneLaw, reference: Meridian, current: Meridian, *,
         Use the tension-field tensions where the law's are compressive (module docstring).
     bending_modulus
         k_b [G_s · length²] of the Helfrich bending energy (module docstring); 0: none.
+    spontaneous_curvature
+        H₀ [1/length] of that energy (:func:`bending_load`); 0: every sphere is free of bending load.
 
     Examples
     --------
@@ -200,16 +205,17 @@ def membrane_state(law: MembraneLaw, reference: Meridian, current: Meridian, *,
     t = d1 / speed[:, None]
     n = np.stack([t[:, 1], -t[:, 0]], axis=1)
     if bending_modulus:
-        q = q + bending_load(current, (ks, kp), bending_modulus)[:, None] * n
+        q = q + bending_load(current, (ks, kp), bending_modulus, spontaneous_curvature)[:, None] * n
         q[[0, -1], 1] = 0.0
     qn, qt = np.einsum("ij,ij->i", q, n), np.einsum("ij,ij->i", q, t)
     return AxisymmetricMembraneState(ls, lp, ts, tp, ks, kp, qn, qt, q)
 
 
 def membrane_load(law: MembraneLaw, reference: Meridian, current: Meridian, *, wrinkling: bool = False,
-                  bending_modulus: float = 0.0) -> Array:
+                  bending_modulus: float = 0.0, spontaneous_curvature: float = 0.0) -> Array:
     """The load q ``(n, 2)`` as (q_z, q_r) the fluid exerts on the membrane [G_s/length] (see
     :func:`membrane_state`)."""
     if not bending_modulus:
         return virtual_work_load(law, reference, current, wrinkling=wrinkling)
-    return membrane_state(law, reference, current, wrinkling=wrinkling, bending_modulus=bending_modulus).load
+    return membrane_state(law, reference, current, wrinkling=wrinkling, bending_modulus=bending_modulus,
+                          spontaneous_curvature=spontaneous_curvature).load

@@ -36,6 +36,7 @@ from capsulekit.axisym.surface import axisymmetric_snapshot, revolve
 from capsulekit.axisym.wall import TubeWall
 from capsulekit.dynamics import History, RunResult, StopCriteria, Verdict, ending, finish_run, stop_reason
 from capsulekit.errors import ConvergenceError, ParameterError, WallCrossedError
+from capsulekit.fem.bending import spontaneous_curvature
 from capsulekit.geometry.channels import CircularChannel
 from capsulekit.geometry.mesh import SurfaceMesh
 from capsulekit.laws.base import MembraneLaw
@@ -204,7 +205,8 @@ def run_axisymmetric(law: MembraneLaw, size_ratio: float, capillary_number: floa
                      nodes: int = DEFAULT_NODES, wall: bool | TubeWall = True,
                      criteria: StopCriteria | None = None, solver: AxisymmetricRKC | None = None,
                      start: Array | None = None, volume_correction: bool = True, wrinkling: bool = True,
-                     bending_modulus: float = 0.0, prestress: float = 0.0, progress: Progress | None = None,
+                     bending_modulus: float = 0.0, prestress: float = 0.0, bending_reference: str = "flat",
+                     progress: Progress | None = None,
                      outputs: Sequence[SnapshotSink] = (), save_interval: float = 0.25) -> AxisymmetricResult:
     """Run an axisymmetric capsule on the axis of a circular tube (R = 1, V = 1) to its steady state.
 
@@ -241,6 +243,8 @@ def run_axisymmetric(law: MembraneLaw, size_ratio: float, capillary_number: floa
         Helfrich bending modulus k_b over G_s R² (0: the bending-free model of the paper).
     prestress
         Osmotic inflation α: the stress-free sphere has radius a/(1+α) (:mod:`capsulekit.laws.prestress`).
+    bending_reference
+        ``flat`` (no spontaneous curvature) or ``sphere`` (that of the stress-free sphere, H₀ = (1+α)/a).
     progress
         Called as ``progress(t, meridian)`` after every accepted step.
     outputs, save_interval
@@ -269,7 +273,8 @@ def run_axisymmetric(law: MembraneLaw, size_ratio: float, capillary_number: floa
     reference = Meridian(basis, sphere_nodes(basis.theta, size_ratio / (1.0 + check_prestress(prestress))))
     flow = AxisymmetricFlow(law=law, reference=reference, capillary_number=capillary_number, wall=tube,
                             volume_correction=volume_correction, wrinkling=wrinkling,
-                            bending_modulus=bending_modulus)
+                            bending_modulus=bending_modulus,
+                            spontaneous_curvature=spontaneous_curvature(bending_reference, size_ratio / (1.0 + prestress)))
     first = initial_meridian(basis, size_ratio, tube is not None) if start is None else Meridian(basis, start)
     if tube is not None and np.any(first.sample(4)[:, 1] >= tube.radius):
         raise ParameterError("the start shape crosses the tube wall")
@@ -316,11 +321,12 @@ class AxisymmetricSolver:
 
     def simulate(self, law: MembraneLaw, size_ratio: float, capillary_number: float, *, nodes: int,
                  criteria: StopCriteria, bending_modulus: float = 0.0, prestress: float = 0.0,
-                 progress: Progress | None = None, start: Array | None = None, outputs: Sequence[SnapshotSink] = (),
+                 bending_reference: str = "flat", progress: Progress | None = None, start: Array | None = None, outputs: Sequence[SnapshotSink] = (),
                  save_interval: float = 0.25) -> AxisymmetricResult:
         """One run (:func:`run_axisymmetric` with this solver's options; ``bending_modulus`` k_b over G_s ℓ²,
         ``prestress`` α)."""
         return run_axisymmetric(law, size_ratio, capillary_number, nodes=nodes, criteria=criteria,
                                 solver=self.integrator, start=start, wrinkling=self.wrinkling,
-                                bending_modulus=bending_modulus, prestress=prestress, progress=progress, outputs=outputs,
+                                bending_modulus=bending_modulus, prestress=prestress,
+                                bending_reference=bending_reference, progress=progress, outputs=outputs,
                                 save_interval=save_interval)

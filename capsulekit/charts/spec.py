@@ -67,6 +67,8 @@ class ChartSpec:
         Helfrich k_b/(G_s ℓ²), 0 for the paper's bending-free membrane.
     prestress
         Osmotic inflation α (:mod:`capsulekit.laws.prestress`), 0 for the paper's stress-free capsule.
+    bending_reference
+        ``flat`` or ``sphere`` (:attr:`capsulekit.Simulation.bending_reference`).
     max_time
         Time limit [ℓ/V] of each case's run (its outcome ``max-time`` past it).
     area_tolerance
@@ -83,6 +85,7 @@ class ChartSpec:
     width_over_depth: float = 1.0
     bending_modulus: float = 0.0
     prestress: float = 0.0
+    bending_reference: str = "flat"
     max_time: float = 40.0
     area_tolerance: float = CHART_AREA_TOLERANCE
 
@@ -126,7 +129,8 @@ class ChartSpec:
                 "width_over_depth": self.width_over_depth, "solver": self.solver, "nodes": self.nodes,
                 "bending_modulus": self.bending_modulus, "max_time": self.max_time,
                 "area_tolerance": self.area_tolerance,
-                **({"prestress": self.prestress} if self.prestress else {})}  # absent at 0: the keys stay
+                **({"prestress": self.prestress} if self.prestress else {}),  # absent at 0: the keys stay
+                **({"bending_reference": self.bending_reference} if self.bending_reference != "flat" else {})}
 
     @property
     def key(self) -> str:
@@ -152,7 +156,8 @@ class ChartSpec:
         sim = Simulation(law=self.membrane_law(), flow=self.flow(), size_ratio=size_ratio,
                          capillary_number=capillary_number, nodes=self.nodes,
                          solver=AxisymmetricSolver() if self.solver == "axisymmetric" else None,
-                         bending_modulus=self.bending_modulus, prestress=self.prestress)
+                         bending_modulus=self.bending_modulus, prestress=self.prestress,
+                         bending_reference=self.bending_reference)
         criteria = sim.criteria if sim.criteria is not None else StopCriteria()
         return replace(sim, criteria=replace(criteria, max_time=self.max_time, area_tolerance=self.area_tolerance))
 

@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from capsulekit._typing import Array, IntArray
-from capsulekit.errors import MeshError
+from capsulekit.errors import MeshError, ParameterError
 from capsulekit.fem.membrane import lumped_areas
 
 _CYCLE = ((0, 1, 2), (1, 2, 0), (2, 0, 1))
@@ -95,25 +95,60 @@ def mean_curvature_normals(points: ArrayLike, triangles: IntArray) -> tuple[Arra
     return _nodal(g, triangles, len(x)), areas
 
 
-def bending_energy(points: ArrayLike, triangles: IntArray, bending_modulus: float) -> float:
-    """E_b = (k_b/2) Σ_i |g_i|² / A_i ≈ 2 k_b ∮ H² dA [G_s · length²] (module docstring); 8π k_b on
-    any sphere, to O(h²)."""
-    g, areas = mean_curvature_normals(points, triangles)
-    return float(0.5 * bending_modulus * np.sum(np.sum(g**2, axis=1) / areas))
+BENDING_REFERENCES = ("flat", "sphere")
+"""The reference curvature of the bending energy: ``flat`` (H₀ = 0: every sphere is free of bending
+load) or ``sphere`` (H₀ = 1/a₀, the stress-free sphere's: it alone is free)."""
 
 
-def bending_forces(points: ArrayLike, triangles: IntArray, bending_modulus: float) -> Array:
+def spontaneous_curvature(reference: str, stress_free_radius: float) -> float:
+    """H₀ [1/length] of a bending ``reference`` (:data:`BENDING_REFERENCES`) for a capsule whose
+    stress-free sphere has radius ``stress_free_radius``."""
+    if reference not in BENDING_REFERENCES:
+        raise ParameterError(f"unknown bending reference {reference!r}; choose from {list(BENDING_REFERENCES)}")
+    return 0.0 if reference == "flat" else 1.0 / stress_free_radius
+
+
+def _signs(points: Array, triangles: IntArray, g: Array) -> Array:
+    """σ_i = sign(g_i · ν_i), ν_i the outward area-weighted vertex normal: the sign of the nodal mean
+    curvature H_i = σ_i |g_i| / (2 A_i) (positive on a sphere, negative in a dimple)."""
+    p = _triangle_vertices(points, triangles)
+    normals = _nodal(np.broadcast_to(np.cross(p[1] - p[0], p[2] - p[0]), (3, len(triangles), 3)), triangles,
+                     len(points))
+    return np.where(np.einsum("ij,ij->i", g, normals) < 0.0, -1.0, 1.0)
+
+
+def bending_energy(points: ArrayLike, triangles: IntArray, bending_modulus: float,
+                   spontaneous_curvature: float = 0.0) -> float:
+    """E_b = 2 k_b Σ_i (H_i − H₀)² A_i ≈ 2 k_b ∮ (H − H₀)² dA [G_s · length²] with H_i = σ_i |g_i|/(2A_i)
+    (module docstring; ``spontaneous_curvature`` H₀ [1/length], c₀ = 2H₀ in Helfrich's notation). With
+    H₀ = 0 it is (k_b/2) Σ_i |g_i|² / A_i, 8π k_b on any sphere to O(h²); with H₀ it vanishes on the
+    sphere of radius 1/H₀."""
+    x = np.asarray(points, dtype=np.float64)
+    g, areas = mean_curvature_normals(x, triangles)
+    if not spontaneous_curvature:
+        return float(0.5 * bending_modulus * np.sum(np.sum(g**2, axis=1) / areas))
+    H = _signs(x, triangles, g) * np.linalg.norm(g, axis=1) / (2.0 * areas)
+    return float(2.0 * bending_modulus * np.sum((H - spontaneous_curvature) ** 2 * areas))
+
+
+def bending_forces(points: ArrayLike, triangles: IntArray, bending_modulus: float,
+                   spontaneous_curvature: float = 0.0) -> Array:
     """Nodal bending forces F_i = −∂E_b/∂x_i ``(n, 3)`` [G_s · length], the exact gradient of
-    :func:`bending_energy`.
+    :func:`bending_energy` (the signs σ_i held: they change only where H_i crosses 0).
 
-    δE_b = Σ_i y_i · δg_i + s_i δA_i with y_i = k_b g_i / A_i and s_i = −(k_b/2) |g_i|² / A_i²; the
-    variations of a triangle's (g, A) along each of its nine coordinates come from
-    :func:`_triangle_terms`, so the gradient costs nine passes over the triangles.
+    δE_b = Σ_i y_i · δg_i + s_i δA_i with y_i = k_b g_i / A_i − 2 k_b H₀ σ_i ĝ_i and
+    s_i = −(k_b/2) |g_i|² / A_i² + 2 k_b H₀²; the variations of a triangle's (g, A) along each of its
+    nine coordinates come from :func:`_triangle_terms`, so the gradient costs nine passes over the
+    triangles.
     """
     x = np.asarray(points, dtype=np.float64)
     g, areas = mean_curvature_normals(x, triangles)
     y = bending_modulus * g / areas[:, None]
     s = -0.5 * bending_modulus * np.sum(g**2, axis=1) / areas**2
+    if spontaneous_curvature:
+        unit = g / np.linalg.norm(g, axis=1)[:, None]
+        y = y - 2.0 * bending_modulus * spontaneous_curvature * _signs(x, triangles, g)[:, None] * unit
+        s = s + 2.0 * bending_modulus * spontaneous_curvature**2
     p = _triangle_vertices(x, triangles)
     yt, st = y[triangles.T], s[triangles.T]  # (3, m, 3) and (3, m): the multipliers of each local node
     zero = np.zeros_like(p[0])
@@ -129,9 +164,11 @@ def bending_forces(points: ArrayLike, triangles: IntArray, bending_modulus: floa
     return -_nodal(grad, triangles, len(x))
 
 
-def bending_load(points: ArrayLike, triangles: IntArray, bending_modulus: float) -> Array:
+def bending_load(points: ArrayLike, triangles: IntArray, bending_modulus: float,
+                 spontaneous_curvature: float = 0.0) -> Array:
     """Load of the bending stiffness on the fluid, q_i = −F_i / A_i^lumped ``(n, 3)`` [G_s / length],
     in the virtual work of :func:`capsulekit.fem.membrane_load`; ≈ q_n^b n with
-    q_n^b = −2 k_b [Δ_s H + 2H (H² − K)] (module docstring), zero on a sphere to O(h²)."""
+    q_n^b = −2 k_b [Δ_s H + 2(H − H₀)(H² + H H₀ − K)] (module docstring; H₀ = 0: zero on every sphere
+    to O(h²); H₀: zero on the sphere of radius 1/H₀, −4 k_b H₀ (1/R − H₀)/R on the sphere of radius R)."""
     x = np.asarray(points, dtype=np.float64)
-    return -bending_forces(x, triangles, bending_modulus) / lumped_areas(x, triangles)[:, None]
+    return -bending_forces(x, triangles, bending_modulus, spontaneous_curvature) / lumped_areas(x, triangles)[:, None]
