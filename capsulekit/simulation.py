@@ -414,8 +414,9 @@ class SimulationResult:
         """
         sim, mesh = self.simulation, self.mesh
         a = sim.size_ratio
+        obs: dict[str, float | str]
         try:
-            obs = profile_observables(mesh, length_scale=1.0, radius=a).as_dict()
+            obs = dict(profile_observables(mesh, length_scale=1.0, radius=a).as_dict())
         except MeshError:
             if not sim.lateral:
                 raise
