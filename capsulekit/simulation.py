@@ -215,7 +215,8 @@ class Simulation:
 
     def reference_mesh(self) -> SurfaceMesh:
         """The stress-free sphere of radius a₀/ℓ = (a/ℓ)/(1+α), centred at the origin (3D solver)."""
-        return self.rest_mesh().with_points(self.rest_mesh().points / (1.0 + self.prestress))
+        rest = self.rest_mesh()
+        return rest if not self.prestress else rest.with_points(rest.points / (1.0 + self.prestress))
 
     def rest_mesh(self) -> SurfaceMesh:
         """The capsule at rest: the sphere of radius a/ℓ, centred at the origin (3D solver); the
