@@ -92,6 +92,16 @@ def test_the_selection_defaults_to_the_papers_model_and_interpolates_when_asked(
         choose_chart(charts, "sk:C=2", "circular")
 
 
+def test_find_chart_takes_the_papers_model_from_a_family(charts):
+    from capsulekit.charts import find_chart
+
+    assert chart_parameter(find_chart(charts, law="nh", geometry="circular"), "prestress") == 0.0
+    assert chart_parameter(find_chart(charts, law="nh", geometry="circular", prestress=0.04), "prestress") == 0.04
+    result = CliRunner().invoke(app, ["chart", "query", str(charts[0].source), "--law", "nh", "--geometry",
+                                      "circular", "--size-ratio", "0.85", "--ca", "0.05"])
+    assert result.exit_code == 0, result.output  # the family's α = 0 member, no ambiguity
+
+
 def test_the_query_verb_reads_a_family_at_a_prestress(charts):
     result = CliRunner().invoke(app, ["chart", "query", str(charts[0].source), "--law", "nh", "--geometry",
                                       "circular", "--size-ratio", "0.85", "--ca", "0.05", "--prestress", "0.01"])

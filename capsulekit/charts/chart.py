@@ -286,16 +286,24 @@ def read_charts(path: str | Path) -> list[Chart]:
     return [Chart.from_group(read_group(path, key), key, path) for key in chart_keys(path)]
 
 
+UNSTORED_DEFAULTS = {"prestress": 0.0, "bending_reference": "flat"}
+"""Physics attributes a chart of the paper's model does not store (:attr:`ChartSpec.physics`), with
+their values there."""
+
+
 def find_chart(charts: list[Chart], *, law: str, geometry: str, **attrs) -> Chart:
-    """The one chart of ``charts`` with this law, geometry and attributes (e.g. ``nodes=33``).
+    """The one chart of ``charts`` with this law, geometry and attributes (e.g. ``nodes=33``); the
+    physics of :data:`UNSTORED_DEFAULTS` not named is the paper's (no prestress, a flat bending
+    reference), so that a family of prestressed charts beside the paper's does not make it ambiguous.
 
     Raises
     ------
     ChartFileError
         None matches, naming what there is; or several match.
     """
+    wanted = {**UNSTORED_DEFAULTS, **attrs}
     found = [c for c in charts if c.law == law and c.geometry == geometry and
-             all(c.attrs.get(k) == v for k, v in attrs.items())]
+             all(c.attrs.get(k, UNSTORED_DEFAULTS.get(k)) == v for k, v in wanted.items())]
     if len(found) == 1:
         return found[0]
     have = "; ".join(c.describe() for c in charts) or "no chart"
