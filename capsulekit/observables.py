@@ -50,9 +50,9 @@ class ProfileObservables:
         return asdict(self)
 
 
-def axis_crossings(zy: Array) -> Array:
-    """z where the closed polygon ``zy`` (k, 2) crosses the axis y = 0."""
-    z, y = zy[:, 0], zy[:, 1]
+def axis_crossings(zy: Array, axis: float = 0.0) -> Array:
+    """z where the closed polygon ``zy`` (k, 2) crosses the line y = ``axis`` (default the axis y = 0)."""
+    z, y = zy[:, 0], zy[:, 1] - axis
     z2, y2 = np.roll(z, -1), np.roll(y, -1)
     cross = (y * y2 < 0) | ((y == 0) & (y2 != 0))
     s = y[cross] / (y[cross] - y2[cross])
@@ -74,8 +74,12 @@ def mid_plane_profile(mesh: SurfaceMesh) -> Array:
 
 
 def profile_observables(mesh: SurfaceMesh, *, length_scale: float = 1.0,
-                        radius: float = 1.0) -> ProfileObservables:
+                        radius: float = 1.0, off_axis: bool = False) -> ProfileObservables:
     """Observables of the capsule's mid-plane (x = 0) profile (physics.md §5).
+
+    L_a is measured along the channel's axis y = 0, the capsule's axis of symmetry when it is centred;
+    with ``off_axis`` (a capsule off the axis or migrating) along its own axis, the line parallel to z
+    through the profile's area centroid (an off-centre capsule's rear would otherwise be cut anywhere).
 
     Parameters
     ----------
@@ -96,11 +100,13 @@ def profile_observables(mesh: SurfaceMesh, *, length_scale: float = 1.0,
     zy = mid_plane_profile(mesh)
     z, y = zy[:, 0], zy[:, 1]
     L = float(z.max() - z.min())
-    on_axis = axis_crossings(zy)
+    cross = z * np.roll(y, -1) - np.roll(z, -1) * y
+    area = float(0.5 * abs(cross.sum()))
+    axis = float(((y + np.roll(y, -1)) * cross).sum() / (3.0 * cross.sum())) if off_axis else 0.0
+    on_axis = axis_crossings(zy, axis)
     if len(on_axis) < 2:
-        raise MeshError("the profile does not cross the axis y = 0 twice")
+        raise MeshError(f"the profile does not cross the line y = {axis:.3g} twice")
     La = float(on_axis.max() - on_axis.min())
-    area = float(0.5 * abs(np.dot(z, np.roll(y, -1)) - np.dot(y, np.roll(z, -1))))
     perimeter = float(np.linalg.norm(zy - np.roll(zy, -1, axis=0), axis=1).sum())
     return ProfileObservables(
         L=L, La=La, Lp=L - La, area=area,

@@ -337,7 +337,7 @@ class Simulation:
         solver, criteria = cast(Solver, self.solver), cast(StopCriteria, self.criteria)  # set in __post_init__
         recorder = None
         if outputs:
-            recorder = SnapshotRecorder(partial(take_snapshot, flow, size_ratio=self.size_ratio,
+            recorder = SnapshotRecorder(partial(take_snapshot, flow, size_ratio=self.size_ratio, off_axis=self.lateral,
                                                 initial_volume=mesh.volume), outputs, save_interval)
             recorder.start(self.description(), flow.wall.mesh if flow.wall is not None else None, mesh)
         guard = self._inside_the_channel if self.bounded else None
@@ -417,7 +417,7 @@ class SimulationResult:
         a = sim.size_ratio
         obs: dict[str, float | str]
         try:
-            obs = dict(profile_observables(mesh, length_scale=1.0, radius=a).as_dict())
+            obs = dict(profile_observables(mesh, length_scale=1.0, radius=a, off_axis=sim.lateral).as_dict())
         except MeshError:
             if not sim.lateral:
                 raise
@@ -449,6 +449,7 @@ class SimulationResult:
         """The final state as an output :class:`~capsulekit.output.Snapshot` (fields, load and
         observables), e.g. for ``capsulekit.output.profile_figure``."""
         return take_snapshot(self.flow, self.run.time, self.mesh, size_ratio=self.simulation.size_ratio,
+                             off_axis=self.simulation.lateral,
                              initial_volume=self.initial.volume)
 
     def pressure_drop(self) -> float:

@@ -53,6 +53,20 @@ def test_an_off_centre_settling_capsule_uses_the_full_wall_and_reports_its_later
     # 0.009 V more than without it over the first 0.3 ℓ/V, at a gap of 0.3ℓ)
     assert 0.003 < s["migration_x"] - still["migration_x"] < 0.05
     assert s["offset_x"] > still["offset_x"] and abs(s["offset_y"] - still["offset_y"]) < 0.01
+    # L_a along the capsule's own axis: a nearly spherical capsule off the axis has no parachute (measured
+    # along the channel axis y = 0 instead, its chord near the profile's edge made L_p 0.2ℓ)
+    assert s["Lp"] < 0.02 and abs(s["La"] / s["L"] - 1) < 0.02
+
+
+def test_the_axial_length_of_an_off_axis_profile_is_taken_through_its_centroid():
+    from capsulekit.observables import profile_observables
+
+    sphere = ck.icosphere(4, radius=0.5)
+    shifted = sphere.with_points(sphere.points + [0.0, 0.3, 0.0])
+    centred, own, channel = (profile_observables(sphere), profile_observables(shifted, off_axis=True),
+                             profile_observables(shifted))
+    assert own.La == pytest.approx(centred.La, rel=1e-3) and own.Lp == pytest.approx(centred.Lp, abs=1e-3)
+    assert channel.Lp > 0.1  # the chord at y = 0, 0.3 off the sphere's centre
 
 
 def test_a_capsule_out_of_the_focal_plane_has_no_profile_and_an_off_centre_run_drops_the_speed_condition(tmp_path):

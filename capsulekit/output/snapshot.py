@@ -91,7 +91,7 @@ class Snapshot:
 
 
 def take_snapshot(flow: CapsuleFlow, time: float, mesh: SurfaceMesh, *, size_ratio: float,
-                  initial_volume: float) -> Snapshot:
+                  initial_volume: float, off_axis: bool = False) -> Snapshot:
     """The :class:`Snapshot` of ``mesh`` at ``time`` (one velocity evaluation, for v_o).
 
     Parameters
@@ -104,12 +104,14 @@ def take_snapshot(flow: CapsuleFlow, time: float, mesh: SurfaceMesh, *, size_rat
         a/ℓ (1 in shear), for Λ and the area over 4πa².
     initial_volume
         Volume at the start of the run, for the volume drift.
+    off_axis
+        Measure L_a along the capsule's own axis (:func:`capsulekit.observables.profile_observables`).
     """
     state = membrane_state(flow.law, flow.reference, mesh.points)
     load = flow.load(mesh.points)
     obs: dict[str, float] = {}
     try:
-        obs.update(profile_observables(mesh, length_scale=1.0, radius=size_ratio).as_dict())
+        obs.update(profile_observables(mesh, length_scale=1.0, radius=size_ratio, off_axis=off_axis).as_dict())
         obs.pop("area")  # the profile's enclosed area; "area" below is the membrane's
     except MeshError:
         pass
