@@ -67,6 +67,11 @@ def test_tensions_are_the_stretch_derivatives_of_the_energy(law):
     assert np.allclose(t2, dw2 / l1, rtol=FD_TOL, atol=FD_TOL)
 
 
+def test_a_non_positive_shear_modulus_is_refused(law):
+    with pytest.raises(ValueError, match="shear_modulus"):
+        type(law)(shear_modulus=0.0)
+
+
 def test_zero_tension_and_energy_at_rest(law):
     assert np.allclose(law.tensions(1.0, 1.0), 0.0, atol=1e-15)
     assert law.energy(0.0, 0.0) == pytest.approx(law.energy(0.0, 0.0))  # finite

@@ -20,6 +20,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from capsulekit._typing import Array
+from capsulekit.errors import ParameterError
 
 
 class MembraneLaw(ABC):
@@ -33,6 +34,11 @@ class MembraneLaw(ABC):
     name: ClassVar[str] = ""
     aliases: ClassVar[dict[str, str]] = {}
     shear_modulus: float
+
+    def __post_init__(self) -> None:
+        """Check G_s > 0; a law with parameters of its own checks them after calling this."""
+        if not self.shear_modulus > 0:
+            raise ParameterError(f"shear_modulus must be positive, got {self.shear_modulus!r}")
 
     @abstractmethod
     def energy(self, I1: Array, I2: Array) -> Array:

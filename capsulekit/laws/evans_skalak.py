@@ -35,8 +35,7 @@ class EvansSkalak(MembraneLaw):
     dilatation_ratio: float = 3.0
 
     def __post_init__(self) -> None:
-        if not self.shear_modulus > 0:
-            raise ParameterError(f"shear_modulus must be positive, got {self.shear_modulus!r}")
+        super().__post_init__()
         if not self.dilatation_ratio > 0:
             raise ParameterError(f"Evans–Skalak K_s/G_s must be positive, got {self.dilatation_ratio!r}")
 

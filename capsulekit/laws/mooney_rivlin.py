@@ -36,8 +36,7 @@ class MooneyRivlin(MembraneLaw):
     nh_fraction: float = 0.5
 
     def __post_init__(self) -> None:
-        if not self.shear_modulus > 0:
-            raise ParameterError(f"shear_modulus must be positive, got {self.shear_modulus!r}")
+        super().__post_init__()
         if not 0.0 <= self.nh_fraction <= 1.0:
             raise ParameterError(f"Mooney–Rivlin ψ must be in [0, 1], got {self.nh_fraction!r}")
 

@@ -6,7 +6,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from capsulekit.errors import ParameterError
 from capsulekit.laws.base import Array, MembraneLaw
 
 
@@ -25,10 +24,6 @@ class NeoHookean(MembraneLaw):
 
     name = "nh"
     shear_modulus: float = 1.0
-
-    def __post_init__(self) -> None:
-        if not self.shear_modulus > 0:
-            raise ParameterError(f"shear_modulus must be positive, got {self.shear_modulus!r}")
 
     def energy(self, I1: Array, I2: Array) -> Array:
         Gs = self.shear_modulus

@@ -32,8 +32,7 @@ class Skalak(MembraneLaw):
     area_ratio: float = 1.0
 
     def __post_init__(self) -> None:
-        if not self.shear_modulus > 0:
-            raise ParameterError(f"shear_modulus must be positive, got {self.shear_modulus!r}")
+        super().__post_init__()
         if not self.area_ratio > -0.5:
             raise ParameterError(f"Skalak C must exceed -1/2 (K_s = G_s(1+2C) > 0), got {self.area_ratio!r}")
 
