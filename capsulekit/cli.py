@@ -98,16 +98,12 @@ def _pair(text: str, option: str) -> tuple[float, float]:
 
 
 def _parse_law_params(items: list[str]) -> dict[str, float]:
-    params = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        try:
-            params[key.strip()] = float(value)
-        except ValueError:
-            sep = ""
-        if not sep or not key.strip():
-            raise typer.BadParameter(f"expected NAME=VALUE, got {item!r}", param_hint="--law-param")
-    return params
+    """``--law-param NAME=VALUE`` items, one value each, as a dict (:func:`_law_parameter_lists`)."""
+    combinations = _law_parameter_lists(items)
+    if len(combinations) != 1:
+        raise typer.BadParameter("one value per law parameter here (lists are for chart build)",
+                                 param_hint="--law-param")
+    return combinations[0]
 
 
 GEOMETRIES: dict[str, Callable[[float, float], Flow]] = {

@@ -143,9 +143,7 @@ def parse_law(text: str) -> tuple[str, dict[str, float]]:
         if not sep:
             raise ParameterError(f"expected NAME:PARAM=VALUE[,PARAM=VALUE] (e.g. sk:C=2), got {text!r}")
     law = get_law(name.strip(), **params)  # checks the name and the parameters
-    defaults = type(law)().parameters()
-    return name.strip().lower(), {k: v for k, v in law.parameters().items() if k != "shear_modulus"
-                                  and (k in {law.aliases.get(p, p) for p in params} or v != defaults[k])}
+    return name.strip().lower(), {law.aliases.get(k, k): v for k, v in params.items()}
 
 
 def select_chart(charts: list[Chart], law: str, geometry: str, accept=lambda chart: True, **physics: float) -> Chart | None:
