@@ -382,11 +382,13 @@ def lateral_position(history, window: float = 1.0) -> dict[str, float]:
     """The capsule centroid's last (x, y) off the axis [ℓ] and its lateral velocity over the last
     ``window`` of time [V] (0 for a centred capsule, which stays centred), from the run's history."""
     t = np.asarray(history.time)
-    x, y = np.asarray(history.centroid_x), np.asarray(history.centroid_y)
     start = max(float(t[-1]) - window, float(t[0]))
     span = float(t[-1]) - start
-    rate = (lambda v: (float(v[-1]) - float(np.interp(start, t, v))) / span if span > 0 else 0.0)
-    return {"offset_x": float(x[-1]), "offset_y": float(y[-1]), "migration_x": rate(x), "migration_y": rate(y)}
+    out = {}
+    for axis, series in (("x", np.asarray(history.centroid_x)), ("y", np.asarray(history.centroid_y))):
+        out[f"offset_{axis}"] = float(series[-1])
+        out[f"migration_{axis}"] = (float(series[-1]) - float(np.interp(start, t, series))) / span if span > 0 else 0.0
+    return out
 
 
 @dataclass(frozen=True, eq=False)

@@ -30,6 +30,7 @@ from numpy.typing import ArrayLike
 from capsulekit._typing import Array, IntArray
 from capsulekit.errors import MeshError, ParameterError
 from capsulekit.fem.membrane import lumped_areas
+from capsulekit.geometry.mesh import SurfaceMesh
 
 _CYCLE = ((0, 1, 2), (1, 2, 0), (2, 0, 1))
 
@@ -109,11 +110,9 @@ def spontaneous_curvature(reference: str, stress_free_radius: float) -> float:
 
 
 def _signs(points: Array, triangles: IntArray, g: Array) -> Array:
-    """σ_i = sign(g_i · ν_i), ν_i the outward area-weighted vertex normal: the sign of the nodal mean
-    curvature H_i = σ_i |g_i| / (2 A_i) (positive on a sphere, negative in a dimple)."""
-    p = _triangle_vertices(points, triangles)
-    normals = _nodal(np.broadcast_to(np.cross(p[1] - p[0], p[2] - p[0]), (3, len(triangles), 3)), triangles,
-                     len(points))
+    """σ_i = sign(g_i · ν_i), ν_i the outward vertex normal: the sign of the nodal mean curvature
+    H_i = σ_i |g_i| / (2 A_i) (positive on a sphere, negative in a dimple)."""
+    normals = SurfaceMesh(points, triangles).vertex_normals
     return np.where(np.einsum("ij,ij->i", g, normals) < 0.0, -1.0, 1.0)
 
 
