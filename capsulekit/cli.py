@@ -514,9 +514,13 @@ def chart_query(
             found = select_chart(charts, law, geometry, lambda c: nodes is None or c.attrs.get("nodes") == nodes,
                                  **physics)
             if found is None:
+                from capsulekit.inverse.analysis import build_command
+
                 have = "; ".join(c.describe() for c in charts) or "no chart"
-                raise ChartFileError(f"no {law} chart in the {geometry} channel at {physics or 'its defaults'}, "
-                                     f"nor a family that brackets it; there is: {have}")
+                at = ", ".join(f"{k.replace('_', ' ')} {v:g}" for k, v in physics.items()) or "its default physics"
+                raise ChartFileError(f"no {law} chart in the {geometry} channel at {at}, nor a family that brackets "
+                                     f"it; there is: {have}. Build one with\n  "
+                                     f"{build_command(law, geometry, **physics)}")
             chart = found
         else:
             chart = find_chart(charts, law=law, geometry=geometry, **({"nodes": nodes} if nodes is not None else {}))
