@@ -9,6 +9,7 @@ import math
 import os
 import re
 import signal
+import threading
 import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
@@ -198,12 +199,18 @@ def simulate(
     if figures:
         outputs.append((FigureSet(out / "figures"), out / "figures",
                         "profile.png, history.png, tension_3d.png, profile.gif"))
-    with _interrupts_end_the_run_cleanly():
+    with _interrupts_end_the_run_cleanly() as stop:
         with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("t = {task.completed:.3f}"),
                       TimeElapsedColumn(), console=console) as bar:
             task = bar.add_task(f"{geometry} {law} a/ℓ={size_ratio:g} Ca={ca:g}", total=max_time)
+
+            def show(t: float, mesh: object) -> None:
+                if stop.is_set():  # a signal whose KeyboardInterrupt was swallowed
+                    raise KeyboardInterrupt
+                bar.update(task, completed=t)
+
             try:
-                result = sim.run(progress=lambda t, mesh: bar.update(task, completed=t),
+                result = sim.run(progress=show,
                                  outputs=[sink for sink, _, _ in outputs], save_interval=save_interval)
             except RunInterrupted as stop:
                 result = stop.result
@@ -240,10 +247,16 @@ def ended_summary(sim: Simulation, result: SimulationResult | AxisymmetricResult
 
 
 @contextmanager
-def _interrupts_end_the_run_cleanly() -> Iterator[None]:
+def _interrupts_end_the_run_cleanly() -> Iterator[threading.Event]:
     """While inside: the first SIGINT (Ctrl-C) or SIGTERM raises KeyboardInterrupt, which a run turns
     into its clean ending (summary, closed outputs, outcome ``interrupted``); a second one exits at once
-    with status 130, whatever is being written."""
+    with status 130, whatever is being written.
+
+    Yields the event the first signal sets. Python drops an exception raised while a signal handler runs
+    inside a finaliser or weakref callback ("Exception ignored in ..."), so the callers also poll the
+    event where they wait (a sweep between cases, a run at each step) and raise KeyboardInterrupt
+    themselves: the signal is never lost."""
+    requested = threading.Event()
 
     def again(signum: int, frame: object) -> None:
         os.write(2, b"\ninterrupted again: exiting now, the outputs may be incomplete\n")
@@ -252,11 +265,12 @@ def _interrupts_end_the_run_cleanly() -> Iterator[None]:
     def first(signum: int, frame: object) -> None:
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, again)
+        requested.set()
         raise KeyboardInterrupt
 
     previous = {sig: signal.signal(sig, first) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        yield
+        yield requested
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
@@ -452,9 +466,10 @@ def _build_one_chart(spec, out: Path, workers: int, scheduler: str | None, threa
                               f"{p.last.outcome} in {p.last.wall_time_s:.0f} s ({p.last.evaluations} evaluations); {words}")
 
         try:
-            with _interrupts_end_the_run_cleanly(), executor_for(workers, scheduler) as executor:
+            with _interrupts_end_the_run_cleanly() as stop, executor_for(workers, scheduler) as executor:
                 results = build_chart(spec, out, executor=executor, threads=threads_per_worker,
-                                      continuation=continuation, check_tips=check_tips, progress=show)
+                                      continuation=continuation, check_tips=check_tips, progress=show,
+                                      stop=stop)
         except KeyboardInterrupt:
             console.print(f"[yellow]interrupted[/yellow]: the finished cases are in {out} (and {out}.parts/); "
                           "run the same command again to resume")

@@ -143,6 +143,20 @@ def test_a_rescaled_start_has_the_new_volume_and_the_old_cross_section():
     assert np.allclose(rescaled_start(meridian, 1.0, 2.0), np.column_stack([8 * meridian[:, 0], meridian[:, 1]]))
 
 
+def test_a_set_stop_event_ends_a_sweep_like_an_interrupt_and_keeps_the_finished_cases(tmp_path):
+    """The path a swallowed signal takes: the CLI's handler sets the event even when Python drops its
+    KeyboardInterrupt (raised inside a weakref callback, "Exception ignored in ..."), and the sweep,
+    polling the event while it waits, stops by itself."""
+    import threading
+
+    path, stop = tmp_path / "stopped.h5", threading.Event()
+    spec = ChartSpec(**TINY)
+    with ThreadPoolExecutor(1) as pool, pytest.raises(KeyboardInterrupt):
+        build_chart(spec, path, executor=pool, progress=lambda p: stop.set(), stop=stop)
+    finished = list(journal_folder(path, spec).glob("*.npz"))
+    assert 1 <= len(finished) < 6
+
+
 def test_sigterm_stops_a_sweep_at_once_with_its_workers_and_keeps_the_finished_cases(tmp_path):
     path = tmp_path / "terminated.h5"
     env = {**os.environ, "HOME": str(tmp_path / "home"), "COLUMNS": "200"}

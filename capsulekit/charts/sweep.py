@@ -22,6 +22,7 @@ from __future__ import annotations
 import logging
 import multiprocessing
 import shutil
+import threading
 import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
@@ -58,6 +59,9 @@ ROW_CHAIN = 4
 below (:func:`rescaled_start`) except in every ``ROW_CHAIN``-th row, which starts from rest, so that
 that many rows can begin at once on a sweep's workers. Fixed, not taken from the executor, so that a
 chart does not depend on where it was built."""
+
+STOP_POLL_S = 0.5
+"""How often a waiting sweep looks at its stop event, s."""
 
 
 def rescaled_start(shape: Array, size_ratio: float, new_size_ratio: float) -> Array:
@@ -118,7 +122,8 @@ def _skipped(index: tuple[int, int], blocker: CaseResult, spec: ChartSpec) -> Ca
 
 def build_chart(spec: ChartSpec, path: str | Path, *, executor: Executor | None = None, workers: int = 2,
                 threads: int = 1, continuation: bool = True, check_tips: str | bool = "auto",
-                progress: Callable[[SweepProgress], None] | None = None) -> dict[tuple[int, int], CaseResult]:
+                progress: Callable[[SweepProgress], None] | None = None,
+                stop: threading.Event | None = None) -> dict[tuple[int, int], CaseResult]:
     """Run every grid point of ``spec`` not yet finished and store the chart in the HDF5 file ``path``.
 
     Parameters
@@ -139,6 +144,9 @@ def build_chart(spec: ChartSpec, path: str | Path, *, executor: Executor | None 
         (:func:`~capsulekit.charts.cases.tip_check_mode`, :func:`~capsulekit.charts.cases.run_case`).
     progress
         Called after each case with a :class:`SweepProgress`.
+    stop
+        Once set, the sweep ends within half a second as if interrupted (:class:`KeyboardInterrupt`;
+        the running cases are cancelled, the finished ones kept).
 
     Returns
     -------
@@ -159,11 +167,11 @@ def build_chart(spec: ChartSpec, path: str | Path, *, executor: Executor | None 
                   "continuation": continuation, "check_tips": check_tips, "sweep_started": started}
     if executor is None:
         with executor_for(workers) as pool:
-            return _drive(spec, path, journal, results, pool, (threads, check_tips), continuation, provenance, progress)
-    return _drive(spec, path, journal, results, executor, (threads, check_tips), continuation, provenance, progress)
+            return _drive(spec, path, journal, results, pool, (threads, check_tips), continuation, provenance, progress, stop)
+    return _drive(spec, path, journal, results, executor, (threads, check_tips), continuation, provenance, progress, stop)
 
 
-def _drive(spec, path, journal, results, executor, options, continuation, provenance, progress):
+def _drive(spec, path, journal, results, executor, options, continuation, provenance, progress, stop):
     n_a, n_ca = spec.shape
     cursor = [0] * n_a  # next Ca index of each row
     running: dict[Future, tuple[int, int]] = {}
@@ -202,7 +210,11 @@ def _drive(spec, path, journal, results, executor, options, continuation, proven
         if len(results) > 0 and not running:
             write_chart(path, spec, results, provenance=provenance)
         while running:
-            finished, _ = wait(list(running), return_when=FIRST_COMPLETED)
+            finished, _ = wait(list(running), timeout=STOP_POLL_S, return_when=FIRST_COMPLETED)
+            if stop is not None and stop.is_set():
+                raise KeyboardInterrupt
+            if not finished:
+                continue
             for future in finished:
                 i, j = running.pop(future)
                 result = future.result()
