@@ -21,6 +21,19 @@ P1 capsule slowly gains or loses volume (0.3 % over γ̇t = 2 at 162 nodes, decr
 chosen so that the exact discrete volume flux Σ_T A_T n_T·ū_T vanishes; c is reported
 (:meth:`CapsuleFlow.volume_flux_correction`) so that the correction stays visible and can be
 checked to shrink under refinement.
+
+Viscosity ratio. With an inner fluid λ times as viscous as the carrier (λ = 1 above), the membrane
+velocity solves the second-kind equation (Pozrikidis 1992, eq. 5.3.9, with the wall; Ramanujan &
+Pozrikidis 1998, eq. 2.5)
+
+    ((1 + λ)/2) u(x) − (1 − λ) W[u](x) = u∞(x) + (1/Ca) ( −S_C[q](x) + S_B[φ_q](x) ),   x on C,
+
+where W[u] = K_C[u] + S_B[φ_u] is the capsule's double layer (:mod:`capsulekit.bem.double_layer`)
+plus the wall's answer to it (S_B[φ_u] = −K_C[u] on B keeps the wall at rest). The right-hand side is
+the λ = 1 velocity; GMRES solves the equation from it (:meth:`CapsuleFlow.second_kind_solve`). The
+operator's spectrum lies between min(λ, 1) and max(λ, 1) (K_C's eigenvalues are in [−1/2, 1/2]), so a
+few iterations suffice. A rigid motion, e.g. the steady translation in a channel, is left unchanged
+by λ exactly: K_C[U] = −U/2 on C and 0 on B.
 """
 
 from __future__ import annotations
@@ -28,14 +41,22 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.sparse.linalg import LinearOperator, gmres
 
+from capsulekit.bem.double_layer import double_layer_apply
 from capsulekit.bem.mirror import MirrorSymmetry
 from capsulekit.bem.operators import single_layer_apply
 from capsulekit.bem.wall import WallSolver
+from capsulekit.errors import ConvergenceError
 from capsulekit.fem import MembraneReference, bending_load, membrane_load
 from capsulekit.geometry.channels import Channel, UndisturbedFlow
 from capsulekit.geometry.mesh import Array, SurfaceMesh
 from capsulekit.laws.base import MembraneLaw
+
+SECOND_KIND_TOLERANCE = 1e-8
+"""GMRES's relative residual for the viscosity-ratio equation (below the 1e-5 of the quadrature)."""
+SECOND_KIND_RESTART = 30
+SECOND_KIND_MAXITER = 10
 
 
 def volume_flux(mesh: SurfaceMesh, u: Array) -> float:
@@ -86,6 +107,9 @@ class CapsuleFlow:
         Add the uniform normal velocity that cancels the discrete volume flux (module docstring).
     spontaneous_curvature
         H₀ [1/ℓ] of the bending energy (:mod:`capsulekit.fem.bending`); 0: every sphere is free of it.
+    viscosity_ratio
+        λ, the inner fluid's viscosity over the carrier's (1: the paper's; module docstring, "Viscosity
+        ratio").
     body_force
         Δρ g, the capsule's excess weight per unit volume [G_s/ℓ², a 3-vector]: the hydrostatic jump
         of the buoyancy-corrected pressure across the membrane adds −(Δρ g·x) n to the load
@@ -104,6 +128,7 @@ class CapsuleFlow:
     symmetry: MirrorSymmetry | None = None
     body_force: tuple[float, float, float] = (0.0, 0.0, 0.0)
     spontaneous_curvature: float = 0.0
+    viscosity_ratio: float = 1.0
 
     @property
     def viscosity(self) -> float:
@@ -160,7 +185,39 @@ class CapsuleFlow:
         return self._lab_velocity(self.symmetric_part(points))
 
     def _lab_velocity(self, points: Array) -> Array:
-        return self.undisturbed.undisturbed_velocity(points) + self.disturbance(points, self.load(points))
+        u = self.undisturbed.undisturbed_velocity(points) + self.disturbance(points, self.load(points))
+        return u if self.viscosity_ratio == 1.0 else self.second_kind_solve(points, u)
+
+    def double_layer_velocity(self, points: Array, u: Array) -> Array:
+        """W[u] = K_C[u] + S_B[φ_u] at the nodes, with S_B[φ_u] = −K_C[u] on B: the double layer of the
+        membrane velocity u (n, 3) and the wall's answer to it (module docstring, "Viscosity ratio")."""
+        capsule = self.mesh(points)
+        w = double_layer_apply(capsule, u)
+        if self.wall is not None:
+            phi = self.wall.density(-double_layer_apply(capsule, u, self.wall.targets))
+            symmetry = self.symmetry if self.mirrored else None
+            targets = points if symmetry is None else points[symmetry.representatives]
+            wall_part = single_layer_apply(self.wall.mesh, phi, targets)
+            w += wall_part if symmetry is None else symmetry.expand(symmetry.restrict(wall_part))
+        return w
+
+    def second_kind_solve(self, points: Array, u1: Array) -> Array:
+        """The membrane velocity u (n, 3) of ((1 + λ)/2) u − (1 − λ) W[u] = u1, with u1 the velocity at
+        λ = 1 (:meth:`double_layer_velocity`), by GMRES from u1 to :data:`SECOND_KIND_TOLERANCE`."""
+        lam = self.viscosity_ratio
+        shape = u1.shape
+
+        def apply(v: Array) -> Array:
+            v = v.reshape(shape)
+            return (0.5 * (1.0 + lam) * v - (1.0 - lam) * self.double_layer_velocity(points, v)).ravel()
+
+        operator = LinearOperator((u1.size, u1.size), matvec=apply, dtype=float)
+        u, info = gmres(operator, u1.ravel(), x0=u1.ravel(), rtol=SECOND_KIND_TOLERANCE, atol=0.0,
+                        restart=SECOND_KIND_RESTART, maxiter=SECOND_KIND_MAXITER)
+        if info != 0:
+            raise ConvergenceError(f"the viscosity-ratio equation (λ = {lam:g}) did not converge in "
+                                   f"{SECOND_KIND_MAXITER} GMRES cycles of {SECOND_KIND_RESTART}")
+        return u.reshape(shape)
 
     def volume_flux_correction(self, mesh: SurfaceMesh, u: Array) -> float:
         """c such that u + c n̂ has zero discrete volume flux (n̂: nodal normals)."""

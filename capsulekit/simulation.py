@@ -123,6 +123,11 @@ class Simulation:
         U_s in unbounded fluid), added to the load (:func:`capsulekit.flow.sedimentation_load`).
         Channels only, with the full wall. An off-centre capsule tank-treads in the local shear, so its
         default criteria drop the node-speed condition (the shape's settling decides, as in shear).
+    viscosity_ratio
+        λ, the inner fluid's viscosity over the carrier's (1, default: the paper's). λ ≠ 1 adds the capsule's
+        double layer (:mod:`capsulekit.flow`, "Viscosity ratio"; :mod:`capsulekit.bem.double_layer`), each
+        velocity then one GMRES solve (3 to 6 times the cost of λ = 1). It changes the transients, not a
+        steady state in a channel (a rigid translation, exactly). 3D solver only.
     mirror_wall
         Solve the channel wall in the subspace of its two mirror symmetries (x → −x, y → −y) whenever
         the start shape has them (:meth:`capsule_flow`, :mod:`capsulekit.bem.mirror`): the same numbers
@@ -145,6 +150,7 @@ class Simulation:
     bending_reference: str = "flat"
     offset: tuple[float, float] = (0.0, 0.0)
     settling: tuple[float, float] = (0.0, 0.0)
+    viscosity_ratio: float = 1.0
     mirror_wall: bool = True
 
     def __post_init__(self) -> None:
@@ -158,6 +164,8 @@ class Simulation:
         if not (math.isfinite(self.bending_modulus) and self.bending_modulus >= 0):
             raise ParameterError(f"bending modulus k_b/(G_s ℓ²) must be ≥ 0, got {self.bending_modulus!r}")
         check_prestress(self.prestress)
+        if not (math.isfinite(self.viscosity_ratio) and self.viscosity_ratio > 0):
+            raise ParameterError(f"viscosity ratio λ must be positive, got {self.viscosity_ratio!r}")
         spontaneous_curvature(self.bending_reference, 1.0)
         for name in ("offset", "settling"):
             pair = tuple(float(v) for v in getattr(self, name))
@@ -174,6 +182,9 @@ class Simulation:
             if self.lateral:
                 raise ParameterError("the axisymmetric solver keeps the capsule on the axis: offset and settling "
                                      "need the 3D solver")
+            if self.viscosity_ratio != 1.0:
+                raise ParameterError("the axisymmetric solver has λ = 1 only (no double layer on the meridian): "
+                                     "a viscosity ratio needs the 3D solver")
             if type(self.flow) is not CircularChannel:
                 raise ParameterError(f"the axisymmetric solver needs a CircularChannel, got {type(self.flow).__name__}")
             if self.nodes is None:
@@ -289,7 +300,7 @@ class Simulation:
         return CapsuleFlow(law=self.law, reference=reference_configuration(mesh), triangles=mesh.triangles,
                            undisturbed=unit, capillary_number=self.capillary_number, wall=wall,
                            bending_modulus=self.bending_modulus, comoving=self.bounded, symmetry=symmetry,
-                           body_force=self.body_force,
+                           body_force=self.body_force, viscosity_ratio=self.viscosity_ratio,
                            spontaneous_curvature=spontaneous_curvature(self.bending_reference,
                                                                        self.size_ratio / (1.0 + self.prestress)))
 
@@ -369,6 +380,8 @@ class Simulation:
             out["start_offset"] = list(self.offset)
         if any(self.settling):
             out["settling"] = list(self.settling)
+        if self.viscosity_ratio != 1.0:
+            out["viscosity_ratio"] = self.viscosity_ratio
         if isinstance(self.flow, RectangularChannel):
             out["width_over_depth"] = self.flow.width / self.flow.depth
         return out

@@ -332,6 +332,39 @@ def stokeslet_sum(
     return _stokeslet_sum(np.atleast_2d(_f64(targets)), ys, fs, float(exclusion_radius) ** 2)
 
 
+@njit(parallel=True, cache=True, fastmath=_FAST)
+def _stresslet_sum(x, ys, us, ns, u0, r2min):
+    """``ys``, ``us``, ``ns``: component-major ``(3, m)``; branch-free inner loop (it vectorises)."""
+    n, m = x.shape[0], ys.shape[1]
+    out = np.zeros((n, 3))
+    for i in prange(n):
+        x0, x1, x2 = x[i, 0], x[i, 1], x[i, 2]
+        a0, a1, a2 = u0[i, 0], u0[i, 1], u0[i, 2]
+        vx = vy = vz = 0.0
+        for j in range(m):
+            rx, ry, rz = ys[0, j] - x0, ys[1, j] - x1, ys[2, j] - x2
+            r2 = rx * rx + ry * ry + rz * rz
+            inv = 1.0 / math.sqrt(r2) if r2 > r2min else 0.0
+            inv2 = inv * inv
+            c = (-6.0 * ((us[0, j] - a0) * rx + (us[1, j] - a1) * ry + (us[2, j] - a2) * rz)
+                 * (rx * ns[0, j] + ry * ns[1, j] + rz * ns[2, j]) * inv2 * inv2 * inv)
+            vx += c * rx
+            vy += c * ry
+            vz += c * rz
+        out[i, 0], out[i, 1], out[i, 2] = vx, vy, vz
+    return out
+
+
+def stresslet_sum(targets: ArrayLike, sources: ArrayLike, densities: ArrayLike, normals: ArrayLike,
+                  subtract: ArrayLike, exclusion_radius: float = 0.0) -> Array:
+    """Numba version of :func:`capsulekit.bem.kernels.stresslet_sum`: -> (n, 3)."""
+    def major(a: ArrayLike) -> Array:
+        return np.ascontiguousarray(np.atleast_2d(_f64(a)).T)
+
+    return _stresslet_sum(np.atleast_2d(_f64(targets)), major(sources), major(densities), major(normals),
+                          np.atleast_2d(_f64(subtract)), float(exclusion_radius) ** 2)
+
+
 # ---------------------------------------------------------------------------------- assembly
 @njit(parallel=True, cache=True, fastmath=_FAST)
 def _far_matrix(x, y, ptr, idx, val, n_nodes, r2min):

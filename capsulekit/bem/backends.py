@@ -24,13 +24,14 @@ from capsulekit.bem._numpy import (
 )
 from capsulekit.errors import ParameterError
 
-_KERNELS = ("stokeslet_sum", "point_forces", "far_matrix", "ball_pairs", "classify", "corrections",
+_KERNELS = ("stokeslet_sum", "stresslet_sum", "point_forces", "far_matrix", "ball_pairs", "classify", "corrections",
             "apply_corrections")  # fmt: skip
 
 
 def _numpy_backend() -> SimpleNamespace:
     return SimpleNamespace(
         stokeslet_sum=kernels.stokeslet_sum,
+        stresslet_sum=kernels.stresslet_sum,
         point_forces=_numpy_point_forces,
         far_matrix=_numpy_far_matrix,
         ball_pairs=_numpy_ball_pairs,

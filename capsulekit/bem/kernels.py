@@ -27,7 +27,7 @@ from numpy.typing import ArrayLike
 
 from capsulekit._typing import Array
 
-__all__ = ["stokeslet", "stokeslet_r", "stokeslet_sum"]
+__all__ = ["stokeslet", "stokeslet_r", "stokeslet_sum", "stresslet_sum"]
 
 
 def stokeslet_r(r: ArrayLike, exclusion_radius: float = 0.0) -> Array:
@@ -125,4 +125,57 @@ def stokeslet_sum(
         inv = np.where(zero, 0.0, 1.0 / np.sqrt(np.where(zero, 1.0, r2)))
         rf = np.einsum("nmi,mi->nm", r, f)
         out[lo : lo + block] = inv @ f + np.einsum("nm,nmi->ni", rf * inv**3, r)
+    return out
+
+
+def stresslet_sum(
+    targets: ArrayLike,
+    sources: ArrayLike,
+    densities: ArrayLike,
+    normals: ArrayLike,
+    subtract: ArrayLike,
+    exclusion_radius: float = 0.0,
+) -> Array:
+    """Sum of double-layer (stresslet) terms ``Σ_j (u_j − u⁰_i)·T(y_j − x_i)·N_j`` (no ``1/8π``).
+
+    ``T_ikl(r) = −6 r_i r_k r_l / |r|⁵`` is the stress of the Stokeslet (Pozrikidis 1992, eq. 2.2.9),
+    ``r = y − x`` points from the target to the source, so that the term of source ``j`` at target
+    ``i`` is ``−6 ((u_j − u⁰_i)·r)(r·N_j) r / |r|⁵``. Terms with ``|r| ≤ exclusion_radius`` are left
+    out, as in :func:`stokeslet_sum`.
+
+    Parameters
+    ----------
+    targets
+        ``x``, shape ``(n, 3)``.
+    sources
+        ``y``, shape ``(m, 3)``.
+    densities
+        ``u_j``, the double-layer density at the sources (a velocity), shape ``(m, 3)``.
+    normals
+        ``N_j``, the quadrature weight times the unit normal at the sources, shape ``(m, 3)``.
+    subtract
+        ``u⁰_i``, subtracted from every density at target ``i`` (singularity subtraction), ``(n, 3)``.
+    exclusion_radius
+        ``δ`` [length].
+
+    Returns
+    -------
+    Array
+        Shape ``(n, 3)``.
+    """
+    x = np.atleast_2d(np.asarray(targets, dtype=float))
+    y = np.atleast_2d(np.asarray(sources, dtype=float))
+    u = np.atleast_2d(np.asarray(densities, dtype=float))
+    N = np.atleast_2d(np.asarray(normals, dtype=float))
+    u0 = np.atleast_2d(np.asarray(subtract, dtype=float))
+    out = np.empty((len(x), 3))
+    block = max(1, 2**20 // max(1, len(y)))
+    for lo in range(0, len(x), block):
+        r = y[None, :, :] - x[lo : lo + block, None, :]
+        r2 = np.einsum("nmi,nmi->nm", r, r)
+        zero = r2 <= exclusion_radius**2
+        inv = np.where(zero, 0.0, 1.0 / np.sqrt(np.where(zero, 1.0, r2)))
+        du = u[None, :, :] - u0[lo : lo + block, None, :]
+        c = -6.0 * np.einsum("nmi,nmi->nm", du, r) * np.einsum("nmi,mi->nm", r, N) * inv**5
+        out[lo : lo + block] = np.einsum("nm,nmi->ni", c, r)
     return out
