@@ -138,7 +138,7 @@ def simulate(
     offset: str = typer.Option("0,0", help="Start X,Y off the channel axis (over ℓ; x along the depth, the line of sight)."),
     settling: str = typer.Option("0,0", help="Stokes settling velocity UX,UY of the capsule across the channel, over V "
                                             "(sedimentation; gravity along x or y)."),
-    viscosity_ratio: float = typer.Option(1.0, help="λ, inner over outer viscosity (1: the paper's; 3d solver)."),
+    viscosity_ratio: float = typer.Option(1.0, help="λ, inner over outer viscosity (1: the paper's)."),
     save_interval: float = typer.Option(0.25, help="Time between saved snapshots (ℓ/V; 1/γ̇ in shear)."),
     vtk: bool = typer.Option(True, help="Write the ParaView series DIR/vtk/capsule.pvd."),
     rerun: bool = typer.Option(True, help="Write the rerun recording DIR/capsule.rrd."),

@@ -126,8 +126,9 @@ class Simulation:
     viscosity_ratio
         λ, the inner fluid's viscosity over the carrier's (1, default: the paper's). λ ≠ 1 adds the capsule's
         double layer (:mod:`capsulekit.flow`, "Viscosity ratio"; :mod:`capsulekit.bem.double_layer`), each
-        velocity then one GMRES solve (3 to 6 times the cost of λ = 1). It changes the transients, not a
-        steady state in a channel (a rigid translation, exactly). 3D solver only.
+        velocity then one GMRES solve (3 to 6 times the cost of λ = 1); the axisymmetric solver's double layer is
+        :mod:`capsulekit.axisym.double_layer`. It changes the transients, not a steady state in a channel
+        (a rigid translation, exactly).
     mirror_wall
         Solve the channel wall in the subspace of its two mirror symmetries (x → −x, y → −y) whenever
         the start shape has them (:meth:`capsule_flow`, :mod:`capsulekit.bem.mirror`): the same numbers
@@ -182,9 +183,6 @@ class Simulation:
             if self.lateral:
                 raise ParameterError("the axisymmetric solver keeps the capsule on the axis: offset and settling "
                                      "need the 3D solver")
-            if self.viscosity_ratio != 1.0:
-                raise ParameterError("the axisymmetric solver has λ = 1 only (no double layer on the meridian): "
-                                     "a viscosity ratio needs the 3D solver")
             if type(self.flow) is not CircularChannel:
                 raise ParameterError(f"the axisymmetric solver needs a CircularChannel, got {type(self.flow).__name__}")
             if self.nodes is None:
@@ -338,7 +336,7 @@ class Simulation:
                                         criteria=cast(StopCriteria, self.criteria),
                                         bending_modulus=self.bending_modulus, prestress=self.prestress,
                                         bending_reference=self.bending_reference,
-                                        progress=progress,
+                                        viscosity_ratio=self.viscosity_ratio, progress=progress,
                                         start=None if start is None else np.asarray(start), outputs=outputs,
                                         save_interval=save_interval)
         if start is not None and not isinstance(start, SurfaceMesh):

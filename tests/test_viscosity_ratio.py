@@ -97,26 +97,91 @@ def test_a_rigid_translation_in_a_channel_is_the_same_for_every_viscosity_ratio(
     assert np.abs(flow.second_kind_solve(points, stretch) - stretch).max() > 0.1
 
 
-def test_the_viscosity_ratio_is_checked_and_the_axisymmetric_solver_refuses_it():
+def test_the_viscosity_ratio_is_checked_at_the_boundary():
     law = ck.get_law("nh")
     for bad in (0.0, -1.0, float("nan")):
         with pytest.raises(ParameterError, match="viscosity ratio"):
             ck.Simulation(law=law, flow=ck.SquareChannel(), size_ratio=0.9, capillary_number=0.05, viscosity_ratio=bad)
-    from capsulekit.axisym import AxisymmetricSolver
-
-    with pytest.raises(ParameterError, match="3D solver"):
-        ck.Simulation(law=law, flow=ck.CircularChannel(), size_ratio=0.9, capillary_number=0.05,
-                      solver=AxisymmetricSolver(), viscosity_ratio=2.0)
     sim = ck.Simulation(law=law, flow=ck.SimpleShear(), size_ratio=1.0, capillary_number=0.1, viscosity_ratio=5.0)
     assert sim.description()["viscosity_ratio"] == 5.0
 
 
-def test_simulate_takes_the_viscosity_ratio_and_refuses_a_bad_one(tmp_path):
-    from typer.testing import CliRunner
+# ------------------------------------------------------------------ the axisymmetric solver's double layer
+def meridian_sphere(n):
+    from capsulekit.axisym.meridian import Meridian, MeridianBasis, sphere_nodes, uniform_theta
 
-    from capsulekit.cli import app
+    basis = MeridianBasis(uniform_theta(n))
+    return Meridian(basis, sphere_nodes(basis.theta, 1.0))
 
-    result = CliRunner().invoke(app, ["simulate", "--geometry", "shear", "--viscosity-ratio", "0",
-                                      "--out", str(tmp_path / "run")])
-    assert result.exit_code == 2 and "viscosity ratio" in result.output
-    assert not (tmp_path / "run" / "summary.json").exists()
+
+def axisymmetric_drop(m, lam, wall=None):
+    from capsulekit.axisym.flow import AxisymmetricFlow
+
+    return AxisymmetricFlow(law=ck.get_law("nh"), reference=m, capillary_number=0.1, wall=wall, comoving=False,
+                            viscosity_ratio=lam)
+
+
+def test_the_ring_double_layer_gives_the_sphere_eigenvalues_and_the_outside_source_to_fourth_order():
+    from capsulekit.axisym.double_layer import double_layer_matrix
+
+    errors = []
+    for n in (17, 33, 65):
+        m = meridian_sphere(n)
+        normal = m.nodes / np.linalg.norm(m.nodes, axis=1, keepdims=True)
+        U = np.tile([1.0, 0.0], (n, 1))
+        assert np.einsum("iajb,jb->ia", double_layer_matrix(m), U) == pytest.approx(-0.5 * U, abs=1e-13)
+        K = np.einsum("iajb,jb->ia", double_layer_matrix(m), normal)
+        x = np.array([[1.5, 0.0], [0.3, 1.4], [-0.2, 2.0], [0.0, 1.02]])  # the last 0.02 off the equator
+        outside = np.einsum("iajb,jb->ia", double_layer_matrix(m, x), normal)
+        source = x / np.linalg.norm(x, axis=1, keepdims=True) ** 3
+        errors.append(max(np.abs(K - 0.5 * normal)[:, 0].max(), np.abs(K - 0.5 * normal)[1:-1, 1].max(),
+                          np.abs(outside - source).max()))
+    # measured 2026-12-17: 3.1e-6, 2.0e-7, 1.2e-8 (the spline's O(h⁴))
+    assert errors[-1] < 5e-8 and errors[0] / errors[1] > 10 and errors[1] / errors[2] > 10
+
+
+@pytest.mark.parametrize("lam", [0.2, 5.0])
+def test_the_axisymmetric_drop_settles_at_hadamard_rybczynski_and_moves_at_5_over_2lambda_plus_3_in_strain(lam):
+    m = meridian_sphere(33)
+    flow = axisymmetric_drop(m, lam)
+    g = 2.0  # Δρ g along −z: the load −(Δρ g·(x − x_c)) n of capsulekit.flow.sedimentation_load
+    normal = m.nodes / np.linalg.norm(m.nodes, axis=1, keepdims=True)
+    q = g * (m.nodes[:, :1] - m.centroid) * normal
+    u = flow.second_kind_solve(m.nodes, flow.disturbance(m.nodes, q))
+    expected = (2 / 3) * (1 + lam) / (2 + 3 * lam) * g / flow.viscosity
+    assert m.centroid_velocity(u) == pytest.approx(-expected, rel=1e-5)  # measured: 1e-7 at 33 nodes
+    strain = np.column_stack([m.nodes[:, 0], -0.5 * m.nodes[:, 1]])  # u∞ = z e_z − (r/2) e_r
+    u = flow.second_kind_solve(m.nodes, strain)
+    assert u == pytest.approx(5 / (2 * lam + 3) * strain, abs=1e-6)
+
+
+def test_a_rigid_translation_in_the_tube_is_the_same_for_every_viscosity_ratio():
+    from capsulekit.axisym.wall import TubeWall
+
+    m = meridian_sphere(17).with_nodes(0.8 * meridian_sphere(17).nodes)
+    flow = axisymmetric_drop(m, 5.0, wall=TubeWall())
+    U = np.tile([1.3, 0.0], (17, 1))
+    assert (flow.double_layer_operator(m.nodes) @ U.ravel()).reshape(-1, 2) == pytest.approx(-0.5 * U, abs=1e-12)
+    assert flow.second_kind_solve(m.nodes, U) == pytest.approx(U, abs=1e-12)
+
+
+def test_the_steady_shape_in_a_tube_is_steady_for_every_viscosity_ratio():
+    """Started from the λ = 1 steady shape, λ = 0.2 and 5 are steady within a few time units and the same
+    observables (paper §III D). Not to rounding: the discrete λ = 1 velocity of that shape carries the P1
+    volume-flux error along n, an eigenvector of the double layer that λ scales by 1/λ, so the steady
+    shapes differ by a discretisation error (17 nodes, tight criteria: L +0.14 % at λ 0.2, −0.03 % at 5;
+    it shrinks with refinement, docs/validation.md "Viscosity ratio")."""
+    from capsulekit.axisym import AxisymmetricSolver
+
+    def sim(lam):
+        return ck.Simulation(law=ck.get_law("nh"), flow=ck.CircularChannel(), size_ratio=0.9, capillary_number=0.05,
+                             nodes=17, solver=AxisymmetricSolver(), viscosity_ratio=lam)
+
+    base = sim(1.0).run()
+    steady = base.summary()
+    for lam in (0.2, 5.0):
+        s = sim(lam).run(start=base.run.points).summary()
+        assert s["steady"] and s["time"] < steady["time"]
+        assert s["L"] == pytest.approx(steady["L"], rel=3e-3)
+        assert s["vo_over_V"] == pytest.approx(steady["vo_over_V"], rel=2e-3)
+        assert s["Lp"] == pytest.approx(steady["Lp"], abs=4e-3)

@@ -13,6 +13,10 @@ v_o e_z is subtracted (paper §III C), with v_o = (1/V) ∮ z (u·n) dS, exact f
 Volume: the discrete velocity is not exactly solenoidal, so with ``volume_correction`` a uniform normal
 velocity c n is added at the nodes with c such that the exact volume flux of the spline capsule vanishes;
 :meth:`AxisymmetricFlow.volume_flux_correction` reports c (it shrinks under refinement, see the tests).
+
+Viscosity ratio λ ≠ 1: ((1 + λ)/2) u − (1 − λ) W[u] = u1, with u1 the λ = 1 velocity above and W the
+capsule's double layer (:mod:`capsulekit.axisym.double_layer`) plus the tube's answer to it, as in the 3D
+solver (:mod:`capsulekit.flow`); here W is a dense 2n × 2n matrix and the equation one direct solve.
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ from scipy.linalg import lu_solve
 
 from capsulekit._typing import Array
 from capsulekit.axisym.capsule_layer import capsule_panels, capsule_self_weights
+from capsulekit.axisym.double_layer import double_layer_matrix
 from capsulekit.axisym.membrane import membrane_load
 from capsulekit.axisym.meridian import Meridian
 from capsulekit.axisym.operators import flat, layer_weights
@@ -62,6 +67,8 @@ class AxisymmetricFlow:
         Helfrich k_b over G_s ℓ² (:mod:`capsulekit.axisym.membrane`); 0 for the bending-free model.
     spontaneous_curvature
         Its H₀ [1/ℓ]; 0: every sphere is free of bending load.
+    viscosity_ratio
+        λ, inner over outer viscosity (1: the paper's); module docstring, "Viscosity ratio".
     """
 
     law: MembraneLaw
@@ -73,6 +80,7 @@ class AxisymmetricFlow:
     wrinkling: bool = True
     bending_modulus: float = 0.0
     spontaneous_curvature: float = 0.0
+    viscosity_ratio: float = 1.0
 
     @property
     def viscosity(self) -> float:
@@ -109,7 +117,25 @@ class AxisymmetricFlow:
     def lab_velocity(self, nodes: Array) -> Array:
         """u = u∞ + u_d at the nodes, laboratory frame, ``(n, 2)``."""
         nodes = np.asarray(nodes, dtype=float)
-        return poiseuille(nodes) + self.disturbance(nodes, self.load(nodes))
+        u = poiseuille(nodes) + self.disturbance(nodes, self.load(nodes))
+        return u if self.viscosity_ratio == 1.0 else self.second_kind_solve(nodes, u)
+
+    def double_layer_operator(self, nodes: Array) -> Array:
+        """W ``(2n, 2n)`` (flat, rows 2i + α): W u = K_C[u] + S_B[φ_u] with S_B[φ_u] = −K_C[u] on B."""
+        m = self.meridian(nodes)
+        W = flat(double_layer_matrix(m))
+        if self.wall is not None:
+            Dbc = flat(double_layer_matrix(m, self.wall.collocation))
+            W -= flat(self.wall.weights_at(m.nodes).matrix()) @ lu_solve(self.wall.factor, Dbc)
+        return W
+
+    def second_kind_solve(self, nodes: Array, u1: Array) -> Array:
+        """u ``(n, 2)`` of ((1 + λ)/2) u − (1 − λ) W u = u1, u1 the λ = 1 velocity (a dense solve of 2n)."""
+        lam = self.viscosity_ratio
+        A = 0.5 * (1.0 + lam) * np.eye(u1.size) - (1.0 - lam) * self.double_layer_operator(nodes)
+        u = np.linalg.solve(A, np.asarray(u1, dtype=float).ravel()).reshape(u1.shape)
+        u[[0, -1], 1] = 0.0
+        return u
 
     def volume_flux_correction(self, m: Meridian, u: Array) -> float:
         """c such that u + c n has zero volume flux (n: nodal normals)."""

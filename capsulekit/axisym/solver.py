@@ -143,7 +143,8 @@ def describe(flow: AxisymmetricFlow, size_ratio: float, solver: str, prestress: 
             "geometry": "CircularChannel" if flow.wall is not None else "UnboundedPoiseuille",
             "method": "axisymmetric", "size_ratio": size_ratio, "capillary_number": flow.capillary_number,
             "nodes": flow.reference.basis.n, "solver": solver, "wrinkling": flow.wrinkling,
-            "bending_modulus": flow.bending_modulus, **({"prestress": prestress} if prestress else {})}
+            "bending_modulus": flow.bending_modulus, **({"prestress": prestress} if prestress else {}),
+            **({"viscosity_ratio": flow.viscosity_ratio} if flow.viscosity_ratio != 1.0 else {})}
 
 
 @dataclass(frozen=True, eq=False)
@@ -206,7 +207,7 @@ def run_axisymmetric(law: MembraneLaw, size_ratio: float, capillary_number: floa
                      criteria: StopCriteria | None = None, solver: AxisymmetricRKC | None = None,
                      start: Array | None = None, volume_correction: bool = True, wrinkling: bool = True,
                      bending_modulus: float = 0.0, prestress: float = 0.0, bending_reference: str = "flat",
-                     progress: Progress | None = None,
+                     viscosity_ratio: float = 1.0, progress: Progress | None = None,
                      outputs: Sequence[SnapshotSink] = (), save_interval: float = 0.25) -> AxisymmetricResult:
     """Run an axisymmetric capsule on the axis of a circular tube (R = 1, V = 1) to its steady state.
 
@@ -245,6 +246,8 @@ def run_axisymmetric(law: MembraneLaw, size_ratio: float, capillary_number: floa
         Osmotic inflation α: the stress-free sphere has radius a/(1+α) (:mod:`capsulekit.laws.prestress`).
     bending_reference
         ``flat`` (no spontaneous curvature) or ``sphere`` (that of the stress-free sphere, H₀ = (1+α)/a).
+    viscosity_ratio
+        λ, inner over outer viscosity (:mod:`capsulekit.axisym.flow`).
     progress
         Called as ``progress(t, meridian)`` after every accepted step.
     outputs, save_interval
@@ -273,7 +276,7 @@ def run_axisymmetric(law: MembraneLaw, size_ratio: float, capillary_number: floa
     reference = Meridian(basis, sphere_nodes(basis.theta, size_ratio / (1.0 + check_prestress(prestress))))
     flow = AxisymmetricFlow(law=law, reference=reference, capillary_number=capillary_number, wall=tube,
                             volume_correction=volume_correction, wrinkling=wrinkling,
-                            bending_modulus=bending_modulus,
+                            bending_modulus=bending_modulus, viscosity_ratio=viscosity_ratio,
                             spontaneous_curvature=spontaneous_curvature(bending_reference, size_ratio / (1.0 + prestress)))
     first = initial_meridian(basis, size_ratio, tube is not None) if start is None else Meridian(basis, start)
     if tube is not None and np.any(first.sample(4)[:, 1] >= tube.radius):
@@ -321,12 +324,14 @@ class AxisymmetricSolver:
 
     def simulate(self, law: MembraneLaw, size_ratio: float, capillary_number: float, *, nodes: int,
                  criteria: StopCriteria, bending_modulus: float = 0.0, prestress: float = 0.0,
-                 bending_reference: str = "flat", progress: Progress | None = None, start: Array | None = None, outputs: Sequence[SnapshotSink] = (),
+                 bending_reference: str = "flat", viscosity_ratio: float = 1.0, progress: Progress | None = None,
+                 start: Array | None = None, outputs: Sequence[SnapshotSink] = (),
                  save_interval: float = 0.25) -> AxisymmetricResult:
         """One run (:func:`run_axisymmetric` with this solver's options; ``bending_modulus`` k_b over G_s ℓ²,
-        ``prestress`` α)."""
+        ``prestress`` α, ``viscosity_ratio`` λ)."""
         return run_axisymmetric(law, size_ratio, capillary_number, nodes=nodes, criteria=criteria,
                                 solver=self.integrator, start=start, wrinkling=self.wrinkling,
                                 bending_modulus=bending_modulus, prestress=prestress,
-                                bending_reference=bending_reference, progress=progress, outputs=outputs,
+                                bending_reference=bending_reference, viscosity_ratio=viscosity_ratio,
+                                progress=progress, outputs=outputs,
                                 save_interval=save_interval)
