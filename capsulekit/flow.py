@@ -38,14 +38,15 @@ by λ exactly: K_C[U] = −U/2 on C and 0 on B.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.sparse.linalg import LinearOperator, gmres
 
-from capsulekit.bem.double_layer import double_layer_apply
+from capsulekit.bem.double_layer import double_layer_operator
 from capsulekit.bem.mirror import MirrorSymmetry
-from capsulekit.bem.operators import single_layer_apply
+from capsulekit.bem.operators import single_layer_apply, single_layer_operator
 from capsulekit.bem.wall import WallSolver
 from capsulekit.errors import ConvergenceError
 from capsulekit.fem import MembraneReference, bending_load, membrane_load
@@ -188,28 +189,38 @@ class CapsuleFlow:
         u = self.undisturbed.undisturbed_velocity(points) + self.disturbance(points, self.load(points))
         return u if self.viscosity_ratio == 1.0 else self.second_kind_solve(points, u)
 
-    def double_layer_velocity(self, points: Array, u: Array) -> Array:
-        """W[u] = K_C[u] + S_B[φ_u] at the nodes, with S_B[φ_u] = −K_C[u] on B: the double layer of the
-        membrane velocity u (n, 3) and the wall's answer to it (module docstring, "Viscosity ratio")."""
+    def double_layer_velocity(self, points: Array) -> Callable[[Array], Array]:
+        """u ↦ W[u] = K_C[u] + S_B[φ_u] at the nodes, with S_B[φ_u] = −K_C[u] on B: the double layer of the
+        membrane velocity u (n, 3) and the wall's answer to it (module docstring, "Viscosity ratio"), its
+        operators prepared once for the shape ``points``."""
         capsule = self.mesh(points)
-        w = double_layer_apply(capsule, u)
-        if self.wall is not None:
-            phi = self.wall.density(-double_layer_apply(capsule, u, self.wall.targets))
-            symmetry = self.symmetry if self.mirrored else None
-            targets = points if symmetry is None else points[symmetry.representatives]
-            wall_part = single_layer_apply(self.wall.mesh, phi, targets)
-            w += wall_part if symmetry is None else symmetry.expand(symmetry.restrict(wall_part))
-        return w
+        on_capsule = double_layer_operator(capsule)
+        if self.wall is None:
+            return on_capsule
+        wall = self.wall
+        on_wall = double_layer_operator(capsule, wall.targets)
+        symmetry = self.symmetry if self.mirrored else None
+        targets = points if symmetry is None else points[symmetry.representatives]
+        back = single_layer_operator(wall.mesh, targets)
+
+        def apply(u: Array) -> Array:
+            answer = back(wall.density(-on_wall(u)))
+            if symmetry is not None:
+                answer = symmetry.expand(symmetry.restrict(answer))
+            return on_capsule(u) + answer
+
+        return apply
 
     def second_kind_solve(self, points: Array, u1: Array) -> Array:
         """The membrane velocity u (n, 3) of ((1 + λ)/2) u − (1 − λ) W[u] = u1, with u1 the velocity at
         λ = 1 (:meth:`double_layer_velocity`), by GMRES from u1 to :data:`SECOND_KIND_TOLERANCE`."""
         lam = self.viscosity_ratio
         shape = u1.shape
+        W = self.double_layer_velocity(points)
 
         def apply(v: Array) -> Array:
             v = v.reshape(shape)
-            return (0.5 * (1.0 + lam) * v - (1.0 - lam) * self.double_layer_velocity(points, v)).ravel()
+            return (0.5 * (1.0 + lam) * v - (1.0 - lam) * W(v)).ravel()
 
         operator = LinearOperator((u1.size, u1.size), matvec=apply, dtype=float)
         u, info = gmres(operator, u1.ravel(), x0=u1.ravel(), rtol=SECOND_KIND_TOLERANCE, atol=0.0,

@@ -90,7 +90,7 @@ def test_a_rigid_translation_in_a_channel_is_the_same_for_every_viscosity_ratio(
     flow = sim.capsule_flow()
     points = sim.initial_mesh().points
     U = np.tile([0.0, 0.0, 1.3], (len(points), 1))
-    assert flow.double_layer_velocity(points, U) == pytest.approx(-0.5 * U, abs=1e-12)
+    assert flow.double_layer_velocity(points)(U) == pytest.approx(-0.5 * U, abs=1e-12)
     assert flow.second_kind_solve(points, U) == pytest.approx(U, abs=1e-10)
     # and a non-rigid field is changed: the operator is not the identity
     stretch = np.column_stack([np.zeros(len(points)), np.zeros(len(points)), points[:, 2]])

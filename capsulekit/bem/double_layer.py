@@ -37,11 +37,14 @@ of a single-layer far field.
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
+from types import SimpleNamespace
+
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy.spatial import cKDTree
 
-from capsulekit._typing import Array
+from capsulekit._typing import Array, IntArray
 from capsulekit.bem.backends import _backend
 from capsulekit.bem.operators import _EXCLUSION
 from capsulekit.bem.pairs import _geometry, _SurfaceRule
@@ -49,22 +52,70 @@ from capsulekit.bem.quadrature import surface_rule
 from capsulekit.errors import ParameterError
 from capsulekit.geometry.mesh import SurfaceMesh
 
-__all__ = ["double_layer_apply", "rule_densities"]
+__all__ = ["DoubleLayerOperator", "double_layer_apply", "double_layer_operator", "rule_normals", "rule_values"]
 
 
-def rule_densities(mesh: SurfaceMesh, rule: _SurfaceRule, degree: int, u: Array) -> tuple[Array, Array]:
-    """The P1 density ``u`` (N, 3) at the surface-rule points and their weighted normals, ``(S, 3)`` each.
-
-    ``N_s = Σ 2A_e w_q n_e`` over the triangles ``e`` that share point ``s`` (a vertex or edge point
-    carries the weights of every triangle around it, each with its own normal)."""
-    hats = surface_rule(degree).hats()  # (Q, 3)
-    at_points = np.einsum("qk,mkc->mqc", hats, u[mesh.triangles])  # the same value from every triangle
+def rule_values(mesh: SurfaceMesh, rule: _SurfaceRule, degree: int, u: Array) -> Array:
+    """The P1 density ``u`` (N, 3) at the surface-rule points, ``(S, 3)`` (the same value from every
+    triangle that shares a point)."""
+    at_points = np.einsum("qk,mkc->mqc", surface_rule(degree).hats(), u[mesh.triangles])
     values = np.empty((len(rule.points), 3))
     values[rule.index.ravel()] = at_points.reshape(-1, 3)
+    return values
+
+
+def rule_normals(mesh: SurfaceMesh, rule: _SurfaceRule, degree: int) -> Array:
+    """The weighted normals ``N_s = Σ 2A_e w_q n_e`` of the surface-rule points, ``(S, 3)``, over the
+    triangles ``e`` that share point ``s`` (a vertex or edge point carries the weights of every triangle
+    around it, each with its own normal)."""
     weights = 2.0 * mesh.triangle_areas[:, None] * surface_rule(degree).weights[None, :]
     normals = np.zeros((len(rule.points), 3))
     np.add.at(normals, rule.index.ravel(), (weights[:, :, None] * mesh.triangle_normals[:, None, :]).reshape(-1, 3))
-    return values, normals
+    return normals
+
+
+@dataclass(frozen=True, eq=False)
+class DoubleLayerOperator:
+    """The double layer of one capsule shape at fixed targets, prepared for many densities (the surface
+    rule, the weighted normals and the nearest nodes); build it with :func:`double_layer_operator`."""
+
+    source: SurfaceMesh = field(repr=False)
+    targets: Array | None = field(repr=False)
+    rule: _SurfaceRule = field(repr=False)
+    normals: Array = field(repr=False)
+    nearest: IntArray | None = field(repr=False)
+    exclusion_radius: float
+    degree: int
+    backend: SimpleNamespace = field(repr=False)
+
+    def __call__(self, density: ArrayLike) -> Array:
+        """K[u] at the targets for the nodal density ``u`` ``(N, 3)``."""
+        u = np.asarray(density, dtype=float)
+        if u.shape != (self.source.n_points, 3):
+            raise ParameterError(f"density must have shape ({self.source.n_points}, 3), got {u.shape}")
+        values = rule_values(self.source, self.rule, self.degree, u)
+        on_surface = self.targets is None
+        x = self.source.points if on_surface else self.targets
+        subtract = u if self.nearest is None else u[self.nearest]
+        K = self.backend.stresslet_sum(x, self.rule.points, values, self.normals, subtract,
+                                       self.exclusion_radius) / (8.0 * np.pi)
+        if on_surface:
+            K -= 0.5 * u
+        return K
+
+
+def double_layer_operator(source: SurfaceMesh, targets: ArrayLike | None = None, *, degree: int = 3,
+                          backend: str = "numba") -> DoubleLayerOperator:
+    """Prepare ``K[u]`` (:func:`double_layer_apply`) on ``source`` at ``targets`` for any density."""
+    rule = _SurfaceRule.on(source, degree)
+    x, nearest = None, None
+    if targets is not None:
+        x = np.atleast_2d(np.asarray(targets, dtype=float))
+        if x.ndim != 2 or x.shape[1] != 3:
+            raise ParameterError(f"targets must have shape (n, 3), got {x.shape}")
+        nearest = cKDTree(source.points).query(x)[1]
+    return DoubleLayerOperator(source, x, rule, rule_normals(source, rule, degree), nearest,
+                               _EXCLUSION * _geometry(source)[1], degree, _backend(backend))
 
 
 def double_layer_apply(source: SurfaceMesh, density: ArrayLike, targets: ArrayLike | None = None, *,
@@ -100,21 +151,4 @@ def double_layer_apply(source: SurfaceMesh, density: ArrayLike, targets: ArrayLi
     >>> round(float(K[:, 2].mean()), 12)
     -0.5
     """
-    u = np.asarray(density, dtype=float)
-    if u.shape != (source.n_points, 3):
-        raise ParameterError(f"density must have shape ({source.n_points}, 3), got {u.shape}")
-    be = _backend(backend)
-    rule = _SurfaceRule.on(source, degree)
-    values, normals = rule_densities(source, rule, degree, u)
-    exclusion = _EXCLUSION * _geometry(source)[1]
-    if targets is None:
-        x, subtract = source.points, u
-    else:
-        x = np.atleast_2d(np.asarray(targets, dtype=float))
-        if x.ndim != 2 or x.shape[1] != 3:
-            raise ParameterError(f"targets must have shape (n, 3), got {x.shape}")
-        subtract = u[cKDTree(source.points).query(x)[1]]
-    K = be.stresslet_sum(x, rule.points, values, normals, subtract, exclusion) / (8.0 * np.pi)
-    if targets is None:
-        K -= 0.5 * u
-    return K
+    return double_layer_operator(source, targets, degree=degree, backend=backend)(density)

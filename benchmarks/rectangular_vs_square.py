@@ -1,0 +1,93 @@
+"""The paper's channel (57.5 × 52 µm, W/h = 1.106) against the square channel of the same ℓ = √(Wh)/2, and
+the bias of analysing it with the square chart (channel-physics issue; paper §V asks how large it is).
+
+What it measures
+    At three (a/ℓ, Ca) grid points of the square NH chart (``--square-chart``, 2562 nodes), the steady
+    state in the rectangular channel from rest with the chart's own criteria (:class:`ChartSpec` with
+    ``width_over_depth``): L, L_p, a_app, v_o/V there against the square chart's at the same point (the
+    profile is the mid-plane section x = 0 seen along the depth h, the width W in the image). Then each
+    rectangular capsule, measured exactly (no noise, ℓ = 27.34 µm), is inverted with the square chart by
+    the paper's algorithm and the likelihood fit: the bias of a/ℓ, Ca and G_s = μV/Ca.
+
+How long: three runs from rest at 2562 nodes, 5–15 minutes each here.
+
+    python benchmarks/rectangular_vs_square.py --square-chart nh-square.h5 --json rect.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from capsulekit.charts import ChartSpec, find_chart, read_charts, run_case
+from capsulekit.inverse import infer, read_measurements
+
+POINTS = ((0.9, 0.05), (1.0, 0.03), (1.1, 0.05))
+WIDTH, DEPTH = 57.5, 52.0  # µm
+ELL = math.sqrt(WIDTH * DEPTH) / 2.0
+MU, GS = 1.0, 0.036
+KEYS = ("L", "Lp", "La", "a_app", "perimeter", "vo_over_V")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--square-chart", type=Path, required=True)
+    parser.add_argument("--nodes", type=int, default=2562)
+    parser.add_argument("--json", type=Path, default=None)
+    args = parser.parse_args()
+    square = find_chart(read_charts(args.square_chart), law="nh", geometry="square")
+    cache = args.json.with_suffix(".runs.json") if args.json else None
+    runs = json.loads(cache.read_text()) if cache and cache.exists() else {}
+    for a, ca in POINTS:
+        key = f"{a:g},{ca:g}"
+        if key in runs:
+            continue
+        spec = ChartSpec(law="nh", geometry="rectangular", width_over_depth=WIDTH / DEPTH, nodes=args.nodes,
+                         size_ratios=(a,), capillary_numbers=(ca,))
+        t0 = time.perf_counter()
+        r = run_case(spec, (0, 0), check_tip=False)
+        runs[key] = {"outcome": r.outcome, "observables": r.observables, "evaluations": r.evaluations,
+                     "seconds": time.perf_counter() - t0}
+        if cache:
+            cache.write_text(json.dumps(runs, indent=1, default=float))
+        print(f"rectangular a/ℓ {a:g} Ca {ca:g}: {r.outcome} in {runs[key]['seconds']:.0f} s", flush=True)
+    rows, comparison = [], []
+    for a, ca in POINTS:
+        run = runs[f"{a:g},{ca:g}"]
+        i, j = int(np.argmin(abs(square.size_ratios - a))), int(np.argmin(abs(square.capillary_numbers - ca)))
+        sq = {k: float(square.observables[k][i, j]) for k in KEYS}
+        o = run["observables"]
+        comparison.append({"a": a, "ca": ca, "outcome": run["outcome"], "rectangular": {k: o[k] for k in KEYS},
+                           "square": sq, "relative": {k: o[k] / sq[k] - 1 if sq[k] else math.nan for k in KEYS}})
+        print(f"a/ℓ {a:g} Ca {ca:g}: " + ", ".join(f"{k} {o[k]:.4f} vs {sq[k]:.4f}" for k in KEYS), flush=True)
+        V = GS * ca / MU
+        rows.append({"capsule": f"rect-{a:g}-{ca:g}", "channel": "square", "ell_um": ELL, "mu_Pa_s": MU,
+                     "L_um": o["L"] * ELL, "Lp_um": o["Lp"] * ELL, "a_app_um": o["a_app"] * ELL,
+                     "perimeter_um": o["perimeter"] * ELL, "vo_mm_s": o["vo_over_V"] * V * 1e3,
+                     "flow_rate_ul_min": V * WIDTH * DEPTH * 1e-12 * 1e9 * 60})
+    table = read_measurements({k: [r[k] for r in rows] for k in rows[0]})
+    result = infer(table, ["nh"], charts=[square], resolution=False)
+    bias = []
+    truth = {r["capsule"]: (a, ca) for r, (a, ca) in zip(rows, POINTS, strict=True)}
+    for fit in result.fits:
+        a, ca = truth[fit.capsule]
+        entry = {"capsule": fit.capsule, "method": fit.method, "fitted": fit.fitted}
+        if fit.fitted:
+            entry.update(a_bias=fit.size_ratio / a - 1, ca_bias=fit.ca / ca - 1, Gs_bias=fit.Gs_N_m / GS - 1)
+            print(f"{fit.capsule} {fit.method}: a/ℓ {fit.size_ratio:.4f} ({entry['a_bias']:+.2%}), Ca {fit.ca:.4f} "
+                  f"({entry['ca_bias']:+.1%}), G_s {entry['Gs_bias']:+.1%}", flush=True)
+        bias.append(entry)
+    if args.json:
+        args.json.write_text(json.dumps({"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
+                                         "nodes": args.nodes, "width_um": WIDTH, "depth_um": DEPTH,
+                                         "comparison": comparison, "bias": bias, "runs": runs},
+                                        indent=1, default=float))
+
+
+if __name__ == "__main__":
+    main()
