@@ -30,6 +30,13 @@ from capsulekit._typing import Array
 __all__ = ["stokeslet", "stokeslet_r", "stokeslet_sum", "stresslet_sum"]
 
 
+def _inverse_distance(r: Array, exclusion_radius: float) -> Array:
+    """1/|r| over the last axis of ``r``, 0 where ``|r| ≤ exclusion_radius`` (only r = 0 for 0)."""
+    r2 = np.einsum("...i,...i->...", r, r)
+    zero = r2 <= exclusion_radius**2
+    return np.where(zero, 0.0, 1.0 / np.sqrt(np.where(zero, 1.0, r2)))
+
+
 def stokeslet_r(r: ArrayLike, exclusion_radius: float = 0.0) -> Array:
     """Stokeslet as a function of the separation ``r = x − y``.
 
@@ -51,9 +58,7 @@ def stokeslet_r(r: ArrayLike, exclusion_radius: float = 0.0) -> Array:
     1.0
     """
     r = np.asarray(r, dtype=float)
-    r2 = np.einsum("...i,...i->...", r, r)
-    zero = r2 <= exclusion_radius**2
-    inv = np.where(zero, 0.0, 1.0 / np.sqrt(np.where(zero, 1.0, r2)))
+    inv = _inverse_distance(r, exclusion_radius)
     inv3 = inv**3
     G = r[..., :, None] * r[..., None, :] * inv3[..., None, None]
     G += inv[..., None, None] * np.eye(3)
@@ -120,9 +125,7 @@ def stokeslet_sum(
     block = max(1, 2**21 // max(1, len(y)))
     for lo in range(0, len(x), block):
         r = x[lo : lo + block, None, :] - y[None, :, :]
-        r2 = np.einsum("nmi,nmi->nm", r, r)
-        zero = r2 <= exclusion_radius**2
-        inv = np.where(zero, 0.0, 1.0 / np.sqrt(np.where(zero, 1.0, r2)))
+        inv = _inverse_distance(r, exclusion_radius)
         rf = np.einsum("nmi,mi->nm", r, f)
         out[lo : lo + block] = inv @ f + np.einsum("nm,nmi->ni", rf * inv**3, r)
     return out
@@ -156,12 +159,7 @@ def stresslet_sum(
     subtract
         ``u⁰_i``, subtracted from every density at target ``i`` (singularity subtraction), ``(n, 3)``.
     exclusion_radius
-        ``δ`` [length].
-
-    Returns
-    -------
-    Array
-        Shape ``(n, 3)``.
+        ``δ`` [length]. Returns the sums, ``(n, 3)``.
     """
     x = np.atleast_2d(np.asarray(targets, dtype=float))
     y = np.atleast_2d(np.asarray(sources, dtype=float))
@@ -172,9 +170,7 @@ def stresslet_sum(
     block = max(1, 2**20 // max(1, len(y)))
     for lo in range(0, len(x), block):
         r = y[None, :, :] - x[lo : lo + block, None, :]
-        r2 = np.einsum("nmi,nmi->nm", r, r)
-        zero = r2 <= exclusion_radius**2
-        inv = np.where(zero, 0.0, 1.0 / np.sqrt(np.where(zero, 1.0, r2)))
+        inv = _inverse_distance(r, exclusion_radius)
         du = u[None, :, :] - u0[lo : lo + block, None, :]
         c = -6.0 * np.einsum("nmi,nmi->nm", du, r) * np.einsum("nmi,mi->nm", r, N) * inv**5
         out[lo : lo + block] = np.einsum("nm,nmi->ni", c, r)
