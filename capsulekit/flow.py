@@ -34,6 +34,12 @@ the λ = 1 velocity; GMRES solves the equation from it (:meth:`CapsuleFlow.secon
 operator's spectrum lies between min(λ, 1) and max(λ, 1) (K_C's eigenvalues are in [−1/2, 1/2]), so a
 few iterations suffice. A rigid motion, e.g. the steady translation in a channel, is left unchanged
 by λ exactly: K_C[U] = −U/2 on C and 0 on B.
+
+Deflation (Pozrikidis 1992, §6.4). K_C's eigenvalue +1/2 belongs to the normal field n, the one mode
+that changes the volume; the operator scales it by λ, so the discretisation's small volume flux would
+be amplified by 1/λ (and at λ = 0 the equation is singular). W uses K_C[u] − (1/2) n ∮u·n dS / A, the
+same operator on every field of zero flux — the exact velocity has none, and a rigid motion none
+exactly in the discrete flux — with that mode moved to (1 + λ)/2.
 """
 
 from __future__ import annotations
@@ -195,8 +201,13 @@ class CapsuleFlow:
         operators prepared once for the shape ``points``."""
         capsule = self.mesh(points)
         on_capsule = double_layer_operator(capsule)
+        normals, area = capsule.vertex_normals, capsule.area
+
+        def deflated(u: Array) -> Array:  # K_C − (1/2) n (∮ u·n dS)/A: module docstring, "Viscosity ratio"
+            return on_capsule(u) - (0.5 * volume_flux(capsule, u) / area) * normals
+
         if self.wall is None:
-            return on_capsule
+            return deflated
         wall = self.wall
         on_wall = double_layer_operator(capsule, wall.targets)
         symmetry = self.symmetry if self.mirrored else None
@@ -207,7 +218,7 @@ class CapsuleFlow:
             answer = back(wall.density(-on_wall(u)))
             if symmetry is not None:
                 answer = symmetry.expand(symmetry.restrict(answer))
-            return on_capsule(u) + answer
+            return deflated(u) + answer
 
         return apply
 

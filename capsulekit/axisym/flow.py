@@ -15,8 +15,9 @@ velocity c n is added at the nodes with c such that the exact volume flux of the
 :meth:`AxisymmetricFlow.volume_flux_correction` reports c (it shrinks under refinement, see the tests).
 
 Viscosity ratio λ ≠ 1: ((1 + λ)/2) u − (1 − λ) W[u] = u1, with u1 the λ = 1 velocity above and W the
-capsule's double layer (:mod:`capsulekit.axisym.double_layer`) plus the tube's answer to it, as in the 3D
-solver (:mod:`capsulekit.flow`); here W is a dense 2n × 2n matrix and the equation one direct solve.
+capsule's double layer (:mod:`capsulekit.axisym.double_layer`), deflated of its volume mode, plus the tube's
+answer to it, as in the 3D solver (:mod:`capsulekit.flow`, "Deflation"); here W is a dense 2n × 2n matrix
+and the equation one direct solve.
 """
 
 from __future__ import annotations
@@ -123,7 +124,8 @@ class AxisymmetricFlow:
     def double_layer_operator(self, nodes: Array) -> Array:
         """W ``(2n, 2n)`` (flat, rows 2i + α): W u = K_C[u] + S_B[φ_u] with S_B[φ_u] = −K_C[u] on B."""
         m = self.meridian(nodes)
-        W = flat(double_layer_matrix(m))
+        flux = np.array([m.volume_flux(e.reshape(-1, 2)) for e in np.eye(2 * m.basis.n)])  # u ↦ ∮ u·n dS
+        W = flat(double_layer_matrix(m)) - 0.5 * np.outer(m.normals.ravel(), flux) / m.area  # deflated
         if self.wall is not None:
             Dbc = flat(double_layer_matrix(m, self.wall.collocation))
             W -= flat(self.wall.weights_at(m.nodes).matrix()) @ lu_solve(self.wall.factor, Dbc)
