@@ -5,6 +5,8 @@ that keep a channel's steady state independent of λ."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 
@@ -185,3 +187,17 @@ def test_the_steady_shape_in_a_tube_is_steady_for_every_viscosity_ratio():
         assert s["L"] == pytest.approx(steady["L"], rel=3e-3)
         assert s["vo_over_V"] == pytest.approx(steady["vo_over_V"], rel=2e-3)
         assert s["Lp"] == pytest.approx(steady["Lp"], abs=4e-3)
+
+
+def test_simulate_runs_a_viscous_capsule_and_says_so_in_its_summary(tmp_path):
+    from typer.testing import CliRunner
+
+    from capsulekit.cli import app
+
+    out = tmp_path / "run"
+    result = CliRunner().invoke(app, ["simulate", "--geometry", "shear", "--nodes", "162", "--ca", "0.1",
+                                      "--viscosity-ratio", "5", "--max-time", "0.2", "--no-vtk", "--no-rerun",
+                                      "--no-figures", "--out", str(out)])
+    summary = json.loads((out / "summary.json").read_text())
+    assert result.exit_code == 3, result.output  # max-time: 0.2 is far from a steady state
+    assert summary["viscosity_ratio"] == 5.0 and summary["time"] == pytest.approx(0.2)
