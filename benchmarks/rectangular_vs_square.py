@@ -7,7 +7,8 @@ What it measures
     ``width_over_depth``): L, L_p, a_app, v_o/V there against the square chart's at the same point (the
     profile is the mid-plane section x = 0 seen along the depth h, the width W in the image). Then each
     rectangular capsule, measured exactly (no noise, ℓ = 27.34 µm), is inverted with the square chart by
-    the paper's algorithm and the likelihood fit: the bias of a/ℓ, Ca and G_s = μV/Ca.
+    the paper's algorithm and the likelihood fit: the bias of a/ℓ, Ca and G_s = μV/Ca; the square chart's
+    own node values, inverted the same way, are the method's floor.
 
 How long: three runs from rest at 2562 nodes, 5–15 minutes each here.
 
@@ -34,6 +35,14 @@ MU, GS = 1.0, 0.036
 KEYS = ("L", "Lp", "La", "a_app", "perimeter", "vo_over_V")
 
 
+def measured(name: str, o: dict, ca: float) -> dict:
+    """A measurements row of exact observables ``o`` (over ℓ) of a capsule at Ca, analysed as square."""
+    V = GS * ca / MU
+    return {"capsule": name, "channel": "square", "ell_um": ELL, "mu_Pa_s": MU, "L_um": o["L"] * ELL,
+            "Lp_um": o["Lp"] * ELL, "a_app_um": o["a_app"] * ELL, "perimeter_um": o["perimeter"] * ELL,
+            "vo_mm_s": o["vo_over_V"] * V * 1e3, "flow_rate_ul_min": V * WIDTH * DEPTH * 1e-12 * 1e9 * 60}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--square-chart", type=Path, required=True)
@@ -56,7 +65,7 @@ def main() -> None:
         if cache:
             cache.write_text(json.dumps(runs, indent=1, default=float))
         print(f"rectangular a/ℓ {a:g} Ca {ca:g}: {r.outcome} in {runs[key]['seconds']:.0f} s", flush=True)
-    rows, comparison = [], []
+    rows, control, comparison = [], [], []
     for a, ca in POINTS:
         run = runs[f"{a:g},{ca:g}"]
         i, j = int(np.argmin(abs(square.size_ratios - a))), int(np.argmin(abs(square.capillary_numbers - ca)))
@@ -65,26 +74,27 @@ def main() -> None:
         comparison.append({"a": a, "ca": ca, "outcome": run["outcome"], "rectangular": {k: o[k] for k in KEYS},
                            "square": sq, "relative": {k: o[k] / sq[k] - 1 if sq[k] else math.nan for k in KEYS}})
         print(f"a/ℓ {a:g} Ca {ca:g}: " + ", ".join(f"{k} {o[k]:.4f} vs {sq[k]:.4f}" for k in KEYS), flush=True)
-        V = GS * ca / MU
-        rows.append({"capsule": f"rect-{a:g}-{ca:g}", "channel": "square", "ell_um": ELL, "mu_Pa_s": MU,
-                     "L_um": o["L"] * ELL, "Lp_um": o["Lp"] * ELL, "a_app_um": o["a_app"] * ELL,
-                     "perimeter_um": o["perimeter"] * ELL, "vo_mm_s": o["vo_over_V"] * V * 1e3,
-                     "flow_rate_ul_min": V * WIDTH * DEPTH * 1e-12 * 1e9 * 60})
-    table = read_measurements({k: [r[k] for r in rows] for k in rows[0]})
+        rows.append(measured(f"rect-{a:g}-{ca:g}", o, ca))
+        control.append(measured(f"square-{a:g}-{ca:g}", sq, ca))  # the square chart's own node: the floor
+    table = read_measurements({k: [r[k] for r in rows + control] for k in rows[0]})
     result = infer(table, ["nh"], charts=[square], resolution=False)
     bias = []
-    truth = {r["capsule"]: (a, ca) for r, (a, ca) in zip(rows, POINTS, strict=True)}
+    truth = {r["capsule"]: (a, ca) for batch in (rows, control) for r, (a, ca) in zip(batch, POINTS, strict=True)}
     for fit in result.fits:
         a, ca = truth[fit.capsule]
-        entry = {"capsule": fit.capsule, "method": fit.method, "fitted": fit.fitted}
+        entry = {"capsule": fit.capsule, "method": fit.method, "fitted": fit.fitted, "status": fit.status,
+                 "message": fit.message}
         if fit.fitted:
             entry.update(a_bias=fit.size_ratio / a - 1, ca_bias=fit.ca / ca - 1, Gs_bias=fit.Gs_N_m / GS - 1)
             print(f"{fit.capsule} {fit.method}: a/ℓ {fit.size_ratio:.4f} ({entry['a_bias']:+.2%}), Ca {fit.ca:.4f} "
                   f"({entry['ca_bias']:+.1%}), G_s {entry['Gs_bias']:+.1%}", flush=True)
+        else:
+            print(f"{fit.capsule} {fit.method}: {fit.status} ({fit.message})", flush=True)
         bias.append(entry)
     if args.json:
         args.json.write_text(json.dumps({"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
                                          "nodes": args.nodes, "width_um": WIDTH, "depth_um": DEPTH,
+                                         "square_chart_steady_cases": int(np.sum(square.steady)),
                                          "comparison": comparison, "bias": bias, "runs": runs},
                                         indent=1, default=float))
 
