@@ -354,3 +354,21 @@ def test_the_shipped_tube_charts_answer_queries_with_no_file_and_agree_with_the_
                                       "1.03", "--ca", "0.061"])
     assert result.exit_code == 0, result.output
     assert json.loads(result.output)["L"] == pytest.approx(sk.interpolate("L", 1.03, 0.061))
+
+
+def test_the_shipped_square_nh_chart_covers_the_paper_domain_inside_ca_max_and_agrees_with_r1():
+    """The 2562-node square NH chart (docs/charts.md): its domain ends inside the square Ca_max brackets
+    of docs/validation.md (≥ 0.13, 0.10, 0.07, 0.055 at a/ℓ 0.9, 1.0, 1.1, 1.2), v_o/V lies between the
+    rigid-like small capsule and the duct's centreline maximum 2.096, and its (1.0, 0.05) node is the R1
+    benchmark's steady state (docs/benchmarks.md, run from rest with the paper's looser criterion: L 2.126,
+    L_p 0.219, v_o/V 1.245)."""
+    from capsulekit.charts import find_chart, shipped_charts
+
+    square = find_chart(shipped_charts(), law="nh", geometry="square")
+    assert square.attrs["nodes"] == 2562 and int(square.steady.sum()) == 80
+    for a, ca_max_low in ((0.9, 0.13), (1.0, 0.10), (1.1, 0.07), (1.2, 0.055)):
+        assert square.ca_bounds(a)[1] <= ca_max_low
+    assert all(1.0 < v < 2.096 for v in square.observables["vo_over_V"][square.steady])
+    assert square.interpolate("L", 1.0, 0.05) == pytest.approx(2.126, rel=2e-3)
+    assert square.interpolate("Lp", 1.0, 0.05) == pytest.approx(0.219, abs=3e-3)
+    assert square.interpolate("vo_over_V", 1.0, 0.05) == pytest.approx(1.245, rel=1e-3)
