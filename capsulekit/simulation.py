@@ -124,7 +124,7 @@ class Simulation:
         Channels only, with the full wall. An off-centre capsule tank-treads in the local shear, so its
         default criteria drop the node-speed condition (the shape's settling decides, as in shear).
     viscosity_ratio
-        λ, the inner fluid's viscosity over the carrier's (1, default: the paper's). λ ≠ 1 adds the capsule's
+        λ ≥ 0, the inner fluid's viscosity over the carrier's (1, default: the paper's; 0: an inviscid interior). λ ≠ 1 adds the capsule's
         double layer (:mod:`capsulekit.flow`, "Viscosity ratio"; :mod:`capsulekit.bem.double_layer`), each
         velocity then one GMRES solve (3 to 6 times the cost of λ = 1); the axisymmetric solver's double layer is
         :mod:`capsulekit.axisym.double_layer`. It changes the transients, not a steady state in a channel
@@ -165,8 +165,8 @@ class Simulation:
         if not (math.isfinite(self.bending_modulus) and self.bending_modulus >= 0):
             raise ParameterError(f"bending modulus k_b/(G_s ℓ²) must be ≥ 0, got {self.bending_modulus!r}")
         check_prestress(self.prestress)
-        if not (math.isfinite(self.viscosity_ratio) and self.viscosity_ratio > 0):
-            raise ParameterError(f"viscosity ratio λ must be positive, got {self.viscosity_ratio!r}")
+        if not (math.isfinite(self.viscosity_ratio) and self.viscosity_ratio >= 0):
+            raise ParameterError(f"viscosity ratio λ must be ≥ 0 (0: an inviscid interior), got {self.viscosity_ratio!r}")
         spontaneous_curvature(self.bending_reference, 1.0)
         for name in ("offset", "settling"):
             pair = tuple(float(v) for v in getattr(self, name))

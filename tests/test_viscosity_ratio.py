@@ -54,7 +54,7 @@ def test_the_double_layer_gives_its_eigenvalues_on_a_sphere_and_a_source_outside
         assert 3.5 < e[0] / e[1] < 4.5 and 3.5 < e[1] / e[2] < 4.5
 
 
-@pytest.mark.parametrize("lam", [0.2, 5.0])
+@pytest.mark.parametrize("lam", [0.0, 0.2, 5.0])
 def test_a_settling_drop_moves_at_hadamard_rybczynski_for_its_viscosity_ratio(lam):
     """U = (2/3)(1 + λ)/(2 + 3λ) Δρ g a²/μ (Hadamard 1911, Rybczynski 1911): the load is the weight alone,
     the surface velocity not rigid, so the double layer is tested on a non-trivial field."""
@@ -63,7 +63,8 @@ def test_a_settling_drop_moves_at_hadamard_rybczynski_for_its_viscosity_ratio(la
     u = flow.lab_velocity(sphere.points)
     expected = (2 / 3) * (1 + lam) / (2 + 3 * lam) * np.linalg.norm(g) / flow.viscosity
     v = centroid_velocity(sphere, u)
-    # measured at 642 nodes: −1.2 % (λ 0.2), −0.9 % (λ 5); λ = 1: −1.0 % (the P1 error, −0.3 % at 2562)
+    # measured at 642 nodes: −1.4 % (λ 0, a bubble: solvable thanks to the deflation), −1.2 % (λ 0.2),
+    # −0.9 % (λ 5); λ = 1: −1.0 % (the P1 error, −0.3 % at 2562)
     assert v[2] == pytest.approx(-expected, rel=0.015) and np.abs(v[:2]).max() < 1e-3 * expected
 
 
@@ -101,7 +102,7 @@ def test_a_rigid_translation_in_a_channel_is_the_same_for_every_viscosity_ratio(
 
 def test_the_viscosity_ratio_is_checked_at_the_boundary():
     law = ck.get_law("nh")
-    for bad in (0.0, -1.0, float("nan")):
+    for bad in (-0.1, -1.0, float("nan")):
         with pytest.raises(ParameterError, match="viscosity ratio"):
             ck.Simulation(law=law, flow=ck.SquareChannel(), size_ratio=0.9, capillary_number=0.05, viscosity_ratio=bad)
     sim = ck.Simulation(law=law, flow=ck.SimpleShear(), size_ratio=1.0, capillary_number=0.1, viscosity_ratio=5.0)
@@ -142,7 +143,7 @@ def test_the_ring_double_layer_gives_the_sphere_eigenvalues_and_the_outside_sour
     assert errors[-1] < 5e-8 and errors[0] / errors[1] > 10 and errors[1] / errors[2] > 10
 
 
-@pytest.mark.parametrize("lam", [0.2, 5.0])
+@pytest.mark.parametrize("lam", [0.0, 0.2, 5.0])
 def test_the_axisymmetric_drop_settles_at_hadamard_rybczynski_and_moves_at_5_over_2lambda_plus_3_in_strain(lam):
     m = meridian_sphere(33)
     flow = axisymmetric_drop(m, lam)
