@@ -124,7 +124,8 @@ class Simulation:
         Channels only, with the full wall. An off-centre capsule tank-treads in the local shear, so its
         default criteria drop the node-speed condition (the shape's settling decides, as in shear).
     viscosity_ratio
-        λ ≥ 0, the inner fluid's viscosity over the carrier's (1, default: the paper's; 0: an inviscid interior). λ ≠ 1 adds the capsule's
+        λ ≥ 0, the inner fluid's viscosity over the carrier's (1, default: the paper's; 0: an inviscid
+        interior). λ ≠ 1 adds the capsule's
         double layer (:mod:`capsulekit.flow`, "Viscosity ratio"; :mod:`capsulekit.bem.double_layer`), each
         velocity then one GMRES solve (3 to 6 times the cost of λ = 1); the axisymmetric solver's double layer is
         :mod:`capsulekit.axisym.double_layer`. It changes the transients, not a steady state in a channel
