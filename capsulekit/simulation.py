@@ -125,10 +125,10 @@ class Simulation:
         default criteria drop the node-speed condition (the shape's settling decides, as in shear).
     viscosity_ratio
         λ ≥ 0, the inner fluid's viscosity over the carrier's (1, default: the paper's; 0: an inviscid
-        interior). λ ≠ 1 adds the capsule's
-        double layer (:mod:`capsulekit.flow`, "Viscosity ratio"; :mod:`capsulekit.bem.double_layer`), each
-        velocity then one GMRES solve (3 to 6 times the cost of λ = 1); the axisymmetric solver's double layer is
-        :mod:`capsulekit.axisym.double_layer`. It changes the transients, not a steady state in a channel
+        interior). λ ≠ 1 adds the capsule's double layer (:mod:`capsulekit.flow`, "Viscosity ratio";
+        :mod:`capsulekit.bem.double_layer`, :mod:`capsulekit.axisym.double_layer`): each velocity is then a
+        second-kind solve, 6–14 times the cost of a λ = 1 evaluation (docs/validation.md). It changes the
+        transients and the shapes in shear, not a steady state in a channel
         (a rigid translation, exactly).
     mirror_wall
         Solve the channel wall in the subspace of its two mirror symmetries (x → −x, y → −y) whenever
