@@ -4,10 +4,13 @@ its weight (channel-physics issue, "sedimentation"; docs/physics-effects.md).
 NH capsule a/ℓ = 0.5, Ca = 0.05, gravity along x (the depth h, the microscope's line of sight) with the
 Stokes settling velocity U_s = 0.01 V, started on the axis and, for the bracket, at x = 0.35ℓ; full 0.1ℓ
 wall (no symmetry), 642 nodes, run to t = 12 ℓ/V (no steady stop: the position, not the shape, is the
-question). The centroid's x(t) is fitted with x_eq + (x_0 − x_eq) e^{−t/τ} over t ≥ 2; the two starts
-bracket the equilibrium.
+question). The centroid's x(t) is fitted with x_eq + (x_0 − x_eq) e^{−t/τ} over t ≥ 2; two starts on
+either side of the equilibrium, if it exists, bracket it.
 
-    python benchmarks/sedimentation_position.py --json sedimentation.json     # ~30 min per start here
+    python benchmarks/sedimentation_position.py --json sedimentation.json
+
+Not run yet (2026-12-17): from off_centre.py's 266 s for 4 ℓ/V at these settings, expect roughly 15
+minutes a start on idle cores.
 """
 
 from __future__ import annotations

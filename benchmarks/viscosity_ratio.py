@@ -9,7 +9,10 @@ J. Fluid Mech. 672, 477): a viscous interior (λ > 1) lowers the steady deformat
 λ < 1 changes them little. The exact drop solutions the operator is tested against are in
 tests/test_viscosity_ratio.py.
 
-    python benchmarks/viscosity_ratio.py --nodes 642 --json viscosity_ratio.json     # ~1 h on 2 busy cores
+    python benchmarks/viscosity_ratio.py --nodes 642 --json viscosity_ratio.json
+
+Measured 2026-12-17 beside a two-worker chart build: the six shear runs 5 minutes, the three 642-node
+channel runs 16 minutes (548 + 53 + 335 s), the 162-node ones 8 minutes.
 """
 
 from __future__ import annotations

@@ -32,8 +32,8 @@ where W[u] = K_C[u] + S_B[φ_u] is the capsule's double layer (:mod:`capsulekit.
 plus the wall's answer to it (S_B[φ_u] = −K_C[u] on B keeps the wall at rest). The right-hand side is
 the λ = 1 velocity; GMRES solves the equation from it (:meth:`CapsuleFlow.second_kind_solve`). The
 operator's spectrum lies between min(λ, 1) and max(λ, 1) (K_C's eigenvalues are in [−1/2, 1/2]), so a
-few iterations suffice. A rigid motion, e.g. the steady translation in a channel, is left unchanged
-by λ exactly: K_C[U] = −U/2 on C and 0 on B.
+few iterations suffice. A translation, the steady state in a channel, is left unchanged by λ exactly:
+K_C[U] = −U/2 on C and 0 on B (a rotation too on C; on B to the quadrature error).
 
 Deflation (Pozrikidis 1992, §6.4). K_C's eigenvalue +1/2 belongs to the normal field n, the one mode
 that changes the volume; the operator scales it by λ, so the discretisation's small volume flux would

@@ -34,7 +34,7 @@ from capsulekit.axisym.meridian import Meridian
 from capsulekit.axisym.quadrature import gauss_legendre
 
 PHI_POINTS = 16
-"""Gauss points of the sinh-graded φ rule on [0, π] (32 changes K by < 1e-12 on the test shapes)."""
+"""Gauss points of the sinh-graded φ rule on [0, π] (32 changes K by ≤ 1.3e-12 on the test shapes)."""
 
 
 def ring_stresslet(x0: Array, x: Array, normals: Array) -> tuple[Array, Array]:

@@ -122,10 +122,10 @@ class AxisymmetricFlow:
         return u if self.viscosity_ratio == 1.0 else self.second_kind_solve(nodes, u)
 
     def double_layer_operator(self, nodes: Array) -> Array:
-        """W ``(2n, 2n)`` (flat, rows 2i + α): W u = K_C[u] + S_B[φ_u] with S_B[φ_u] = −K_C[u] on B."""
+        """W ``(2n, 2n)`` (flat, rows 2i + α): W u = K_C[u] − (1/2) n ∮u·n dS/A + S_B[φ_u] with
+        S_B[φ_u] = −K_C[u] on B (the double layer deflated of its volume mode, and the tube's answer)."""
         m = self.meridian(nodes)
-        flux = np.array([m.volume_flux(e.reshape(-1, 2)) for e in np.eye(2 * m.basis.n)])  # u ↦ ∮ u·n dS
-        W = flat(double_layer_matrix(m)) - 0.5 * np.outer(m.normals.ravel(), flux) / m.area  # deflated
+        W = flat(double_layer_matrix(m)) - 0.5 * np.outer(m.normals.ravel(), m.volume_flux_weights.ravel()) / m.area
         if self.wall is not None:
             Dbc = flat(double_layer_matrix(m, self.wall.collocation))
             W -= flat(self.wall.weights_at(m.nodes).matrix()) @ lu_solve(self.wall.factor, Dbc)

@@ -224,9 +224,16 @@ class Meridian:
 
     def volume_flux(self, u: ArrayLike) -> float:
         """dV/dt = 2π ∫ r (u_z r' − u_r z') dθ for nodal velocities ``u`` ``(n, 2)`` (exact for the spline)."""
+        return float(np.sum(self.volume_flux_weights * np.asarray(u, dtype=float)))
+
+    @cached_property
+    def volume_flux_weights(self) -> Array:
+        """``(n, 2)`` weights of :meth:`volume_flux`, linear in the nodal velocities: Σ weights·u."""
         x, w, d1 = self._quad
-        uz, ur = self._velocity_at_points(u)
-        return float(2.0 * np.pi * np.sum(w * x[:, 1] * (uz * d1[:, 1] - ur * d1[:, 0])))
+        E0, _, O0, _ = self.basis.level_matrices(0)
+        n = self.basis.n
+        factor = 2.0 * np.pi * w * x[:, 1]
+        return np.stack([(factor * d1[:, 1]) @ E0.reshape(-1, n), -(factor * d1[:, 0]) @ O0.reshape(-1, n)], axis=1)
 
     def with_nodes(self, nodes: ArrayLike) -> Meridian:
         return Meridian(self.basis, np.asarray(nodes, dtype=float))

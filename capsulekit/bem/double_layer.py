@@ -20,9 +20,10 @@ makes every integral below one of ``u(y) − u(x⁰)``, which vanishes at the si
 - at a point outside ``C`` (the channel wall): ``K[u](x) = (1/8π) ∫ (u(y) − u(x⁰))·T·n dS`` with
   ``x⁰`` the node of ``C`` nearest to ``x``.
 
-A rigid motion ``u = U + Ω × x`` then gives ``−u/2`` on ``C`` and 0 outside exactly for the constant
-part and to the quadrature error for the rotation: this is what keeps the steady shape of a capsule
-in a channel, a rigid translation, independent of λ (paper §III D). The remaining integrand is bounded
+A rigid motion ``u = U + Ω × x`` then gives ``−u/2`` on ``C`` exactly (for the rotation
+``(u(y) − u_i)·r = (Ω × r)·r = 0`` term by term; tested to 1e-14), and a translation 0 outside: this is
+what keeps the steady shape of a capsule in a channel, a rigid translation, independent of λ (paper
+§III D). The remaining integrand is bounded
 (``|u(y) − u_i| = O(r)`` against ``T = O(1/r²)``, and on the flat triangles around ``x_i`` the product
 ``r·n`` vanishes), so each integral is one point sum over the surface rule of the single layer
 (:func:`~.quadrature.surface_rule`, degree 3: vertices, edge midpoints, centroids), the point on the
@@ -31,8 +32,9 @@ Hadamard–Rybczynski drop at λ = 0.2 and 5) and is of the order of the P1 disc
 Near-singular targets (a wall in a lubrication film) get no special rule: the subtraction at the
 nearest node is what keeps them bounded.
 
-Cost: one compiled point sum of ``n`` targets over the ``N + E + m ≈ 3m`` surface points, about that
-of a single-layer far field.
+Cost: one compiled point sum of ``n`` targets over the ``N + E + m ≈ 3m`` surface points: at 2562
+nodes on one thread 0.17 s an apply against 0.15 s for the prepared single layer, 0.01 s to prepare
+(measured 2026-12-17 in one process).
 """
 
 from __future__ import annotations
