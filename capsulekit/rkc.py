@@ -34,7 +34,6 @@ from capsulekit.dynamics import (
     finish_run,
 )
 from capsulekit.errors import ConvergenceError
-from capsulekit.extrapolation import SteadyExtrapolation
 
 DAMPING = 2.0 / 13.0  # ε of Verwer et al.: keeps the stability polynomial strictly inside (−1, 1)
 
@@ -116,9 +115,6 @@ class RKC2:
         Upper bound on s (the step is cut instead).
     refresh_rho
         Re-estimate the spectral radius every this many accepted steps.
-    extrapolation
-        Jump ahead to the steady state by reduced-rank extrapolation of the accepted states
-        (:mod:`capsulekit.extrapolation`); None integrates the trajectory only.
     """
 
     tolerance: float = 1e-3
@@ -126,7 +122,6 @@ class RKC2:
     max_step: float = 0.2
     max_stages: int = 60
     refresh_rho: int = 25
-    extrapolation: SteadyExtrapolation | None = None
 
     def run(self, velocity, mesh, criteria: StopCriteria, *, progress=None) -> RunResult:
         start = time.perf_counter()
@@ -152,7 +147,6 @@ class RKC2:
         the length the error tolerance is relative to. Returns (x, verdict, t, steps, evaluations).
         """
         t, dt, steps, evals = 0.0, self.first_step, 0, 0
-        tracker = None if self.extrapolation is None else self.extrapolation.tracker()
         try:
             f0 = velocity(x)
             if first is not None:
@@ -180,17 +174,6 @@ class RKC2:
                     x, f0, t = y, f1, t + dt
                     steps += 1
                     verdict = accept(x, f0, t, dt)
-                    if verdict is None and tracker is not None:
-                        jump = tracker.observe(x, f0, dt, self.max_step)
-                        if jump is not None:
-                            evals += 1
-                            try:
-                                f_jump = velocity(jump)
-                            except ConvergenceError:
-                                f_jump = None
-                            if f_jump is not None and tracker.verdict(f0, f_jump):
-                                x, f0 = jump, f_jump
-                                verdict = accept(x, f0, t, 0.0)
                     if verdict is not None:
                         return x, verdict, t, steps, evals
                     if steps % self.refresh_rho == 0:
