@@ -20,10 +20,14 @@ chart profile and the v_o/V difference. An effect whose residual is below a reco
 error (2 %) is **absorbed**: a profile cannot tell it from a change of a/ℓ or Ca.
 
 The channel is the tube (``--geometry circular``: axisymmetric runs, 33 meridian nodes, a few seconds
-each, refitted on the shipped NH tube chart). The square channel (``--geometry square``) needs a
-square NH chart for the refit (``--chart FILE``) and costs minutes per run.
+each, refitted on the shipped NH tube chart) or the square channel (``--geometry square``, 2562 nodes,
+refitted on the shipped square NH chart). Every run starts from the base chart's steady shape at the
+same (a/ℓ, Ca) when the chart has one there (a continuation, as a chart sweep does: the same steady
+state, fewer evaluations), and each finished run is appended to ``--cache`` (JSON lines), so that an
+interrupted study resumes where it stopped.
 
     python benchmarks/physics_effects.py --json physics_effects.json          # tube, ~5 min
+    python benchmarks/physics_effects.py --geometry square --cache square.runs.jsonl --json square.json
 """
 
 from __future__ import annotations
@@ -33,6 +37,7 @@ import json
 import math
 import time
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 from scipy.optimize import least_squares
@@ -93,12 +98,55 @@ def refit(chart, observed: dict) -> tuple[float, float, float]:
     return float(best.x[0]), float(math.exp(best.x[1])), float(2 * best.cost)
 
 
-def steady_state(geometry: str, nodes: int | None, a: float, ca: float, law: str = "nh", **physics):
-    """The steady chart case (a/ℓ, Ca) of ``law`` with these physics parameters (exits if not steady)."""
+class RunCache:
+    """Finished runs by their settings, kept in a JSON-lines file (one line appended per run)."""
+
+    def __init__(self, path: Path | None):
+        self.path, self.runs = path, {}
+        if path is not None and path.exists():
+            for line in path.read_text().splitlines():
+                if line.strip():
+                    entry = json.loads(line)
+                    self.runs[entry["key"]] = entry
+
+    def get(self, key: str) -> SimpleNamespace | None:
+        entry = self.runs.get(key)
+        if entry is None:
+            return None
+        return SimpleNamespace(observables=entry["observables"], profile=np.asarray(entry["profile"]), steady=True,
+                               evaluations=entry["evaluations"], wall_time_s=entry["wall_time_s"])
+
+    def put(self, key: str, r) -> None:
+        entry = {"key": key, "observables": r.observables, "profile": np.asarray(r.profile).tolist(),
+                 "evaluations": r.evaluations, "wall_time_s": r.wall_time_s}
+        self.runs[key] = entry
+        if self.path is not None:
+            with self.path.open("a") as f:
+                f.write(json.dumps(entry) + "\n")
+
+
+def chart_start(chart, a: float, ca: float) -> np.ndarray | None:
+    """The base chart's steady shape at grid point (a/ℓ, Ca), or None where it has none."""
+    i = np.flatnonzero(np.isclose(chart.size_ratios, a))
+    j = np.flatnonzero(np.isclose(chart.capillary_numbers, ca))
+    if not (len(i) and len(j) and chart.steady[i[0], j[0]] and "shape" in chart.data):
+        return None
+    return np.asarray(chart.data["shape"][i[0], j[0]], dtype=float)
+
+
+def steady_state(geometry: str, nodes: int | None, a: float, ca: float, law: str = "nh", *,
+                 start_shape: np.ndarray | None = None, cache: RunCache | None = None, **physics):
+    """The steady chart case (a/ℓ, Ca) of ``law`` with these physics parameters, continued from
+    ``start_shape`` when given (exits if not steady)."""
+    key = json.dumps([geometry, nodes, a, ca, law, physics], sort_keys=True)
+    if cache is not None and (hit := cache.get(key)) is not None:
+        return hit
     spec = ChartSpec(law=law, geometry=geometry, size_ratios=(a,), capillary_numbers=(ca,), nodes=nodes, **physics)
-    r = run_case(spec, (0, 0), check_tip=False)
+    r = run_case(spec, (0, 0), start_shape=start_shape, start=None if start_shape is None else (0, 0), check_tip=False)
     if not r.steady:
         raise SystemExit(f"{law} {physics} at a/ℓ {a}, Ca {ca}: {r.outcome} ({r.reason})")
+    if cache is not None:
+        cache.put(key, r)
     return r
 
 
@@ -122,16 +170,23 @@ def main() -> None:
     parser.add_argument("--chart", type=Path, default=None, help="Base NH chart file for the refit (default: shipped).")
     parser.add_argument("--nodes", type=int, default=None)
     parser.add_argument("--json", type=Path, default=None)
+    parser.add_argument("--cache", type=Path, default=None, help="JSON-lines file of finished runs (resumable).")
     args = parser.parse_args()
     if args.table:
         print(markdown(json.loads(args.table.read_text())))
         return
     chart = find_chart(read_charts(args.chart or shipped_path()), law="nh", geometry=args.geometry)
     rows = []
+    cache = RunCache(args.cache)
     t0 = time.perf_counter()
     for a, ca in POINTS:
-        def run(law="nh", a=a, ca=ca, **physics):
-            return steady_state(args.geometry, args.nodes, a, ca, law, **physics)
+        same_mesh = args.nodes is None or args.nodes == chart.attrs.get("nodes")
+        start = chart_start(chart, a, ca) if args.geometry == "square" and same_mesh else None
+
+        def run(law="nh", a=a, ca=ca, start=start, **physics):
+            r = steady_state(args.geometry, args.nodes, a, ca, law, start_shape=start, cache=cache, **physics)
+            print(f"    ran {law} {physics}: {r.evaluations} evaluations, {r.wall_time_s:.0f} s", flush=True)
+            return r
 
         base = run()
         es_base = run(law="es", law_parameters={"dilatation_ratio": 3.0})

@@ -406,9 +406,13 @@ def chart_build(
                                                 "(unresolved, no rerun), off; auto: rerun in a tube's "
                                                 "axisymmetric charts, flag in 3D."),
     out: Path = typer.Option(Path("charts.h5"), help="Chart file (created or extended; other charts kept)."),
+    seed: Path = typer.Option(None, help="Start every case from the steady shape of this file's chart on the same "
+                                         "mesh at the same grid point (e.g. a prestress family from the paper's "
+                                         "chart); points where it has none are skipped."),
+    seed_key: str = typer.Option(None, help="The seed chart's key, when --seed's file has several on this mesh."),
 ) -> None:
     """Sweep a chart's grid into an HDF5 chart file; run the same command again to resume."""
-    from capsulekit.charts import ChartSpec
+    from capsulekit.charts import ChartFileError, ChartSpec, find_seed
     from capsulekit.charts.cases import tip_check_mode
 
     try:
@@ -422,7 +426,8 @@ def chart_build(
                  for kb in _grid(bending_modulus, "--bending-modulus") for alpha in _grid(prestress, "--prestress")]
         for spec in specs:
             tip_check_mode(spec, check_tips)
-    except ValueError as err:
+        seeds = [None if seed is None else find_seed(seed, spec, seed_key) for spec in specs]
+    except (ValueError, ChartFileError) as err:
         console.print(f"[red]error:[/red] {err}")
         raise typer.Exit(USAGE_EXIT_CODE) from None
     if not 1 <= workers <= 64 or not 1 <= threads_per_worker <= 64:
@@ -430,8 +435,8 @@ def chart_build(
     _log_to_console(logging.WARNING)
     if len(specs) > 1:
         console.print(f"{len(specs)} charts, one after the other (one per value of the listed parameters)")
-    for spec in specs:
-        _build_one_chart(spec, out, workers, scheduler, threads_per_worker, continuation, check_tips)
+    for spec, seed_chart in zip(specs, seeds, strict=True):
+        _build_one_chart(spec, out, workers, scheduler, threads_per_worker, continuation, check_tips, seed_chart)
 
 
 def _law_parameter_lists(items: list[str]) -> list[dict[str, float]]:
@@ -447,13 +452,13 @@ def _law_parameter_lists(items: list[str]) -> list[dict[str, float]]:
 
 
 def _build_one_chart(spec, out: Path, workers: int, scheduler: str | None, threads_per_worker: int,
-                     continuation: bool, check_tips: str) -> None:
+                     continuation: bool, check_tips: str, seed=None) -> None:
     """Sweep one :class:`~capsulekit.charts.ChartSpec` into ``out`` with a progress bar (one line per
     case instead when the output is not a terminal, e.g. a log file)."""
     from capsulekit.charts import SweepProgress, build_chart, executor_for
 
     total = spec.shape[0] * spec.shape[1]
-    console.print(f"chart {spec.key}: {total} cases into {out}")
+    console.print(f"chart {spec.key}: {total} cases into {out}" + (f", seeded by {seed.key}" if seed is not None else ""))
     with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
                   TimeElapsedColumn(), console=console) as bar:
         task = bar.add_task("starting", total=total)
@@ -470,7 +475,7 @@ def _build_one_chart(spec, out: Path, workers: int, scheduler: str | None, threa
             with _interrupts_end_the_run_cleanly() as stop, executor_for(workers, scheduler) as executor:
                 results = build_chart(spec, out, executor=executor, threads=threads_per_worker,
                                       continuation=continuation, check_tips=check_tips, progress=show,
-                                      stop=stop)
+                                      stop=stop, seed=seed)
         except KeyboardInterrupt:
             console.print(f"[yellow]interrupted[/yellow]: the finished cases are in {out} (and {out}.parts/); "
                           "run the same command again to resume")

@@ -139,3 +139,49 @@ def test_listed_law_parameters_and_aspect_ratios_make_one_chart_each(tmp_path):
     result = CliRunner().invoke(app, ["chart", "build", "--law", "es", "--law-param", "K=one", "--size-ratios", "0.8",
                                       "--ca", "0.05", "--out", str(tmp_path / "x.h5")])
     assert result.exit_code == 2 and "--law-param" in result.output
+
+
+def test_a_member_seeded_by_the_papers_chart_lands_on_the_member_built_along_its_rows(charts, tmp_path):
+    """``chart build --prestress 0.02 --seed FILE``: every case starts from the α = 0 chart's steady shape
+    at its own grid point, all side by side, and ends on the steady state the row-by-row build found."""
+    from dataclasses import replace
+
+    from capsulekit.charts import ChartSpec, build_chart, find_seed
+
+    source = charts[0].source
+    paper = next(c for c in charts if chart_parameter(c, "prestress") == 0.0)
+    chained = next(c for c in charts if chart_parameter(c, "prestress") == 0.02)
+    path = tmp_path / "seeded.h5"
+    result = CliRunner().invoke(app, [*ARGS[:-1], "0.02", "--seed", str(source), "--seed-key", paper.key,
+                                      "--out", str(path)], env={"COLUMNS": "200"})
+    assert result.exit_code == 0, result.output
+    assert f"seeded by {paper.key}" in result.output
+    (seeded,) = read_charts(path)
+    assert seeded.key == chained.key and seeded.attrs["seed"] == paper.key
+    assert seeded.steady.all()
+    starts = np.asarray(seeded.data["start"])
+    assert all(starts[i, j].tolist() == [i, j] for i in range(2) for j in range(3))  # each from the seed there
+    for name, tol in {"L": 2e-3, "vo_over_V": 1e-3}.items():  # the charts issue's continuation tolerances
+        np.testing.assert_allclose(seeded.observables[name], chained.observables[name], rtol=tol)
+    # L_p within 0.003ℓ but at (0.9, 0.03), the parachute's onset: there the slowest mode is so slow that
+    # the chart's stop criterion ends each run before it settles, at an L_p that depends on the start
+    # (measured, 13 nodes: chained 0.0000, from rest 0.0097, seeded 0.0181ℓ; all 0.0072ℓ at an area
+    # tolerance of 1e-6 instead of 1e-4) — the start is not at fault, docs/charts.md
+    onset = np.zeros((2, 3), dtype=bool)
+    onset[1, 0] = True
+    lp_gap = np.abs(seeded.observables["Lp"] - chained.observables["Lp"])
+    assert lp_gap[~onset].max() < 0.003 and lp_gap[onset].max() < 0.025
+    # where the seed has no steady state the case is not run
+    holed = replace(paper, steady=paper.steady & ~np.eye(2, 3, 2, dtype=bool))
+    spec = ChartSpec(law="nh", geometry="circular", nodes=13, size_ratios=(0.8, 0.9),
+                     capillary_numbers=(0.03, 0.06, 0.09), prestress=0.04)
+    results = build_chart(spec, tmp_path / "holed.h5", workers=1, seed=holed)
+    assert results[0, 2].outcome == "skipped" and "seed chart" in results[0, 2].reason
+    assert sum(r.steady for r in results.values()) == 5
+    # the seed must share the mesh; a file with several candidates asks which
+    with pytest.raises(ParameterError, match="another mesh"):
+        build_chart(replace(spec, nodes=17), tmp_path / "x.h5", workers=1, seed=paper)
+    with pytest.raises(Exception, match="--seed-key"):
+        find_seed(source, spec)
+    with pytest.raises(Exception, match="no chart 'nope'"):
+        find_seed(source, spec, "nope")

@@ -19,7 +19,7 @@ from capsulekit.charts.chart import Chart, OutsideChartError, find_chart, read_c
 from capsulekit.charts.family import chart_at, select_chart
 from capsulekit.charts.spec import ChartSpec
 from capsulekit.charts.store import ChartFileError
-from capsulekit.charts.sweep import SweepProgress, build_chart, executor_for
+from capsulekit.charts.sweep import SweepProgress, build_chart, executor_for, find_seed
 
 SHIPPED = "shipped.h5"
 """The package data file of :func:`shipped_charts`."""
@@ -36,6 +36,6 @@ def shipped_charts() -> list[Chart]:
 
 
 __all__ = ["OBSERVABLES", "CaseResult", "Chart", "ChartFileError", "ChartSpec", "OutsideChartError",
-           "SweepProgress", "build_chart", "chart_at", "executor_for", "find_chart", "read_charts", "run_case",
+           "SweepProgress", "build_chart", "chart_at", "executor_for", "find_chart", "find_seed", "read_charts", "run_case",
            "select_chart",
            "shipped_charts", "shipped_path"]

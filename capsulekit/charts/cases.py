@@ -55,7 +55,8 @@ class CaseResult:
     time, evaluations, wall_time_s
         Run time [ℓ/V], velocity evaluations and seconds of the run.
     start
-        Grid index the run started from (continuation), or None from rest.
+        Grid index the run started from (continuation), or None from rest; in a seeded sweep the
+        case's own index (the seed chart's shape there: the chart's provenance names the seed).
     """
 
     index: tuple[int, int]

@@ -9,6 +9,13 @@ ends, so any ``concurrent.futures`` executor works: local processes by default
 (:class:`~concurrent.futures.ProcessPoolExecutor`, spawned), or a dask.distributed cluster's
 (``Client(address).get_executor()``), which then schedules the chains' cases on its workers.
 
+A sweep may instead be **seeded** by another chart on the same mesh (:func:`seed_shapes`): every grid
+point where the seed has a steady state starts from the seed's shape there — the way to build the
+members of a family (a prestress α, a K_s/G_s) from the paper's chart, each case a small step in the
+extra parameter — and all of them run side by side; the points where the seed has none are recorded
+as ``skipped``, so a seeded chart covers its seed's steady domain (a family's interpolation needs
+every member steady at a point anyway, :mod:`capsulekit.charts.family`).
+
 Each finished case is written to the journal at once (atomically), and the chart file is rewritten
 (atomically) after it: a sweep killed at any moment and run again recomputes nothing finished. A
 case with no steady state is stored with its outcome and last shape; the larger Ca of its row are
@@ -34,9 +41,11 @@ from typing import cast
 import numpy as np
 
 from capsulekit._typing import Array
-from capsulekit.charts.cases import PROFILE_POINTS, CaseResult, run_case, tip_check_mode
+from capsulekit.charts.cases import OBSERVABLES, PROFILE_POINTS, CaseResult, run_case, tip_check_mode
+from capsulekit.charts.chart import Chart, read_charts
 from capsulekit.charts.spec import ChartSpec
 from capsulekit.charts.store import (
+    ChartFileError,
     journal_folder,
     read_group,
     read_journal,
@@ -45,6 +54,7 @@ from capsulekit.charts.store import (
     write_journal_entry,
 )
 from capsulekit.dynamics import StopCriteria
+from capsulekit.errors import ParameterError
 
 log = logging.getLogger(__name__)
 
@@ -113,17 +123,80 @@ def executor_for(workers: int = 2, scheduler: str | None = None) -> Iterator[Exe
         yield client.get_executor(pure=False)
 
 
-def _skipped(index: tuple[int, int], blocker: CaseResult, spec: ChartSpec) -> CaseResult:
+def _not_run(index: tuple[int, int], reason: str) -> CaseResult:
     nan = np.full((PROFILE_POINTS, 2), np.nan)
+    return CaseResult(index, "skipped", f"not run: {reason}", dict.fromkeys(OBSERVABLES, np.nan), nan, nan.copy(), None)
+
+
+def _skipped(index: tuple[int, int], blocker: CaseResult, spec: ChartSpec) -> CaseResult:
     ca = spec.capillary_numbers[blocker.index[1]]
-    return CaseResult(index, "skipped", f"not run: {blocker.outcome} at Ca = {ca:g} in this row ({blocker.reason})",
-                      {k: np.nan for k in blocker.observables}, nan, nan.copy(), None)
+    return _not_run(index, f"{blocker.outcome} at Ca = {ca:g} in this row ({blocker.reason})")
+
+
+def seed_shapes(spec: ChartSpec, seed: Chart) -> dict[tuple[int, int], Array]:
+    """The steady shapes of chart ``seed`` at the grid points of ``spec``, by index of ``spec``'s grid.
+
+    Grid points are matched by value (to 1e-9), so the seed's grid may be larger. The seed must be a
+    chart of the same channel, solver and resolution (the shapes are node arrays of the same mesh);
+    its law and physics may differ — that is the point of it.
+
+    Raises
+    ------
+    ParameterError
+        A seed on another mesh or channel, or one with no steady state on this grid.
+    """
+    mine = {"geometry": spec.geometry, "solver": spec.solver, "nodes": spec.nodes,
+            "width_over_depth": spec.width_over_depth}
+    theirs = {k: seed.attrs.get(k) for k in mine}
+    if any(not _same(mine[k], theirs[k]) for k in mine):
+        raise ParameterError(f"the seed chart {seed.key} is on another mesh or channel ({theirs}) than this one ({mine})")
+    if "shape" not in seed.data:
+        raise ParameterError(f"the seed chart {seed.key} stores no steady shapes")
+    shapes = {}
+    for i, a in enumerate(spec.size_ratios):
+        ii = np.flatnonzero(np.abs(seed.size_ratios - a) < 1e-9)
+        for j, ca in enumerate(spec.capillary_numbers):
+            jj = np.flatnonzero(np.abs(seed.capillary_numbers - ca) < 1e-9)
+            if ii.size and jj.size and seed.steady[ii[0], jj[0]]:
+                shapes[i, j] = np.asarray(seed.data["shape"][ii[0], jj[0]], dtype=float)
+    if not shapes:
+        raise ParameterError(f"the seed chart {seed.key} has no steady state on this chart's grid")
+    return shapes
+
+
+def find_seed(path: str | Path, spec: ChartSpec, key: str | None = None) -> Chart:
+    """The chart of file ``path`` to seed ``spec``'s sweep with: the one named ``key``, or else the only
+    chart there on ``spec``'s mesh and channel (same geometry, solver, resolution and W/h).
+
+    Raises
+    ------
+    ChartFileError
+        No such chart, or several without a ``key`` to choose (naming them).
+    """
+    charts = read_charts(path)
+    if key is not None:
+        for chart in charts:
+            if chart.key == key:
+                return chart
+        raise ChartFileError(f"no chart {key!r} in {path}; there is: {', '.join(c.key for c in charts) or 'none'}")
+    mesh = {"geometry": spec.geometry, "solver": spec.solver, "nodes": spec.nodes, "width_over_depth": spec.width_over_depth}
+    found = [c for c in charts if all(_same(v, c.attrs.get(k)) for k, v in mesh.items())]
+    if len(found) == 1:
+        return found[0]
+    names = ", ".join(c.key for c in found) if found else "none on this mesh"
+    raise ChartFileError(f"{len(found) or 'no'} charts in {path} could seed {spec.key} ({names}): name one with --seed-key")
+
+
+def _same(a, b) -> bool:
+    if isinstance(a, (int, float)) and isinstance(b, (int, float, np.number)):
+        return abs(float(a) - float(b)) < 1e-9
+    return a == b
 
 
 def build_chart(spec: ChartSpec, path: str | Path, *, executor: Executor | None = None, workers: int = 2,
                 threads: int = 1, continuation: bool = True, check_tips: str | bool = "auto",
                 progress: Callable[[SweepProgress], None] | None = None,
-                stop: threading.Event | None = None) -> dict[tuple[int, int], CaseResult]:
+                stop: threading.Event | None = None, seed: Chart | None = None) -> dict[tuple[int, int], CaseResult]:
     """Run every grid point of ``spec`` not yet finished and store the chart in the HDF5 file ``path``.
 
     Parameters
@@ -147,6 +220,9 @@ def build_chart(spec: ChartSpec, path: str | Path, *, executor: Executor | None 
     stop
         Once set, the sweep ends within half a second as if interrupted (:class:`KeyboardInterrupt`;
         the running cases are cancelled, the finished ones kept).
+    seed
+        Start every case from this chart's steady shape at the same grid point (:func:`seed_shapes`;
+        the module docstring), instead of the row's chain; resuming needs the same seed.
 
     Returns
     -------
@@ -161,17 +237,22 @@ def build_chart(spec: ChartSpec, path: str | Path, *, executor: Executor | None 
             results.update(results_from_group(read_group(path, spec.key), spec))
         except Exception as err:  # noqa: BLE001 -- a missing chart or another file: its cases run
             log.info("no finished cases of %s in %s (%s)", spec.key, path, err)
+    seeds = None if seed is None else seed_shapes(spec, seed)
     results.update(read_journal(journal, spec))
     started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
     provenance = {"criteria": asdict(cast(StopCriteria, spec.simulation(spec.size_ratios[0], spec.capillary_numbers[0]).criteria)),
                   "continuation": continuation, "check_tips": check_tips, "sweep_started": started}
+    if seed is not None:
+        provenance["seed"] = seed.key
+    plan = (continuation, seeds, seed.key if seed is not None else None)
     if executor is None:
         with executor_for(workers) as pool:
-            return _drive(spec, path, journal, results, pool, (threads, check_tips), continuation, provenance, progress, stop)
-    return _drive(spec, path, journal, results, executor, (threads, check_tips), continuation, provenance, progress, stop)
+            return _drive(spec, path, journal, results, pool, (threads, check_tips), plan, provenance, progress, stop)
+    return _drive(spec, path, journal, results, executor, (threads, check_tips), plan, provenance, progress, stop)
 
 
-def _drive(spec, path, journal, results, executor, options, continuation, provenance, progress, stop):
+def _drive(spec, path, journal, results, executor, options, plan, provenance, progress, stop):
+    continuation, seeds, seed_key = plan
     n_a, n_ca = spec.shape
     cursor = [0] * n_a  # next Ca index of each row
     running: dict[Future, tuple[int, int]] = {}
@@ -185,6 +266,14 @@ def _drive(spec, path, journal, results, executor, options, continuation, proven
             cursor[i] += 1
             previous = results.get((i, j - 1)) if j > 0 else None
             if (i, j) in results:
+                continue
+            if seeds is not None:  # every seeded case of the row at once, the others not run
+                if (i, j) in seeds:
+                    future = executor.submit(run_case, spec, (i, j), seeds[i, j], (i, j), *options)
+                    running[future] = (i, j)
+                else:
+                    results[i, j] = _not_run((i, j), f"the seed chart {seed_key} has no steady state here")
+                    write_journal_entry(journal, spec, results[i, j])
                 continue
             if previous is not None and previous.outcome in ("skipped", *STOPS_A_ROW):
                 blocker = previous if previous.outcome != "skipped" else _blocker(results, i, j)
