@@ -248,7 +248,7 @@ def ended_summary(sim: Simulation, result: SimulationResult | AxisymmetricResult
 
 
 @contextmanager
-def _interrupts_end_the_run_cleanly() -> Iterator[threading.Event]:
+def _interrupts_end_the_run_cleanly(raise_at_once: bool = True) -> Iterator[threading.Event]:
     """While inside: the first SIGINT (Ctrl-C) or SIGTERM raises KeyboardInterrupt, which a run turns
     into its clean ending (summary, closed outputs, outcome ``interrupted``); a second one exits at once
     with status 130, whatever is being written.
@@ -256,7 +256,9 @@ def _interrupts_end_the_run_cleanly() -> Iterator[threading.Event]:
     Yields the event the first signal sets. Python drops an exception raised while a signal handler runs
     inside a finaliser or weakref callback ("Exception ignored in ..."), so the callers also poll the
     event where they wait (a sweep between cases, a run at each step) and raise KeyboardInterrupt
-    themselves: the signal is never lost."""
+    themselves: the signal is never lost. With ``raise_at_once`` False the handler only sets the event:
+    for a sweep, whose driver polls it twice a second, an exception raised at an arbitrary bytecode
+    could land inside ``concurrent.futures``' own lock handling and leave the pool unable to shut down."""
     requested = threading.Event()
 
     def again(signum: int, frame: object) -> None:
@@ -267,7 +269,8 @@ def _interrupts_end_the_run_cleanly() -> Iterator[threading.Event]:
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, again)
         requested.set()
-        raise KeyboardInterrupt
+        if raise_at_once:
+            raise KeyboardInterrupt
 
     previous = {sig: signal.signal(sig, first) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
@@ -472,7 +475,7 @@ def _build_one_chart(spec, out: Path, workers: int, scheduler: str | None, threa
                               f"{p.last.outcome} in {p.last.wall_time_s:.0f} s ({p.last.evaluations} evaluations); {words}")
 
         try:
-            with _interrupts_end_the_run_cleanly() as stop, executor_for(workers, scheduler) as executor:
+            with _interrupts_end_the_run_cleanly(raise_at_once=False) as stop, executor_for(workers, scheduler) as executor:
                 results = build_chart(spec, out, executor=executor, threads=threads_per_worker,
                                       continuation=continuation, check_tips=check_tips, progress=show,
                                       stop=stop, seed=seed)
