@@ -33,6 +33,7 @@ interrupted study resumes where it stopped.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import time
@@ -44,6 +45,8 @@ from scipy.optimize import least_squares
 
 from capsulekit.charts import ChartSpec, OutsideChartError, read_charts, run_case, shipped_path
 from capsulekit.charts.chart import area_centroid_z, find_chart
+from capsulekit.charts.sweep import seed_shapes
+from capsulekit.errors import ParameterError
 from capsulekit.inverse.likelihood import polygon_distances
 
 POINTS = ((0.9, 0.05), (1.0, 0.04), (1.1, 0.03))
@@ -125,15 +128,6 @@ class RunCache:
                 f.write(json.dumps(entry) + "\n")
 
 
-def chart_start(chart, a: float, ca: float) -> np.ndarray | None:
-    """The base chart's steady shape at grid point (a/ℓ, Ca), or None where it has none."""
-    i = np.flatnonzero(np.isclose(chart.size_ratios, a))
-    j = np.flatnonzero(np.isclose(chart.capillary_numbers, ca))
-    if not (len(i) and len(j) and chart.steady[i[0], j[0]] and "shape" in chart.data):
-        return None
-    return np.asarray(chart.data["shape"][i[0], j[0]], dtype=float)
-
-
 def steady_state(geometry: str, nodes: int | None, a: float, ca: float, law: str = "nh", *,
                  start_shape: np.ndarray | None = None, cache: RunCache | None = None, **physics):
     """The steady chart case (a/ℓ, Ca) of ``law`` with these physics parameters, continued from
@@ -180,8 +174,11 @@ def main() -> None:
     cache = RunCache(args.cache)
     t0 = time.perf_counter()
     for a, ca in POINTS:
-        same_mesh = args.nodes is None or args.nodes == chart.attrs.get("nodes")
-        start = chart_start(chart, a, ca) if args.geometry == "square" and same_mesh else None
+        start = None  # the tube's runs start from rest (as in the recorded table); the square's from the chart
+        if args.geometry == "square":
+            point = ChartSpec(law="nh", geometry="square", size_ratios=(a,), capillary_numbers=(ca,), nodes=args.nodes)
+            with contextlib.suppress(ParameterError):  # another resolution or no steady state there: from rest
+                start = seed_shapes(point, chart).get((0, 0))
 
         def run(law="nh", a=a, ca=ca, start=start, **physics):
             r = steady_state(args.geometry, args.nodes, a, ca, law, start_shape=start, cache=cache, **physics)

@@ -146,7 +146,7 @@ def test_a_member_seeded_by_the_papers_chart_lands_on_the_member_built_along_its
     at its own grid point, all side by side, and ends on the steady state the row-by-row build found."""
     from dataclasses import replace
 
-    from capsulekit.charts import ChartSpec, build_chart, find_seed
+    from capsulekit.charts import ChartFileError, ChartSpec, build_chart, find_seed
 
     source = charts[0].source
     paper = next(c for c in charts if chart_parameter(c, "prestress") == 0.0)
@@ -181,7 +181,13 @@ def test_a_member_seeded_by_the_papers_chart_lands_on_the_member_built_along_its
     # the seed must share the mesh; a file with several candidates asks which
     with pytest.raises(ParameterError, match="another mesh"):
         build_chart(replace(spec, nodes=17), tmp_path / "x.h5", workers=1, seed=paper)
-    with pytest.raises(Exception, match="--seed-key"):
+    with pytest.raises(ChartFileError, match="--seed-key"):
         find_seed(source, spec)
-    with pytest.raises(Exception, match="no chart 'nope'"):
+    with pytest.raises(ChartFileError, match="no chart 'nope'"):
         find_seed(source, spec, "nope")
+    with pytest.raises(ChartFileError, match="no chart in .* is on the mesh"):
+        find_seed(source, replace(spec, nodes=17))
+    # a named seed on another mesh is refused before anything runs: a usage error, not a traceback
+    result = CliRunner().invoke(app, [*ARGS[:-1], "0.02", "--nodes", "17", "--seed", str(source), "--seed-key",
+                                      paper.key, "--out", str(tmp_path / "y.h5")], env={"COLUMNS": "200"})
+    assert result.exit_code == 2 and "another mesh" in result.output and not (tmp_path / "y.h5").exists()

@@ -145,11 +145,10 @@ def seed_shapes(spec: ChartSpec, seed: Chart) -> dict[tuple[int, int], Array]:
     ParameterError
         A seed on another mesh or channel, or one with no steady state on this grid.
     """
-    mine = {"geometry": spec.geometry, "solver": spec.solver, "nodes": spec.nodes,
-            "width_over_depth": spec.width_over_depth}
-    theirs = {k: seed.attrs.get(k) for k in mine}
-    if any(not _same(mine[k], theirs[k]) for k in mine):
-        raise ParameterError(f"the seed chart {seed.key} is on another mesh or channel ({theirs}) than this one ({mine})")
+    if not _on_mesh_of(seed, spec):
+        theirs = {k: seed.attrs.get(k) for k in _mesh(spec)}
+        raise ParameterError(f"the seed chart {seed.key} is on another mesh or channel ({theirs}) than "
+                             f"{spec.key} ({_mesh(spec)})")
     if "shape" not in seed.data:
         raise ParameterError(f"the seed chart {seed.key} stores no steady shapes")
     shapes = {}
@@ -165,32 +164,48 @@ def seed_shapes(spec: ChartSpec, seed: Chart) -> dict[tuple[int, int], Array]:
 
 
 def find_seed(path: str | Path, spec: ChartSpec, key: str | None = None) -> Chart:
-    """The chart of file ``path`` to seed ``spec``'s sweep with: the one named ``key``, or else the only
-    chart there on ``spec``'s mesh and channel (same geometry, solver, resolution and W/h).
+    """The chart of file ``path`` to seed ``spec``'s sweep with, checked (:func:`seed_shapes`): the one
+    named ``key``, or else the only chart there on ``spec``'s mesh and channel (same geometry, solver,
+    resolution and W/h).
 
     Raises
     ------
     ChartFileError
         No such chart, or several without a ``key`` to choose (naming them).
+    ParameterError
+        The chart named cannot seed this one (another mesh, no steady state on this grid).
     """
     charts = read_charts(path)
     if key is not None:
-        for chart in charts:
-            if chart.key == key:
-                return chart
-        raise ChartFileError(f"no chart {key!r} in {path}; there is: {', '.join(c.key for c in charts) or 'none'}")
-    mesh = {"geometry": spec.geometry, "solver": spec.solver, "nodes": spec.nodes, "width_over_depth": spec.width_over_depth}
-    found = [c for c in charts if all(_same(v, c.attrs.get(k)) for k, v in mesh.items())]
-    if len(found) == 1:
-        return found[0]
-    names = ", ".join(c.key for c in found) if found else "none on this mesh"
-    raise ChartFileError(f"{len(found) or 'no'} charts in {path} could seed {spec.key} ({names}): name one with --seed-key")
+        named = [c for c in charts if c.key == key]
+        if not named:
+            raise ChartFileError(f"no chart {key!r} in {path}; there is: {', '.join(c.key for c in charts) or 'none'}")
+        seed_shapes(spec, named[0])
+        return named[0]
+    found = [c for c in charts if _on_mesh_of(c, spec)]
+    if not found:
+        raise ChartFileError(f"no chart in {path} is on the mesh of {spec.key} ({_mesh(spec)}); there is: "
+                             f"{', '.join(c.key for c in charts) or 'none'}")
+    if len(found) > 1:
+        raise ChartFileError(f"{len(found)} charts in {path} could seed {spec.key} "
+                             f"({', '.join(c.key for c in found)}): name one with --seed-key")
+    seed_shapes(spec, found[0])
+    return found[0]
 
 
-def _same(a, b) -> bool:
-    if isinstance(a, (int, float)) and isinstance(b, (int, float, np.number)):
-        return abs(float(a) - float(b)) < 1e-9
-    return a == b
+def _mesh(spec: ChartSpec) -> dict:
+    """What makes two charts' shapes node arrays of the same mesh in the same channel."""
+    return {"geometry": spec.geometry, "solver": spec.solver, "nodes": spec.nodes,
+            "width_over_depth": spec.width_over_depth}
+
+
+def _on_mesh_of(chart: Chart, spec: ChartSpec) -> bool:
+    def same(a, b) -> bool:
+        if isinstance(a, (int, float)) and isinstance(b, (int, float, np.number)):
+            return abs(float(a) - float(b)) < 1e-9
+        return a == b
+
+    return all(same(v, chart.attrs.get(k)) for k, v in _mesh(spec).items())
 
 
 def build_chart(spec: ChartSpec, path: str | Path, *, executor: Executor | None = None, workers: int = 2,
@@ -244,15 +259,16 @@ def build_chart(spec: ChartSpec, path: str | Path, *, executor: Executor | None 
                   "continuation": continuation, "check_tips": check_tips, "sweep_started": started}
     if seed is not None:
         provenance["seed"] = seed.key
-    plan = (continuation, seeds, seed.key if seed is not None else None)
     if executor is None:
         with executor_for(workers) as pool:
-            return _drive(spec, path, journal, results, pool, (threads, check_tips), plan, provenance, progress, stop)
-    return _drive(spec, path, journal, results, executor, (threads, check_tips), plan, provenance, progress, stop)
+            return _drive(spec, path, journal, results, pool, (threads, check_tips), (continuation, seeds),
+                          provenance, progress, stop)
+    return _drive(spec, path, journal, results, executor, (threads, check_tips), (continuation, seeds),
+                  provenance, progress, stop)
 
 
-def _drive(spec, path, journal, results, executor, options, plan, provenance, progress, stop):
-    continuation, seeds, seed_key = plan
+def _drive(spec, path, journal, results, executor, options, starts, provenance, progress, stop):
+    continuation, seeds = starts
     n_a, n_ca = spec.shape
     cursor = [0] * n_a  # next Ca index of each row
     running: dict[Future, tuple[int, int]] = {}
@@ -272,7 +288,7 @@ def _drive(spec, path, journal, results, executor, options, plan, provenance, pr
                     future = executor.submit(run_case, spec, (i, j), seeds[i, j], (i, j), *options)
                     running[future] = (i, j)
                 else:
-                    results[i, j] = _not_run((i, j), f"the seed chart {seed_key} has no steady state here")
+                    results[i, j] = _not_run((i, j), f"the seed chart {provenance['seed']} has no steady state here")
                     write_journal_entry(journal, spec, results[i, j])
                 continue
             if previous is not None and previous.outcome in ("skipped", *STOPS_A_ROW):
