@@ -180,7 +180,8 @@ def infer(measurements: Measurements, laws: list[str], *, charts: list[Chart] | 
     for law in laws:
         for method in methods:
             batch = [f for f in fits if f.law == law and f.method == method]
-            populations.append(population_fit(law, method, batch, by_name, _one_table(tables[law])))
+            populations.append(population_fit(law, method, batch, by_name, _one_table(tables[law]),
+                                              contour_error_um=contour_error_um or CONTOUR_ERROR_UM))
     likelihood = {p.law: p for p in populations if p.method == "likelihood"}
     comparison = compare_laws(likelihood) if len(likelihood) > 1 else None
     described = {f"{law} ({ch[0]})": chosen[(law, ch)].describe() for law in laws for ch in channels}

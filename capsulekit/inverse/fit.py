@@ -18,7 +18,8 @@ class CapsuleFit:
     ``Gs_low``/``Gs_high`` the mean ∓ one standard deviation (§III F); for the likelihood fit they are the
     best fit and its 68 % profile-likelihood interval, the ``*_low``/``*_high`` of a/ℓ and Ca likewise.
     ``chi2``, ``dof`` and ``residuals`` (measured − chart over the combined standard deviation, per
-    observable) are the likelihood fit's goodness of fit.
+    observable) are the likelihood fit's goodness of fit; ``surface`` the contour fit's (a/ℓ, Ca, χ²) sub-grid
+    (:func:`~capsulekit.inverse.likelihood.fit_surface`), kept for the population's G_s profiles.
     """
 
     capsule: str
@@ -42,6 +43,7 @@ class CapsuleFit:
     uses_contour: bool = False
     message: str = ""
     residuals: dict[str, float] = field(default_factory=dict)
+    surface: tuple | None = field(default=None, repr=False, compare=False)
 
     @property
     def fitted(self) -> bool:
@@ -53,7 +55,7 @@ class CapsuleFit:
 
     def row(self) -> dict:
         """The flat row of ``capsules.csv`` (residuals as ``residual_<name>`` columns)."""
-        out = {k: v for k, v in asdict(self).items() if k != "residuals"}
+        out = {k: v for k, v in asdict(self).items() if k not in ("residuals", "surface")}
         out["chi2_per_dof"] = self.chi2_per_dof
         out.update({f"residual_{k}": v for k, v in self.residuals.items()})
         return out

@@ -92,11 +92,25 @@ def chi2_surface(table: ChartTable, capsule: Capsule, names: tuple[str, ...] | N
     return total
 
 
+def fit_surface(table: ChartTable, capsule: Capsule, *, contour_error_um: float = CONTOUR_ERROR_UM,
+                contour_samples: int = CONTOUR_SAMPLES) -> tuple[Array, Array, Array]:
+    """The χ² the likelihood fit minimises and where: (a/ℓ, Ca, χ²), each ``(p, q)`` — the chart table's
+    grid from the capsule's scalars (:func:`chi2_surface`) or, with a recorded contour, the contour's
+    sub-grid (module docstring). Nowhere finite when a_app/ℓ is outside the chart."""
+    surface = chi2_surface(table, capsule)
+    if capsule.contour is None or not np.isfinite(surface).any():
+        a, ca = np.meshgrid(table.size_ratios, table.capillary_numbers, indexing="ij")
+        return a, ca, surface
+    region = surface <= np.nanmin(surface) + SEARCH_DELTA
+    return _contour_surface(table, capsule, capsule.contour, region, contour_error_um, contour_samples)
+
+
 def likelihood_fit(table: ChartTable, capsule: Capsule, *, contour_error_um: float = CONTOUR_ERROR_UM,
                    contour_samples: int = CONTOUR_SAMPLES) -> CapsuleFit:
     """The likelihood fit (module docstring) of one capsule on one chart."""
     fit = CapsuleFit(capsule.capsule, table.chart.law, "likelihood", "fitted", table.chart.key)
-    surface = chi2_surface(table, capsule)
+    a_grid, ca_grid, surface = fit_surface(table, capsule, contour_error_um=contour_error_um,
+                                           contour_samples=contour_samples)
     if not np.isfinite(surface).any():
         fit.status = "outside chart"
         fit.message = (f"a_app/ℓ {capsule.observed['a_app']:.4g} is more than {BAND_SIGMAS:g} standard deviations "
@@ -104,25 +118,15 @@ def likelihood_fit(table: ChartTable, capsule: Capsule, *, contour_error_um: flo
                        f"{np.nanmax(table.apparent_bounds):.4g})")
         return fit
     names = tuple(capsule.observed)
-    grid: tuple[Array, Array] | None = None
     if capsule.contour is not None:
-        region = surface <= np.nanmin(surface) + SEARCH_DELTA
-        a_sub, ca_sub, surface = _contour_surface(table, capsule, capsule.contour, region, contour_error_um,
-                                                  contour_samples)
-        grid = (a_sub.ravel(), ca_sub.ravel())
+        fit.surface = (a_grid, ca_grid, surface)  # small (a sub-grid): kept for the population
         names = tuple(n for n in names if n not in PROFILE_SCALARS)
         fit.uses_contour = True
     best = np.unravel_index(np.nanargmin(surface), surface.shape)
     chi2_min = float(surface[best])
     inside = np.flatnonzero(surface.ravel() <= chi2_min + INTERVAL_DELTA)
-    if grid is None:
-        i, j = np.unravel_index(inside, surface.shape)
-        a_pts, ca_pts = table.size_ratios[i], table.capillary_numbers[j]
-        a, ca = float(table.size_ratios[best[0]]), float(table.capillary_numbers[best[1]])
-    else:
-        a_pts, ca_pts = grid[0][inside], grid[1][inside]
-        k = int(np.ravel_multi_index(best, surface.shape))
-        a, ca = float(grid[0][k]), float(grid[1][k])
+    a_pts, ca_pts = a_grid.ravel()[inside], ca_grid.ravel()[inside]
+    a, ca = float(a_grid[best]), float(ca_grid[best])
     Gs = shear_modulus(table, capsule, a_pts, ca_pts)
     relative = math.hypot(capsule.relative_error["mu"],
                           capsule.relative_error["V"] if capsule.has_flow_rate else capsule.relative_error["vo"])

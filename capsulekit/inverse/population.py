@@ -5,7 +5,8 @@ whatever its deformation Λ; a G_s that drifts with Λ rejects the law. Here, pe
 
 - **shared G_s** (likelihood): every capsule's profile likelihood of G_s,
   χ²_i(G) = min over (a/ℓ, Ca) of [χ²_i(a/ℓ, Ca) + (ln G − ln G_s,i(a/ℓ, Ca))² / σ_i²]
-  (σ_i the relative error of μ and V), summed over the batch; its minimum is the batch's G_s, its
+  (σ_i the relative error of μ and V; χ²_i the χ² the capsule's likelihood fit minimised, over the
+  recorded contour when there is one), summed over the batch; its minimum is the batch's G_s, its
   Δχ² = 1 range the 68 % interval, and χ²_shared − Σ χ²_i,min (the cost of sharing one G_s,
   χ² with n − 1 degrees of freedom if the law holds) its consistency p-value. For the paper's
   method the shared G_s is the inverse-variance weighted mean of the capsules' G_s;
@@ -27,7 +28,7 @@ from scipy.stats import chi2 as chi2_distribution
 
 from capsulekit._typing import Array
 from capsulekit.inverse.fit import CapsuleFit
-from capsulekit.inverse.likelihood import chi2_surface, shear_modulus
+from capsulekit.inverse.likelihood import CONTOUR_ERROR_UM, fit_surface, shear_modulus
 from capsulekit.inverse.measurements import Capsule
 from capsulekit.inverse.table import ChartTable
 
@@ -49,7 +50,8 @@ PREFERENCE = ((2.0, "cannot tell the laws apart"), (10.0, "prefers"), (math.inf,
 
 @dataclass
 class Trend:
-    """The slope of ln G_s against one quantity over the batch."""
+    """The slope of ln G_s against one quantity over the batch; ``delta_chi2`` the likelihood-ratio
+    statistic of no drift (χ² with one degree of freedom under it; NaN for the paper's method)."""
 
     against: str
     slope: float
@@ -58,6 +60,7 @@ class Trend:
     span: tuple[float, float]
     drifts: bool
     words: str
+    delta_chi2: float = math.nan
 
 
 @dataclass
@@ -117,18 +120,20 @@ TREND_DELTA = 3.84
 class GsProfiles:
     """The capsules' G_s profile likelihoods χ²_i(G) (module docstring) on two ln G_s grids: ``wide``
     (uniform, spanning every capsule's interval three times over: where drifts are scanned) and
-    ``fine`` (over the batch's Δχ² ≤ :data:`PROFILE_DELTA` region: where the shared G_s is read)."""
+    ``fine`` (over the batch's Δχ² ≤ :data:`PROFILE_DELTA` region: where the shared G_s is read);
+    ``individual`` each capsule's own minimum χ²."""
 
     capsules: tuple[str, ...]
     wide_grid: Array
     wide: Array
     fine_grid: Array
     fine: Array
+    individual: Array
 
     def subset(self, names: set[str]) -> GsProfiles:
         keep = [k for k, n in enumerate(self.capsules) if n in names]
         return GsProfiles(tuple(self.capsules[k] for k in keep), self.wide_grid, self.wide[keep],
-                          self.fine_grid, self.fine[keep])
+                          self.fine_grid, self.fine[keep], self.individual[keep])
 
 
 def profile_trend(profiles: GsProfiles, x: Array, against: str) -> Trend:
@@ -162,20 +167,25 @@ def profile_trend(profiles: GsProfiles, x: Array, against: str) -> Trend:
            f"does not drift ({change:+.0%}, within the errors)")
     words = (f"G_s {how} over {against} {span[0]:.3g}–{span[1]:.3g} (slope of ln G_s {slope:+.3g}, 95 % "
              f"[{inside.min():+.3g}, {inside.max():+.3g}] per unit {against}; no drift: Δχ² {zero - best[k]:.1f})")
-    return Trend(against, slope, float(inside.min()), float(inside.max()), span, bool(drifts), words)
+    return Trend(against, slope, float(inside.min()), float(inside.max()), span, bool(drifts), words, float(zero - best[k]))
 
 
-def profile_points(table: ChartTable, capsule: Capsule) -> tuple[Array, Array, float]:
+def profile_points(table: ChartTable, capsule: Capsule, contour_error_um: float = CONTOUR_ERROR_UM,
+                   surface: tuple | None = None) -> tuple[Array, Array, float]:
     """The points of one capsule's (a/ℓ, Ca) plane its G_s profile is taken over: (χ², ln G_s, σ), σ the
-    relative error of μ and V; at most :data:`PROFILE_POINTS` of its Δχ² ≤ :data:`PROFILE_DELTA` region."""
-    surface = chi2_surface(table, capsule)
-    idx = np.flatnonzero(np.isfinite(surface) & (surface <= np.nanmin(surface) + PROFILE_DELTA))
-    idx = idx[:: max(1, len(idx) // PROFILE_POINTS)]
-    i, j = np.unravel_index(idx, surface.shape)
-    g = np.log(shear_modulus(table, capsule, table.size_ratios[i], table.capillary_numbers[j]))
+    relative error of μ and V; at most :data:`PROFILE_POINTS` of its Δχ² ≤ :data:`PROFILE_DELTA` region
+    of the χ² its likelihood fit minimised (:func:`~capsulekit.inverse.likelihood.fit_surface`: with a
+    recorded contour, the contour's; ``surface``, the fit's own when given)."""
+    surface = surface if surface is not None else fit_surface(table, capsule, contour_error_um=contour_error_um)
+    a, ca, chi2 = (x.ravel() for x in surface)
+    idx = np.flatnonzero(np.isfinite(chi2) & (chi2 <= np.nanmin(chi2) + PROFILE_DELTA))
+    idx = np.union1d(idx[:: max(1, len(idx) // PROFILE_POINTS)], [np.nanargmin(chi2)])
+    g = np.log(shear_modulus(table, capsule, a[idx], ca[idx]))
+    known = np.isfinite(g)  # a contour sub-grid point can lie where the table has no v_o/V
+    idx, g = idx[known], g[known]
     rel = math.hypot(capsule.relative_error["mu"],
                      capsule.relative_error["V"] if capsule.has_flow_rate else capsule.relative_error["vo"])
-    return surface[i, j], g, rel
+    return chi2[idx], g, rel
 
 
 def shared_profile(points: tuple[Array, Array, float], log_g: Array) -> Array:
@@ -185,9 +195,10 @@ def shared_profile(points: tuple[Array, Array, float], log_g: Array) -> Array:
     return np.min(chi2[None, :] + (log_g[:, None] - g[None, :]) ** 2 / rel**2, axis=1)
 
 
-def batch_profiles(table: ChartTable, fits: list[CapsuleFit], capsules: dict[str, Capsule]) -> GsProfiles:
+def batch_profiles(table: ChartTable, fits: list[CapsuleFit], capsules: dict[str, Capsule], *,
+                   contour_error_um: float = CONTOUR_ERROR_UM) -> GsProfiles:
     """Every fitted capsule's G_s profile likelihood (:class:`GsProfiles`)."""
-    points = [profile_points(table, capsules[f.capsule]) for f in fits]
+    points = [profile_points(table, capsules[f.capsule], contour_error_um, f.surface) for f in fits]
     wide_grid = np.linspace(np.log(np.min([f.Gs_low_N_m for f in fits]) / 3),
                             np.log(np.max([f.Gs_high_N_m for f in fits]) * 3), LOG_G_POINTS)
     wide = np.array([shared_profile(p, wide_grid) for p in points])
@@ -195,12 +206,14 @@ def batch_profiles(table: ChartTable, fits: list[CapsuleFit], capsules: dict[str
     near = np.flatnonzero(total <= total.min() + PROFILE_DELTA)
     fine_grid = np.linspace(wide_grid[max(near[0] - 1, 0)], wide_grid[min(near[-1] + 1, LOG_G_POINTS - 1)], LOG_G_POINTS)
     fine = np.array([shared_profile(p, fine_grid) for p in points])
-    return GsProfiles(tuple(f.capsule for f in fits), wide_grid, wide, fine_grid, fine)
+    return GsProfiles(tuple(f.capsule for f in fits), wide_grid, wide, fine_grid, fine,
+                      np.array([float(np.min(p[0])) for p in points]))
 
 
 def population_fit(law: str, method: str, fits: list[CapsuleFit], capsules: dict[str, Capsule],
-                   table: ChartTable | None = None) -> PopulationFit:
-    """The batch under one law and method (module docstring); ``table`` is needed for the likelihood."""
+                   table: ChartTable | None = None, *, contour_error_um: float = CONTOUR_ERROR_UM) -> PopulationFit:
+    """The batch under one law and method (module docstring); ``table`` is needed for the likelihood,
+    ``contour_error_um`` is the recorded contours' edge error (as the capsules' fits had it)."""
     good = [f for f in fits if f.fitted and f.Gs_N_m > 0]
     out = PopulationFit(law, method, len(good))
     if len(good) < 2:
@@ -214,14 +227,14 @@ def population_fit(law: str, method: str, fits: list[CapsuleFit], capsules: dict
     if np.isfinite(rates).all():
         quantities["V [mm/s]"] = rates * 1e3
     if method == "likelihood" and table is not None:
-        profiles = batch_profiles(table, good, capsules)
+        profiles = batch_profiles(table, good, capsules, contour_error_um=contour_error_um)
         total = profiles.fine.sum(axis=0)
         k = int(np.argmin(total))
         inside = profiles.fine_grid[total <= total[k] + 1.0]
         out.Gs_N_m, out.Gs_low_N_m, out.Gs_high_N_m = (float(np.exp(profiles.fine_grid[k])), float(np.exp(inside.min())),
                                                         float(np.exp(inside.max())))
         out.chi2_shared = float(total[k])
-        out.chi2_individual = float(sum(float(np.nanmin(chi2_surface(table, capsules[f.capsule]))) for f in good))
+        out.chi2_individual = float(profiles.individual.sum())
         out.p_shared = float(chi2_distribution.sf(max(out.chi2_shared - out.chi2_individual, 0.0), len(good) - 1))
         out.trends = [profile_trend(profiles, x, name) for name, x in quantities.items()]
         out.profiles = profiles
