@@ -5,6 +5,9 @@ A third-party package advertises a part in its ``pyproject.toml``::
     [project.entry-points."capsulekit.laws"]
     yeoh = "capsulekit_yeoh:Yeoh"
 
+(groups: ``capsulekit.laws``, membrane laws; ``capsulekit.hypotheses``, the mismatch diagnosis's
+candidate physics, each a :class:`capsulekit.diagnosis.Hypothesis`).
+
 Built-ins win over plugins of the same name; a plugin that fails to load gives a warning and is
 left out, it never breaks ``import capsulekit``. Names are case-insensitive.
 """
@@ -17,17 +20,31 @@ from importlib.metadata import entry_points
 from typing import Any
 
 
-def _builtin(group: str) -> dict[str, Any]:
-    if group == "laws":
-        from capsulekit.laws import BUILTIN_LAWS
+def _builtin_laws() -> dict[str, Any]:
+    from capsulekit.laws import BUILTIN_LAWS
 
-        return dict(BUILTIN_LAWS)
-    raise ValueError(f"unknown plugin group {group!r}; known: ['laws']")
+    return dict(BUILTIN_LAWS)
+
+
+def _builtin_hypotheses() -> dict[str, Any]:
+    from capsulekit.diagnosis.hypotheses import BUILTIN_HYPOTHESES
+
+    return dict(BUILTIN_HYPOTHESES)
+
+
+BUILTIN_GROUPS = {"laws": _builtin_laws, "hypotheses": _builtin_hypotheses}
+"""Each plugin group's built-in parts, imported on first use."""
+
+
+def _builtin(group: str) -> dict[str, Any]:
+    if group not in BUILTIN_GROUPS:
+        raise ValueError(f"unknown plugin group {group!r}; known: {sorted(BUILTIN_GROUPS)}")
+    return BUILTIN_GROUPS[group]()
 
 
 @cache
 def available(group: str) -> dict[str, Any]:
-    """Return ``{name: part}`` for ``group`` ("laws"), built-ins first, then entry points."""
+    """Return ``{name: part}`` for ``group`` ("laws", "hypotheses"), built-ins first, then entry points."""
     parts = _builtin(group)
     for ep in entry_points(group=f"capsulekit.{group}"):
         name = ep.name.lower()

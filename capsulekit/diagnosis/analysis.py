@@ -1,0 +1,201 @@
+"""The diagnosis of a batch: fit the base model, gather each capsule's evidence, score the hypotheses,
+decide, and refit the batch with the hypothesis named.
+
+:func:`diagnose` runs the inverse's likelihood fit with contours (:func:`capsulekit.inverse.infer`) on
+the base model — the law given, on the chart of the batch's channel, the paper's physics — then, for
+each capsule with a recorded contour, :func:`~capsulekit.diagnosis.evidence.gather`; every registered
+hypothesis (:func:`hypotheses`: the built-ins of :mod:`capsulekit.diagnosis.hypotheses` and the
+entry-point group ``capsulekit.hypotheses``) is scored and the verdict decided
+(:mod:`capsulekit.diagnosis.ranking`); the named hypothesis's refit (:mod:`capsulekit.diagnosis.refit`)
+is analysed again, so that the batch's G_s and its drift with Λ can be read before and after.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from capsulekit.charts.chart import Chart, OutsideChartError
+from capsulekit.diagnosis.evidence import Evidence, gather
+from capsulekit.diagnosis.hypotheses import Hypothesis, Setting
+from capsulekit.diagnosis.ranking import (
+           MIN_CAPSULES,
+           HypothesisScore,
+           RegionTest,
+           Verdict,
+           decide,
+           rank,
+           score_all,
+           score_alternative,
+)
+from capsulekit.errors import CapsulekitError
+from capsulekit.inverse.analysis import InverseResult, MissingChartError, infer, load_charts, table_for
+from capsulekit.inverse.likelihood import CONTOUR_ERROR_UM
+from capsulekit.inverse.measurements import Measurements
+from capsulekit.inverse.population import PopulationFit
+from capsulekit.plugins import available
+
+log = logging.getLogger(__name__)
+
+
+class DiagnosisError(CapsulekitError, ValueError):
+    """A batch the diagnosis cannot take (several channels in one batch)."""
+
+
+def hypotheses() -> dict[str, Hypothesis]:
+    """Every registered hypothesis by name: the built-ins, then the plugins'."""
+    return available("hypotheses")
+
+
+@dataclass
+class Diagnosis:
+    """What :func:`diagnose` says of a batch.
+
+    Attributes
+    ----------
+    law
+        The base model's law.
+    chart
+        The base model's chart, described.
+    verdict
+        The :class:`~capsulekit.diagnosis.ranking.Verdict`.
+    scores
+        Every hypothesis's :class:`~capsulekit.diagnosis.ranking.HypothesisScore`, ranked.
+    regions_before, regions_after
+        The residual's mean offset by region before and after the named hypothesis is fitted out.
+    evidence
+        Each capsule's :class:`~capsulekit.diagnosis.evidence.Evidence`.
+    before, after
+        The inverse on the base model, and on the refit (None without one).
+    notes
+        What was assumed, skipped or could not be refitted.
+    """
+
+    law: str
+    chart: str
+    verdict: Verdict
+    scores: list[HypothesisScore]
+    regions_before: list[RegionTest]
+    regions_after: list[RegionTest]
+    evidence: list[Evidence]
+    before: InverseResult
+    after: InverseResult | None = None
+    refit_law: str | None = None
+    notes: list[str] = field(default_factory=list)
+
+    def population(self, which: str = "before") -> PopulationFit | None:
+        """The batch's likelihood population fit (shared G_s, its Λ drift) before or after the refit."""
+        result = self.before if which == "before" else self.after
+        if result is None:
+            return None
+        return next((p for p in result.populations if p.method == "likelihood"), None)
+
+
+def diagnose(measurements: Measurements, law: str = "nh", *, charts: list[Chart] | None = None,
+             candidates: dict[str, Hypothesis] | None = None, contour_error_um: float = CONTOUR_ERROR_UM,
+             resolution: bool = True) -> Diagnosis:
+    """Diagnose a batch (module docstring).
+
+    Parameters
+    ----------
+    measurements
+        From :func:`~capsulekit.inverse.read_measurements`, with recorded contours (the diagnosis reads
+        the contours; capsules without one are fitted but give no evidence).
+    law
+        The base model's law (``nh``, ``sk:C=1``, ...).
+    charts
+        Where to look (default: the shipped charts); the families and other laws among them are what
+        the membrane hypotheses are tested with.
+    candidates
+        The hypotheses to test (default: :func:`hypotheses`).
+    contour_error_um
+        Edge error of the recorded contours [µm].
+    resolution
+        Carry the charts' resolution error (as :func:`~capsulekit.inverse.infer`).
+
+    Raises
+    ------
+    MissingChartError
+        No chart of ``law`` for the batch's channel.
+    DiagnosisError
+        A batch in several channels.
+    """
+    charts = load_charts() if charts is None else charts
+    candidates = hypotheses() if candidates is None else candidates
+    before = infer(measurements, [law], charts=charts, methods=("likelihood",), resolution=resolution,
+                   contour_error_um=contour_error_um)
+    if len(before.used) != 1:
+        raise DiagnosisError(f"a batch is diagnosed in one channel; this one spans {len(before.used)} charts "
+                             f"({', '.join(before.charts)}): split it by channel")
+    chart = next(iter(before.used.values()))
+    setting = Setting(chart, tuple(charts))
+    table = table_for(chart, resolution=resolution)
+    fits = {f.capsule: f for f in before.fits}
+    notes: list[str] = []
+    evidence = [e for c in measurements.capsules
+                if (e := gather(c, fits[c.capsule], setting, table, contour_error_um=contour_error_um)) is not None]
+    without = sum(c.contour is None for c in measurements.capsules)
+    if without:
+        notes.append(f"{without} capsule(s) without a recorded contour give no evidence")
+    if len(evidence) < MIN_CAPSULES:
+        verdict = Verdict("not-identifiable", f"{len(evidence)} capsule(s) with a fitted contour; record the contours "
+                                              f"of at least {MIN_CAPSULES} capsules inside the chart")
+        return Diagnosis(law, chart.describe(), verdict, [], [], [], evidence, before, notes=notes)
+    scores, signatures = score_all(evidence, setting, candidates)
+    refits: dict[str, InverseResult] = {}
+    for score in scores:
+        h = candidates[score.name]
+        if h.alternative and not score.note and h.refit is not None:
+            result = _analysed(measurements, h, law, 1.0, charts, contour_error_um, resolution, notes)
+            if result is not None:
+                refits[h.name] = result
+                score_alternative(score, _likelihood(before), _likelihood(result), _paired_chi2(before, result))
+    scores = rank(scores)
+    verdict, regions_before, regions_after = decide(evidence, scores, signatures, candidates)
+    diagnosis = Diagnosis(law, chart.describe(), verdict, scores, regions_before, regions_after, evidence, before,
+                          notes=notes)
+    if verdict.hypothesis is not None and verdict.code != "not-identifiable":
+        h = candidates[verdict.hypothesis]
+        value = next(s.value for s in scores if s.name == h.name)
+        if h.name in refits:
+            diagnosis.after = refits[h.name]
+        elif h.refit is None:
+            notes.append(f"{h.name} has no refit")
+        else:
+            diagnosis.after = _analysed(measurements, h, law, value, charts, contour_error_um, resolution, notes)
+        if diagnosis.after is not None:
+            diagnosis.refit_law = diagnosis.after.laws[0]
+    return diagnosis
+
+
+def _likelihood(result: InverseResult) -> PopulationFit:
+    return next(p for p in result.populations if p.method == "likelihood")
+
+
+def _paired_chi2(first: InverseResult, second: InverseResult) -> tuple[list[float], list[float]]:
+    """Each capsule's χ² at its batch's shared G_s under two analyses, over the capsules both fitted."""
+    at = []
+    for result in (first, second):
+        profiles = _likelihood(result).profiles
+        if profiles is None:
+            return [], []
+        k = int(np.argmin(profiles.fine.sum(axis=0)))
+        at.append(dict(zip(profiles.capsules, profiles.fine[:, k], strict=True)))
+    common = sorted(set(at[0]) & set(at[1]))
+    return [float(at[0][c]) for c in common], [float(at[1][c]) for c in common]
+
+
+def _analysed(measurements: Measurements, hypothesis: Hypothesis, law: str, value: float, charts: list[Chart],
+              contour_error_um: float, resolution: bool, notes: list[str]) -> InverseResult | None:
+    """The inverse on the batch refitted with ``hypothesis`` at ``value`` (None, with a note, where the
+    charts do not reach it)."""
+    assert hypothesis.refit is not None
+    capsules, refit_law, physics = hypothesis.refit(list(measurements.capsules), law, value)
+    try:
+        return infer(replace(measurements, capsules=capsules), [refit_law], charts=charts, methods=("likelihood",),
+                     resolution=resolution, contour_error_um=contour_error_um, physics=physics)
+    except (MissingChartError, OutsideChartError) as err:
+        notes.append(f"the refit with {hypothesis.name} at {value:.3g} needs another chart: {err}")
+        return None

@@ -1,0 +1,304 @@
+"""Candidate physics the base model left out, each a parameter and the recording it predicts.
+
+A :class:`Hypothesis` says what a capsule fitted at (a/ℓ, Ca) by the base model would look like in the
+recording if its parameter had the value θ instead of 0 (the base model): a :class:`Prediction` — the
+recorded contour's stations (:func:`~capsulekit.diagnosis.residuals.stations`) and v_o/V. The
+diagnosis uses only its linear response about 0 (the signature, :mod:`capsulekit.diagnosis.score`),
+taken at θ = ``step``. The built-ins (physics.md §7):
+
+- optics — ``edge-offset``: the detected edge sits δ outside the mid-plane membrane (half the dark
+  band's thickness, a threshold); ``blur``: a Gaussian point-spread function (and contour smoothing) of
+  variance σ² moves a thin curved edge toward its centre of curvature by σ²κ/2 (to first order in σ²κ);
+  ``focus``: the microscope sees a blend f of the outline (the capsule's projection along the line of
+  sight) and the mid-plane section (f = 0), which differ at a parachute's dimple; ``pixel-size``: a
+  calibration error ε scales every recorded length and v_o by 1 + ε;
+- experiment — ``viscosity``: a wrong μ scales G_s and nothing recorded (never identifiable from the
+  recording: measure μ);
+- membrane — ``prestress`` (α), ``bending`` (k_b/(G_s ℓ²)): the base chart's family in that parameter
+  (:mod:`capsulekit.charts.family`); ``area-dilatation``: the change of Evans–Skalak's steady states
+  when K_s/G_s moves from 3 (NH's and SK C = 1's small-strain value) by Δ, added to the base model;
+  ``law-family``: the other family's law (NH ↔ SK C = 1), a discrete alternative: its prediction at θ
+  is a fraction θ of the way from the base law's steady state to the other's at the same (a/ℓ, Ca), but
+  a strain-softening and a strain-hardening capsule of the same shape differ in Ca by up to several
+  times, so it is scored by the refit (``alternative``).
+
+A hypothesis that needs charts the user does not have says which (``missing``), and is reported as
+untested with the command that builds them. Plugins add hypotheses through the entry-point group
+``capsulekit.hypotheses`` (:mod:`capsulekit.plugins`), each a :class:`Hypothesis`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from capsulekit._typing import Array
+from capsulekit.charts.chart import Chart, OutsideChartError
+from capsulekit.charts.family import chart_at, chart_parameter, family
+from capsulekit.diagnosis import refit
+from capsulekit.diagnosis.residuals import centred, curvature, normal_offsets, outward_normals, stations
+from capsulekit.inverse.measurements import Capsule
+
+GROUPS = ("optics", "experiment", "membrane", "position")
+"""Kinds of hypothesis, instrument first."""
+
+BASE_AREA_RATIO = 3.0
+"""K_s/G_s of NH and of SK with C = 1 at small strain (physics.md §2): ``area-dilatation``'s origin."""
+
+
+@dataclass(frozen=True)
+class Point:
+    """Where the base model fitted a capsule: a/ℓ, Ca, and the capsule's ℓ [µm]."""
+
+    size_ratio: float
+    capillary_number: float
+    ell_um: float
+
+
+@dataclass(frozen=True)
+class Prediction:
+    """What the recording would show: the contour's stations ``(k, 2)`` (z, y) over ℓ, centred on their
+    area centroid, and v_o/V."""
+
+    profile: Array
+    vo_over_V: float
+
+
+@dataclass(frozen=True, eq=False)
+class Setting:
+    """The charts a hypothesis predicts from: ``chart``, the base model's (the one the capsules were
+    fitted on), and ``charts``, all at hand (its families, other laws)."""
+
+    chart: Chart
+    charts: tuple[Chart, ...] = ()
+    _cache: dict = field(default_factory=dict, repr=False)
+
+    def prediction(self, chart: Chart, point: Point) -> Prediction:
+        """``chart``'s steady state at ``point`` (raises :class:`OutsideChartError` outside it)."""
+        key = (chart.key, point.size_ratio, point.capillary_number)
+        if key not in self._cache:
+            profile = stations(chart.profile(point.size_ratio, point.capillary_number))
+            self._cache[key] = Prediction(profile, chart.interpolate("vo_over_V", point.size_ratio,
+                                                                     point.capillary_number))
+        return self._cache[key]
+
+    def base(self, point: Point) -> Prediction:
+        """The base model's steady state at ``point``."""
+        return self.prediction(self.chart, point)
+
+    def member(self, name: str, value: float, like: Chart | None = None) -> Chart | None:
+        """The chart like ``like`` (the base chart) with parameter ``name`` at ``value``: a member of its
+        family or the blend between members; None when the family does not reach ``value``."""
+        like = like or self.chart
+        key = (like.key, name, value)
+        if key not in self._cache:
+            members = family(list(self.charts) + [like], name, like)
+            try:
+                self._cache[key] = chart_at(members, name, value) if len(members) > 1 or (
+                    members and np.isclose(members[0][0], value)) else None
+            except OutsideChartError:
+                self._cache[key] = None
+        return self._cache[key]
+
+    def law_chart(self, law: str, **parameters: float) -> Chart | None:
+        """A chart of ``law`` on the base chart's channel, resolution and grid, with the law's
+        ``parameters`` (others at their defaults), without prestress or bending."""
+        for chart in self.charts:
+            if (chart.law == law and chart.geometry == self.chart.geometry
+                    and chart.attrs.get("nodes") == self.chart.attrs.get("nodes")
+                    and chart_parameter(chart, "prestress") == 0 and chart_parameter(chart, "bending_modulus") == 0
+                    and all(np.isclose(chart_parameter(chart, k), v) for k, v in parameters.items())):
+                return chart
+        return None
+
+
+def _always(setting: Setting) -> str | None:
+    return None
+
+
+@dataclass(frozen=True)
+class Hypothesis:
+    """One candidate (module docstring).
+
+    Attributes
+    ----------
+    name, group
+        Its name (``prestress``, ...) and kind (one of :data:`GROUPS`).
+    parameter
+        What its value measures, with its unit (e.g. ``"δ [µm]"``).
+    step
+        The value at which its linear response is taken, in the parameter's units.
+    predict
+        ``predict(setting, point, value)``: the :class:`Prediction` at ``value`` (raises
+        :class:`OutsideChartError` where the charts it needs do not reach).
+    record
+        What to record to tell it apart from what it resembles.
+    missing
+        ``missing(setting)``: None when it can be tested with these charts, else what to build.
+    refit
+        ``refit(capsules, law, value)``: the capsules, law and chart parameters to analyse the batch
+        with at ``value`` (:mod:`capsulekit.diagnosis.refit`); None when it has no refit.
+    alternative
+        True for a discrete alternative too far from the base model for its linear response to say
+        anything (another law family): it is scored by refitting the batch at value 1 and comparing
+        the two fits capsule by capsule (:func:`~capsulekit.diagnosis.score.paired_preference`).
+    """
+
+    name: str
+    group: str
+    parameter: str
+    step: float
+    predict: Callable[[Setting, Point, float], Prediction]
+    record: str
+    missing: Callable[[Setting], str | None] = _always
+    refit: Callable[[list[Capsule], str, float], tuple[list[Capsule], str, dict]] | None = None
+    alternative: bool = False
+
+
+def _along_normal(base: Prediction, offset: Array, vo_over_V: float | None = None) -> Prediction:
+    profile = base.profile + offset[:, None] * outward_normals(base.profile)
+    return Prediction(centred(profile), base.vo_over_V if vo_over_V is None else vo_over_V)
+
+
+def _edge_offset(setting: Setting, point: Point, delta_um: float) -> Prediction:
+    base = setting.base(point)
+    return _along_normal(base, np.full(len(base.profile), delta_um / point.ell_um))
+
+
+def _blur(setting: Setting, point: Point, variance_um2: float) -> Prediction:
+    base = setting.base(point)
+    return _along_normal(base, -0.5 * variance_um2 / point.ell_um**2 * curvature(base.profile))
+
+
+def axisymmetric_outline(profile: Array, samples: int = 256) -> Array:
+    """The outline of an axisymmetric body seen from the side, from its meridian profile (z, y)
+    ``(k, 2)``: at each z the largest distance from the axis at which the profile crosses that z (so a
+    parachute's dimple is hidden behind its rim), as a closed counter-clockwise polygon ``(2 samples, 2)``."""
+    p = np.asarray(profile, dtype=float)
+    q = np.roll(p, -1, axis=0)
+    z = np.linspace(p[:, 0].min(), p[:, 0].max(), samples)
+    low, high = np.minimum(p[:, 0], q[:, 0]), np.maximum(p[:, 0], q[:, 0])
+    crosses = (z[:, None] >= low[None]) & (z[:, None] <= high[None]) & (high > low)[None]
+    t = np.where(crosses, (z[:, None] - p[None, :, 0]) / np.where(high > low, q[:, 0] - p[:, 0], 1.0)[None], 0.0)
+    y = np.abs(p[None, :, 1] + t * (q[:, 1] - p[:, 1])[None])
+    envelope = np.where(crosses, y, 0.0).max(axis=1)
+    top = np.column_stack([z[::-1], envelope[::-1]])
+    return np.vstack([top, np.column_stack([z, -envelope])])
+
+
+def _focus(setting: Setting, point: Point, fraction: float) -> Prediction:
+    base = setting.base(point)
+    outline = centred(axisymmetric_outline(base.profile))
+    return _along_normal(base, fraction * normal_offsets(outline, base.profile))
+
+
+def _axisymmetric_only(setting: Setting) -> str | None:
+    if setting.chart.geometry == "circular":
+        return None
+    return "the outline of a non-axisymmetric capsule needs the chart's 3D shapes projected (not built)"
+
+
+def _pixel_size(setting: Setting, point: Point, error: float) -> Prediction:
+    base = setting.base(point)
+    return Prediction(base.profile * (1.0 + error), base.vo_over_V * (1.0 + error))
+
+
+def _viscosity(setting: Setting, point: Point, error: float) -> Prediction:
+    return setting.base(point)
+
+
+def _difference(setting: Setting, point: Point, low: Chart, high: Chart, weight: float) -> Prediction:
+    """The base steady state moved by ``weight`` times the change from chart ``low`` to ``high`` at ``point``."""
+    base, a, b = setting.base(point), setting.prediction(low, point), setting.prediction(high, point)
+    return _along_normal(base, weight * normal_offsets(b.profile, a.profile),
+                         base.vo_over_V + weight * (b.vo_over_V - a.vo_over_V))
+
+
+def _family_member(name: str) -> Callable[[Setting, Point, float], Prediction]:
+    def predict(setting: Setting, point: Point, value: float) -> Prediction:
+        chart = setting.member(name, value)
+        if chart is None:
+            raise OutsideChartError(f"no {name} chart reaches {value:g}")
+        return setting.prediction(chart, point)
+
+    return predict
+
+
+def _family_missing(name: str, flag: str, example: str) -> Callable[[Setting], str | None]:
+    def missing(setting: Setting) -> str | None:
+        if len(family(list(setting.charts) + [setting.chart], name, setting.chart)) > 1:
+            return None
+        return f"a chart family in {name}: chart build ... {flag} 0,{example}"
+
+    return missing
+
+
+def _area_dilatation(setting: Setting, point: Point, change: float) -> Prediction:
+    low = setting.law_chart("es", dilatation_ratio=BASE_AREA_RATIO)
+    high = setting.member("dilatation_ratio", BASE_AREA_RATIO + change, like=low) if low is not None else None
+    if low is None or high is None:
+        raise OutsideChartError(f"no Evans-Skalak chart at K_s/G_s {BASE_AREA_RATIO + change:g}")
+    return _difference(setting, point, low, high, 1.0)
+
+
+def _area_missing(setting: Setting) -> str | None:
+    low = setting.law_chart("es", dilatation_ratio=BASE_AREA_RATIO)
+    if low is not None and len(family(list(setting.charts), "dilatation_ratio", low)) > 1:
+        return None
+    return "Evans-Skalak charts at K_s/G_s = 3 and another value: chart build --law es --law-param dilatation_ratio=3,10 ..."
+
+
+OTHER_FAMILY = {"nh": ("sk", {"area_ratio": 1.0}), "sk": ("nh", {})}
+"""The law family ``law-family`` moves toward, by base law."""
+
+
+def _law_family(setting: Setting, point: Point, fraction: float) -> Prediction:
+    other = _other_law(setting)
+    if other is None:
+        raise OutsideChartError("no chart of the other law family")
+    return _difference(setting, point, setting.chart, other, fraction)
+
+
+def _other_law(setting: Setting) -> Chart | None:
+    if setting.chart.law not in OTHER_FAMILY:
+        return None
+    law, parameters = OTHER_FAMILY[setting.chart.law]
+    return setting.law_chart(law, **parameters)
+
+
+def _law_missing(setting: Setting) -> str | None:
+    if _other_law(setting) is not None:
+        return None
+    if setting.chart.law not in OTHER_FAMILY:
+        return f"no other law family is defined for {setting.chart.law} (only {sorted(OTHER_FAMILY)})"
+    law, _ = OTHER_FAMILY[setting.chart.law]
+    return f"a {law} chart on the same channel and grid: chart build --law {law} ..."
+
+
+BUILTIN_HYPOTHESES: dict[str, Hypothesis] = {h.name: h for h in (
+    Hypothesis("edge-offset", "optics", "δ [µm]", 0.5, _edge_offset,
+               "an image of a bead or a capsule of known size (the edge's offset from the membrane)",
+               refit=refit.edge_offset),
+    Hypothesis("blur", "optics", "σ² [µm²]", 1.0, _blur, "the point-spread function (an image of a sub-micron bead)",
+               refit=refit.blur),
+    Hypothesis("focus", "optics", "outline fraction", 0.5, _focus,
+               "a focus series (z-stack) of one capsule", _axisymmetric_only),
+    Hypothesis("pixel-size", "optics", "ε (relative)", 0.01, _pixel_size,
+               "a calibration grid or the channel width in the image", refit=refit.pixel_size),
+    Hypothesis("viscosity", "experiment", "relative error of μ", 0.1, _viscosity,
+               "the carrier's viscosity, measured at the experiment's temperature and shear rate"),
+    Hypothesis("prestress", "membrane", "α", 0.02, _family_member("prestress"),
+               "the flow rate (v_o/V) or capsules at a second flow rate",
+               _family_missing("prestress", "--prestress", "0.02,0.05"), refit.family_parameter("prestress")),
+    Hypothesis("area-dilatation", "membrane", "Δ(K_s/G_s)", 2.0, _area_dilatation,
+               "the flow rate (v_o/V) or capsules at a second flow rate", _area_missing, refit.area_dilatation(BASE_AREA_RATIO)),
+    Hypothesis("law-family", "membrane", "the other family (1)", 1.0, _law_family,
+               "capsules over a wider range of deformation (Λ)", _law_missing, refit.law_family(OTHER_FAMILY),
+               alternative=True),
+    Hypothesis("bending", "membrane", "k_b/(G_s ℓ²)", 0.01, _family_member("bending_modulus"),
+               "the rear's curvature at high magnification",
+               _family_missing("bending_modulus", "--bending-modulus", "0.01"), refit.family_parameter("bending_modulus")),
+)}
+"""The built-in hypotheses, by name (module docstring)."""

@@ -1,0 +1,295 @@
+"""Each hypothesis scored against a batch's evidence, the residual's structure by region, and the verdict.
+
+Every hypothesis the charts allow is fitted alone, its parameter shared by the batch
+(:func:`~capsulekit.diagnosis.score.shared_fit`), and ranked by its p-value. A hypothesis is
+**significant** when it passes Holm's step-down test at :data:`SIGNIFICANCE` over all the hypotheses
+tested (the batch's false-alarm rate, whatever the number of hypotheses); instrument hypotheses are
+ranked with the membrane ones, not after them, and the verdict then asks of the top one whether another
+significant one is its twin (:func:`~capsulekit.diagnosis.score.overlap` above :data:`TWIN_OVERLAP`: the
+data cannot tell them apart).
+
+The residual's **structure** is the batch's mean offset region by region (:data:`~capsulekit.diagnosis.
+residuals.REGIONS`) after a/ℓ and Ca (and, once one is named, the top hypothesis) are fitted out,
+each tested against zero across the capsules (Student's t, Holm over the regions).
+
+Verdicts:
+
+- ``consistent``: no hypothesis and no region significant;
+- ``missing-physics``: a significant hypothesis without a significant twin;
+- ``not-identifiable``: the top hypothesis has a significant twin (record what tells them apart);
+- ``unexplained``: no hypothesis significant but the residual structured, or structure left once the
+  top hypothesis is fitted out.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import stats
+
+from capsulekit._typing import Array
+from capsulekit.diagnosis.evidence import Evidence, signature
+from capsulekit.diagnosis.hypotheses import Hypothesis, Setting
+from capsulekit.diagnosis.residuals import REGIONS, STATIONS
+from capsulekit.diagnosis.score import (
+    absorbed,
+    overlap,
+    paired_preference,
+    population_slope,
+    project_out,
+    shared_fit,
+)
+from capsulekit.inverse.population import PopulationFit
+
+SIGNIFICANCE = 0.05
+"""The batch's false-alarm rate: Holm's family-wise level over the hypotheses (and over the regions)."""
+
+TWIN_OVERLAP = 0.9
+"""Two projected signatures this aligned (|cos|) are twins: the batch cannot tell them apart."""
+
+MIN_CAPSULES = 3
+"""A hypothesis is scored on at least this many capsules whose charts reach its prediction."""
+
+SYSTEMATIC_UM = 0.05
+"""The contour offset the base model is not trusted below [µm], one standard deviation: the chart's
+interpolation and resolution, and the bias of nearest-point offsets on a noisy contour (a null batch's
+region means reach ~0.05 µm at 0.3 µm edge noise). It is added to every region mean's error and, as the
+equivalent error of its parameter, to every hypothesis's contour estimate."""
+
+
+@dataclass
+class HypothesisScore:
+    """One hypothesis against one batch (module docstring); ``value``, ``low``, ``high`` in its
+    parameter's units (the 95 % interval of the combined estimate), ``status`` one of ``tested``,
+    ``untested`` (``note`` says what to build), ``not identifiable`` (a/ℓ, Ca and the shared G_s absorb
+    its signature, or it has none). ``contour_*`` and ``population_*`` are the two channels' estimates
+    and standard deviations, ``effect_um`` the RMS contour offset its fitted value makes [µm]."""
+
+    name: str
+    group: str
+    parameter: str
+    status: str
+    value: float = math.nan
+    low: float = math.nan
+    high: float = math.nan
+    t: float = math.nan
+    p_value: float = math.nan
+    explained: float = 0.0
+    capsules: int = 0
+    significant: bool = False
+    contour_value: float = math.nan
+    contour_std: float = math.nan
+    population_value: float = math.nan
+    population_std: float = math.nan
+    effect_um: float = math.nan
+    note: str = ""
+
+
+def _stack(evidence: list[Evidence], columns: list[Array]) -> tuple[Array, Array, Array, Array]:
+    r = np.stack([e.residual for e in evidence])
+    s = np.stack(columns)
+    if s.ndim == 2:
+        s = s[..., None]
+    return r, s, np.stack([e.nuisance for e in evidence]), np.stack([e.weights for e in evidence])
+
+
+def score_all(evidence: list[Evidence], setting: Setting, hypotheses: dict[str, Hypothesis]
+              ) -> tuple[list[HypothesisScore], dict[str, dict[str, Array]]]:
+    """Every hypothesis but the alternatives fitted alone (an alternative's score is left ``untested``
+    for :func:`score_alternative`), and the signatures by hypothesis and capsule; :func:`rank` them
+    once every score is in."""
+    scores: list[HypothesisScore] = []
+    signatures: dict[str, dict[str, Array]] = {}
+    for h in hypotheses.values():
+        score = HypothesisScore(h.name, h.group, h.parameter, "untested")
+        scores.append(score)
+        missing = h.missing(setting)
+        if missing:
+            score.note = f"needs {missing}"
+            continue
+        if h.alternative:
+            continue
+        columns = {e.capsule: c for e in evidence if (c := signature(h, setting, e)) is not None}
+        signatures[h.name] = columns
+        used = [e for e in evidence if e.capsule in columns]
+        score.capsules = len(used)
+        if len(used) < MIN_CAPSULES:
+            score.note = f"its charts reach {len(used)} of the {len(evidence)} capsules"
+            continue
+        _combine(score, used, [columns[e.capsule] for e in used], h)
+    return scores, signatures
+
+
+def score_alternative(score: HypothesisScore, base: PopulationFit, alternative: PopulationFit,
+                      paired: tuple[list[float], list[float]]) -> None:
+    """Score a discrete alternative (its value is 1). The evidence against the base model is its G_s
+    drifting with Λ (the population's likelihood-ratio statistic of no drift, χ² with one degree of
+    freedom under the base model: the paper's criterion, calibrated); it counts for the alternative
+    only when the alternative fits the batch better (Σ_i χ²_i(base) − χ²_i(alternative) > 0, each at its
+    shared G_s) and drifts less; otherwise p = 1. The capsule-by-capsule preference
+    (:func:`~capsulekit.diagnosis.score.paired_preference`) is the t reported."""
+    t, _, used = paired_preference(*paired)
+    drift = _lambda_drift(base)
+    score.capsules = used
+    if used < MIN_CAPSULES or not math.isfinite(drift):
+        score.note = f"{used} capsules fitted under both"
+        return
+    improvement = float(np.sum(np.asarray(paired[0]) - np.asarray(paired[1])))
+    better = improvement > 0 and _lambda_drift(alternative) < drift
+    score.status = "tested"
+    score.value, score.t = 1.0, t
+    score.p_value = float(stats.chi2.sf(drift, 1)) if better else 1.0
+    score.note = (f"Σ Δχ² = {improvement:.1f} over {used} capsules; Λ drift Δχ² {drift:.1f} under the base law, "
+                  f"{_lambda_drift(alternative):.1f} under the alternative")
+
+
+def _lambda_drift(population: PopulationFit) -> float:
+    return next((t.delta_chi2 for t in population.trends if t.against == "Λ"), math.nan)
+
+
+def rank(scores: list[HypothesisScore]) -> list[HypothesisScore]:
+    """Mark the significant ones (Holm) and sort: significant first, then by p-value; untested last."""
+    _holm(scores)
+    order = {"tested": 0, "not identifiable": 1, "untested": 2}
+    return sorted(scores, key=lambda s: (order[s.status], not s.significant,
+                                         s.p_value if s.status == "tested" and math.isfinite(s.p_value) else 1.0))
+
+
+def _combine(score: HypothesisScore, used: list[Evidence], columns: list[Array], h: Hypothesis) -> None:
+    """The contour channel (with its systematic floor) and the population channel, combined by inverse
+    variance (module docstring of :mod:`capsulekit.diagnosis.score`)."""
+    residuals, signatures, nuisance, weights = _stack(used, columns)
+    fit = shared_fit(residuals, signatures, nuisance, weights)
+    moved = absorbed(signatures, nuisance, weights)[..., 0]
+    change = np.array([e.gs_gradient @ c for e, c in zip(used, moved, strict=True)])
+    log_gs = np.array([e.log_gs for e in used])
+    known = np.isfinite(log_gs) & np.isfinite(change)
+    population, population_var = population_slope(log_gs[known], change[known])
+    visible = project_out(signatures, nuisance, weights)[:, :STATIONS, 0] * np.array([e.point.ell_um for e in used])[:, None]
+    unit_um = float(np.sqrt(np.mean(visible**2)))
+    contour, contour_var = math.nan, math.inf
+    if fit.identifiable[0] and unit_um > 0:
+        contour, contour_var = float(fit.value[0]), float(fit.std[0] ** 2 + (SYSTEMATIC_UM / unit_um) ** 2)
+    precision = 1 / contour_var + 1 / population_var
+    if precision == 0:
+        score.status = "not identifiable"
+        score.note = f"a/ℓ, Ca and the shared G_s absorb it: record {h.record}"
+        return
+    value = (np.nan_to_num(contour) / contour_var + np.nan_to_num(population) / population_var) / precision
+    std = math.sqrt(1 / precision)
+    dof = len(used) - 2
+    half = stats.t.ppf(0.975, dof) * std
+    score.status = "tested"
+    score.value, score.low, score.high = float(value), float(value - half), float(value + half)
+    score.t = float(value / std)
+    score.p_value = float(2 * stats.t.sf(abs(score.t), dof))
+    score.explained = fit.explained if math.isfinite(contour) else 0.0
+    score.contour_value, score.contour_std = contour, math.sqrt(contour_var)
+    score.population_value, score.population_std = population, math.sqrt(population_var)
+    score.effect_um = abs(float(value)) * unit_um
+    if math.isfinite(contour) and math.isfinite(population):
+        disagreement = (contour - population) ** 2 / (contour_var + population_var)
+        if stats.chi2.sf(disagreement, 1) < SIGNIFICANCE:
+            score.note = (f"the contours ({contour:.3g} ± {math.sqrt(contour_var):.2g}) and the population "
+                          f"({population:.3g} ± {math.sqrt(population_var):.2g}) disagree on its value")
+
+
+def _holm(scores: list[HypothesisScore]) -> None:
+    tested = sorted((s for s in scores if s.status == "tested" and math.isfinite(s.p_value)), key=lambda s: s.p_value)
+    for k, s in enumerate(tested):
+        if s.p_value > SIGNIFICANCE / (len(tested) - k):
+            break
+        s.significant = True
+
+
+def overlap_of(evidence: list[Evidence], signatures: dict[str, dict[str, Array]], first: str, second: str) -> float:
+    """|cos| between two hypotheses' projected signatures over the capsules both reach."""
+    used = [e for e in evidence if e.capsule in signatures[first] and e.capsule in signatures[second]]
+    if len(used) < MIN_CAPSULES:
+        return 0.0
+    columns = [np.column_stack([signatures[first][e.capsule], signatures[second][e.capsule]]) for e in used]
+    return overlap(shared_fit(*_stack(used, columns)), 0, 1)
+
+
+@dataclass
+class RegionTest:
+    """The batch's mean offset in one region [µm], its t (over the standard error across capsules and
+    :data:`SYSTEMATIC_UM` in quadrature) and p-value."""
+
+    region: str
+    mean: float
+    t: float
+    p_value: float
+    significant: bool = False
+
+
+def region_tests(evidence: list[Evidence], removed: dict[str, Array] | None = None, value: float = 0.0) -> list[RegionTest]:
+    """The mean offset per region [µm] with a/ℓ and Ca fitted out of each capsule, and ``value`` times
+    the signatures ``removed`` (by capsule) subtracted first; Holm over the regions at :data:`SIGNIFICANCE`."""
+    if len(evidence) < MIN_CAPSULES:
+        return []
+    r, _, nuisance, weights = _stack(evidence, [e.residual for e in evidence])
+    if removed:
+        r = r - value * np.stack([removed.get(e.capsule, np.zeros_like(e.residual)) for e in evidence])
+    left = project_out(r[..., None], nuisance, weights)[..., 0][:, :STATIONS] * np.array(
+        [e.point.ell_um for e in evidence])[:, None]
+    regions = np.stack([e.contour.regions for e in evidence])
+    tests = []
+    for k, name in enumerate(REGIONS):
+        present = regions == k
+        per_capsule = np.array([left[i, present[i]].mean() for i in range(len(evidence)) if present[i].any()])
+        if len(per_capsule) < MIN_CAPSULES:
+            continue
+        spread = math.hypot(per_capsule.std(ddof=1) / math.sqrt(len(per_capsule)), SYSTEMATIC_UM)
+        t = per_capsule.mean() / spread
+        tests.append(RegionTest(name, float(per_capsule.mean()), float(t),
+                                float(2 * stats.t.sf(abs(t), len(per_capsule) - 1))))
+    ordered = sorted(tests, key=lambda x: x.p_value)
+    for k, test in enumerate(ordered):
+        if test.p_value > SIGNIFICANCE / (len(ordered) - k):
+            break
+        test.significant = True
+    return tests
+
+
+@dataclass
+class Verdict:
+    """The verdict (module docstring): its code, the hypothesis it names (or its twin pair), in words."""
+
+    code: str
+    words: str
+    hypothesis: str | None = None
+    twin: str | None = None
+
+
+def decide(evidence: list[Evidence], scores: list[HypothesisScore], signatures: dict[str, dict[str, Array]],
+           hypotheses: dict[str, Hypothesis]) -> tuple[Verdict, list[RegionTest], list[RegionTest]]:
+    """The verdict, with the region tests before and after the top hypothesis is fitted out."""
+    before = region_tests(evidence)
+    significant = [s for s in scores if s.significant]
+    structured = [t.region for t in before if t.significant]
+    if not significant:
+        if structured:
+            return Verdict("unexplained", f"the contours depart from the base model at the {', '.join(structured)} "
+                                          "and no hypothesis tested explains it"), before, before
+        return Verdict("consistent", "consistent with the base model: no hypothesis tested and no region of the "
+                                     "contour departs from it significantly"), before, before
+    top = significant[0]
+    after = region_tests(evidence, signatures.get(top.name), top.value) if top.name in signatures else before
+    for other in significant[1:]:
+        if top.name in signatures and other.name in signatures and overlap_of(evidence, signatures, top.name, other.name) > TWIN_OVERLAP:
+            return Verdict("not-identifiable",
+                           f"{top.name} and {other.name} leave the same mark on these contours; record "
+                           f"{hypotheses[top.name].record} to tell them apart", top.name, other.name), before, after
+    if top.name in signatures:
+        words = (f"missing physics: {top.name} ({top.parameter} ≈ {top.value:.3g}, 95 % interval "
+                 f"{top.low:.3g} to {top.high:.3g}; it removes {100 * top.explained:.0f} % of the contour residual)")
+    else:
+        words = f"missing physics: {top.name} (the capsules prefer it, t = {top.t:.2g}, p = {top.p_value:.2g})"
+    left = [t.region for t in after if t.significant]
+    if left:
+        return Verdict("unexplained", words + f", but the {', '.join(left)} still depart once it is fitted",
+                       top.name), before, after
+    return Verdict("missing-physics", words, top.name), before, after

@@ -1,0 +1,91 @@
+"""Model and refit: the batch analysed again with a hypothesis's parameter at its shared value.
+
+A refit changes either what the model is — the law and the chart parameters the inverse holds
+(:func:`capsulekit.inverse.infer`'s ``laws`` and ``physics``) — or what was recorded, corrected for an
+instrument effect. A corrected contour's profile observables (L, L_p, a_app, P) are measured on it again. Each returns
+``(capsules, law, physics)`` for :func:`~capsulekit.inverse.infer`:
+
+- ``prestress``, ``bending``: the chart of the family at the value (``physics``);
+- ``area-dilatation``: Evans–Skalak at K_s/G_s = 3 + Δ (the ES chart family), in place of the base law;
+- ``law-family``: the other family's law (NH ↔ SK C = 1);
+- ``edge-offset``: every contour moved inward by δ along its normal;
+- ``pixel-size``: every contour and v_o divided by 1 + ε;
+- ``blur``: every contour moved outward by σ²κ/2 (the first-order inverse of the blur's shift).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from capsulekit.charts.cases import resample_closed
+from capsulekit.diagnosis.residuals import curvature, outward_normals
+from capsulekit.inverse.likelihood import PROFILE_SCALARS
+from capsulekit.inverse.measurements import Capsule
+from capsulekit.recordings.profile import contour_measures
+
+REFIT_POINTS = 256
+"""Points a corrected contour is resampled to."""
+
+
+def _with_contour(capsule: Capsule, contour) -> Capsule:
+    """``capsule`` with a corrected contour (over ℓ) and the profile observables measured on it."""
+    measured = contour_measures(contour, 1.0)
+    observed = dict(capsule.observed)
+    for name in PROFILE_SCALARS:
+        if name in observed and np.isfinite(measured[name]):
+            observed[name] = measured[name]
+    return replace(capsule, contour=contour, observed=observed)
+
+
+def _moved(capsule: Capsule, offset) -> Capsule:
+    """``capsule`` with its contour moved along its outward normal by ``offset(contour)`` (over ℓ)."""
+    if capsule.contour is None:
+        return capsule
+    contour = resample_closed(capsule.contour, REFIT_POINTS)
+    return _with_contour(capsule, contour + offset(contour)[:, None] * outward_normals(contour))
+
+
+def edge_offset(capsules: list[Capsule], law: str, delta_um: float) -> tuple[list[Capsule], str, dict]:
+    return [_moved(c, lambda p, c=c: np.full(len(p), -delta_um / c.ell_um)) for c in capsules], law, {}
+
+
+def blur(capsules: list[Capsule], law: str, variance_um2: float) -> tuple[list[Capsule], str, dict]:
+    return [_moved(c, lambda p, c=c: 0.5 * variance_um2 / c.ell_um**2 * curvature(p)) for c in capsules], law, {}
+
+
+def pixel_size(capsules: list[Capsule], law: str, error: float) -> tuple[list[Capsule], str, dict]:
+    scale = 1.0 + error
+    out = []
+    for c in capsules:
+        observed = dict(c.observed)
+        if "vo_over_V" in observed:
+            observed["vo_over_V"] /= scale
+        moved = replace(c, observed=observed, vo_m_s=c.vo_m_s / scale)
+        out.append(moved if c.contour is None else _with_contour(moved, c.contour / scale))
+    return out, law, {}
+
+
+def family_parameter(name: str):
+    def refit(capsules: list[Capsule], law: str, value: float) -> tuple[list[Capsule], str, dict]:
+        return capsules, law, {name: value}
+
+    return refit
+
+
+def area_dilatation(base_ratio: float):
+    """The refit of ``area-dilatation`` whose Δ is counted from K_s/G_s = ``base_ratio``."""
+    def refit(capsules: list[Capsule], law: str, change: float) -> tuple[list[Capsule], str, dict]:
+        return capsules, f"es:dilatation_ratio={base_ratio + change:g}", {}
+
+    return refit
+
+
+def law_family(others: dict[str, tuple[str, dict[str, float]]]):
+    """The refit of ``law-family``: the law ``others`` names for the base law, with its parameters."""
+    def refit(capsules: list[Capsule], law: str, fraction: float) -> tuple[list[Capsule], str, dict]:
+        other, parameters = others[law.split(":")[0]]
+        return capsules, other + (":" + ",".join(f"{k}={v:g}" for k, v in parameters.items()) if parameters else ""), {}
+
+    return refit

@@ -1,0 +1,149 @@
+"""The mismatch diagnosis (capsulekit.diagnosis) on batches made from the shipped tube charts: the
+contour offsets and regions against closed forms, and end to end a null batch, a batch of SK capsules
+analysed as NH, and an edge offset (an inverse crime: the recordings are chart profiles with correlated
+edge noise; the blind study with finer simulations and rendered recordings is docs/mismatch.md's)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from capsulekit.charts import find_chart, shipped_charts
+from capsulekit.diagnosis import diagnose, hypotheses
+from capsulekit.diagnosis.hypotheses import Point, Setting, axisymmetric_outline
+from capsulekit.diagnosis.residuals import (
+           REGIONS,
+           contour_residual,
+           curvature,
+           normal_offsets,
+           outward_normals,
+           profile_regions,
+           stations,
+)
+from capsulekit.inverse.measurements import Capsule, Measurements
+from capsulekit.recordings.profile import contour_measures
+
+ELL_UM = 20.0
+GS_N_M = 1e-4
+MU_PA_S = 1e-3
+
+
+def circle(radius, count=400, centre=(0.0, 0.0)):
+    t = np.linspace(0, 2 * np.pi, count, endpoint=False)
+    return np.column_stack([centre[0] + radius * np.cos(t), centre[1] + radius * np.sin(t)])
+
+
+def test_offsets_of_concentric_circles_are_the_radius_difference_signed_outward_and_curvature_is_one_over_r():
+    reference = stations(circle(1.0))
+    assert np.allclose(normal_offsets(circle(1.1), reference), 0.1, atol=1e-4)
+    assert np.allclose(normal_offsets(circle(0.9), reference), -0.1, atol=1e-4)
+    # second differences over the station spacing h err by (hκ)²/4 = 0.24 % here
+    assert np.allclose(curvature(stations(circle(2.0, 1024), 64)), 0.5, rtol=3e-3)
+    normals = outward_normals(reference)
+    assert np.allclose(np.einsum("kd,kd->k", normals, reference), 1.0, atol=1e-3)
+
+
+@pytest.fixture(scope="module")
+def tube():
+    charts = shipped_charts()
+    return charts, find_chart(charts, law="nh", geometry="circular"), find_chart(charts, law="sk", geometry="circular")
+
+
+def test_regions_follow_the_normal_and_a_dimple_exists_only_behind_a_parachute(tube):
+    _, nh, _ = tube
+    convex = profile_regions(stations(nh.profile(1.1, 0.01)))
+    parachute_profile = stations(nh.profile(0.9, 0.1))
+    parachute = profile_regions(parachute_profile)
+    assert nh.interpolate("Lp", 0.9, 0.1) > 0.1 and nh.interpolate("Lp", 1.1, 0.01) == pytest.approx(0, abs=1e-3)
+    assert 4 not in convex and np.count_nonzero(parachute == 4) >= 2
+    assert parachute[0] == 0 and set(range(4)) <= set(parachute)  # station 0 is the front tip
+    # the front tip is the most downstream region, the dimple lies nearer the axis than the rim
+    z = parachute_profile[:, 0]
+    assert z[parachute == 0].min() > z[parachute == 2].max()
+    assert np.abs(parachute_profile[parachute == 4, 1]).max() < np.abs(parachute_profile[parachute == 3, 1]).max()
+    assert REGIONS[4] == "rear dimple"
+
+
+def test_the_outline_hides_the_dimple_and_equals_a_convex_profile(tube):
+    _, nh, _ = tube
+    convex = stations(nh.profile(1.1, 0.01))
+    assert np.abs(normal_offsets(axisymmetric_outline(convex, 512), convex)).max() < 2e-3
+    parachute = stations(nh.profile(0.9, 0.1))
+    offsets = normal_offsets(axisymmetric_outline(parachute, 512), parachute)
+    regions = profile_regions(parachute)
+    depth = nh.interpolate("Lp", 0.9, 0.1)
+    assert offsets[regions == 4].max() == pytest.approx(depth, rel=0.15)  # the dimple's depth, seen flat
+    assert np.abs(offsets[regions < 3]).max() < 2e-3
+
+
+def test_the_blur_signature_of_a_sphere_is_minus_sigma_squared_over_twice_the_radius(tube):
+    charts, nh, _ = tube
+    setting = Setting(nh, tuple(charts))
+    point = Point(0.9, 0.005, ELL_UM)
+    base = setting.base(point)
+    blurred = hypotheses()["blur"].predict(setting, point, 1.0)
+    radius_um = ELL_UM * np.mean(np.linalg.norm(base.profile, axis=1))
+    shift = normal_offsets(blurred.profile, base.profile) * ELL_UM
+    assert np.median(shift) == pytest.approx(-0.5 / radius_um, rel=0.1)
+
+
+def correlated(rng, count, sigma_um, correlation=0.8):
+    """AR(1) edge noise along a contour [ℓ]: neighbouring points correlated 0.8 (about 5 points)."""
+    e = np.empty(count)
+    e[0] = rng.normal()
+    for k in range(1, count):
+        e[k] = correlation * e[k - 1] + math.sqrt(1 - correlation**2) * rng.normal()
+    return e * sigma_um / ELL_UM
+
+
+def batch(chart, seed, *, edge_um=0.0, count=20, noise_um=0.3):
+    """``count`` capsules of one G_s (V = G_s Ca / μ) at random (a/ℓ, Ca) inside ``chart``, their contours
+    the chart's profiles moved outward by ``edge_um`` with correlated edge noise; no flow rate."""
+    rng = np.random.default_rng(seed)
+    capsules = []
+    while len(capsules) < count:
+        a = rng.uniform(0.88, 1.15)
+        low, high = chart.ca_bounds(a)
+        ca = math.exp(rng.uniform(math.log(max(low, 0.01)), math.log(0.9 * high)))
+        p = stations(chart.profile(a, ca), 128)
+        p = p + (edge_um / ELL_UM + correlated(rng, len(p), noise_um))[:, None] * outward_normals(p)
+        measured = contour_measures(p, 1.0)  # as capsulekit measure does, over ℓ
+        observed = {"L": measured["L"], "Lp": max(measured["Lp"], 0.0), "a_app": measured["a_app"]}
+        error = {"L": 0.02 * observed["L"], "Lp": 0.02, "a_app": 0.01 * observed["a_app"]}
+        vo = chart.interpolate("vo_over_V", a, ca) * GS_N_M * ca / MU_PA_S
+        capsules.append(Capsule(f"c{len(capsules)}", len(capsules) + 1, "circular", ELL_UM, math.nan, math.nan,
+                                observed, error, vo, MU_PA_S, math.nan, {"vo": 0.01, "mu": 0.02, "V": 0.0}, contour=p))
+    return Measurements(capsules)
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+def test_a_null_batch_is_consistent_and_sk_capsules_analysed_as_nh_name_the_law_family(tube):
+    charts, nh, sk = tube
+    null = diagnose(batch(nh, 0), "nh", charts=charts)
+    assert null.verdict.code == "consistent", null.verdict.words
+    assert not any(s.significant for s in null.scores)
+    assert {s.name: s.status for s in null.scores}["viscosity"] == "not identifiable"
+    assert {s.name: s.status for s in null.scores}["prestress"] == "untested"  # no tube prestress family shipped
+    wrong = diagnose(batch(sk, 2), "nh", charts=charts)
+    assert wrong.verdict.code == "missing-physics" and wrong.verdict.hypothesis == "law-family", wrong.verdict.words
+    before, after = wrong.population("before"), wrong.population("after")
+    assert wrong.refit_law.startswith("sk")
+    assert before.Gs_N_m > 2 * GS_N_M and after.Gs_N_m == pytest.approx(GS_N_M, rel=0.05)
+    assert next(t for t in before.trends if t.against == "Λ").drifts
+    assert not next(t for t in after.trends if t.against == "Λ").drifts
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+def test_an_edge_offset_is_found_and_told_apart_from_a_pixel_size_error_only_when_that_is_ruled_out(tube):
+    charts, nh, _ = tube
+    shifted = batch(nh, 1, edge_um=0.6)
+    twins = diagnose(shifted, "nh", charts=charts)
+    assert twins.verdict.code == "not-identifiable"
+    assert {twins.verdict.hypothesis, twins.verdict.twin} == {"edge-offset", "pixel-size"}
+    optics = {k: v for k, v in hypotheses().items() if k != "pixel-size"}
+    named = diagnose(shifted, "nh", charts=charts, candidates=optics)
+    assert named.verdict.code == "missing-physics" and named.verdict.hypothesis == "edge-offset", named.verdict.words
+    edge = named.scores[0]
+    assert edge.low < 0.6 < edge.high and edge.high - edge.low < 0.3
+    assert named.population("after").Gs_N_m == pytest.approx(GS_N_M, rel=0.05)
+    assert abs(math.log(named.population("after").Gs_N_m / GS_N_M)) < abs(math.log(named.population("before").Gs_N_m / GS_N_M))

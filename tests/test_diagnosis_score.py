@@ -1,0 +1,86 @@
+"""The shared-parameter score (capsulekit.diagnosis.score): exact on noise-free data, a/ℓ and Ca profiled
+out, and honest intervals and false-alarm rates when the noise along a contour is correlated (which the
+nominal weights ignore)."""
+
+import numpy as np
+import pytest
+
+from capsulekit.diagnosis.score import overlap, project_out, shared_fit
+
+N, K = 20, 65
+
+
+def smooth_fields(rng, count, columns):
+    """Random smooth fields along a closed contour: a few Fourier modes per column, ``(count, K, columns)``."""
+    s = np.linspace(0, 2 * np.pi, K, endpoint=False)
+    modes = np.stack([np.cos(m * s) for m in range(4)] + [np.sin(m * s) for m in range(1, 4)], axis=-1)
+    return np.einsum("km,ncm->nkc", modes, rng.normal(size=(count, columns, modes.shape[1])))
+
+
+def correlated_noise(rng, count, sigma=1.0, correlation=0.8):
+    """AR(1) noise along each contour (correlation 0.8 between neighbouring stations: ~5 stations)."""
+    e = np.empty((count, K))
+    e[:, 0] = rng.normal(size=count) * sigma
+    for k in range(1, K):
+        e[:, k] = correlation * e[:, k - 1] + np.sqrt(1 - correlation**2) * sigma * rng.normal(size=count)
+    return e
+
+
+def batch(rng, theta, noise=1.0):
+    nuisance = smooth_fields(rng, N, 2)
+    signature = smooth_fields(rng, N, 1)
+    shifts = rng.normal(size=(N, 2))
+    residual = np.einsum("nkp,np->nk", nuisance, shifts) + theta * signature[..., 0] + correlated_noise(rng, N, noise)
+    return residual, signature, nuisance, np.ones((N, K))
+
+
+def test_projection_removes_the_nuisance_span_and_keeps_what_is_orthogonal():
+    rng = np.random.default_rng(1)
+    nuisance = smooth_fields(rng, 3, 2)
+    inside = np.einsum("nkp,np->nk", nuisance, rng.normal(size=(3, 2)))[..., None]
+    assert np.abs(project_out(inside, nuisance, np.ones((3, K)))).max() < 1e-12
+    q, _ = np.linalg.qr(nuisance[0])
+    orthogonal = (rng.normal(size=K) - q @ (q.T @ rng.normal(size=K) * 0))
+    orthogonal -= q @ (q.T @ orthogonal)
+    kept = project_out(orthogonal[None, :, None], nuisance[:1], np.ones((1, K)))
+    assert np.allclose(kept[0, :, 0], orthogonal, atol=1e-12)
+
+
+def test_a_planted_parameter_is_recovered_exactly_without_noise_and_inside_its_interval_with_it():
+    rng = np.random.default_rng(2)
+    residual, signature, nuisance, weights = batch(rng, 0.3, noise=0.0)
+    fit = shared_fit(residual, signature, nuisance, weights)
+    assert fit.value[0] == pytest.approx(0.3, rel=1e-10) and fit.explained == pytest.approx(1.0)
+    residual, signature, nuisance, weights = batch(rng, 0.3)
+    fit = shared_fit(residual, signature, nuisance, weights)
+    assert abs(fit.value[0] - 0.3) < 3 * fit.std[0] and fit.p_value[0] < 1e-3
+
+
+def test_intervals_cover_and_nulls_alarm_at_their_nominal_rates_with_correlated_noise():
+    """400 batches each: the 95 % interval covers θ in 92-98 % of them and the null test at p < 0.05
+    alarms in 2-8 % (binomial 99.9 % bounds around 95 % and 5 %); a test with the nominal weights
+    alone (stations independent) would alarm far more often, since the noise spans ~5 stations."""
+    rng = np.random.default_rng(3)
+    covered = alarms = naive_alarms = 0
+    for _ in range(400):
+        residual, signature, nuisance, weights = batch(rng, 0.2)
+        low, high = shared_fit(residual, signature, nuisance, weights).interval()
+        covered += bool(low[0] <= 0.2 <= high[0])
+        residual, signature, nuisance, weights = batch(rng, 0.0)
+        fit = shared_fit(residual, signature, nuisance, weights)
+        alarms += bool(fit.p_value[0] < 0.05)
+        naive_alarms += bool(abs(fit.value[0]) * np.sqrt(fit.information[0, 0]) > 1.96)
+    assert 0.92 <= covered / 400 <= 0.98
+    assert 0.02 <= alarms / 400 <= 0.08
+    assert naive_alarms / 400 > 0.2
+
+
+def test_a_signature_that_size_and_ca_absorb_is_not_identifiable_and_twins_overlap_fully():
+    rng = np.random.default_rng(4)
+    residual, _, nuisance, weights = batch(rng, 0.0)
+    absorbed = (nuisance @ np.array([0.4, -1.0]))[..., None]
+    fit = shared_fit(residual, absorbed, nuisance, weights)
+    assert not fit.identifiable[0] and np.isnan(fit.value[0])
+    signature = smooth_fields(rng, N, 1)
+    twins = np.concatenate([signature, 2.0 * signature + 1e-9 * smooth_fields(rng, N, 1)], axis=-1)
+    assert overlap(shared_fit(residual, twins, nuisance, weights), 0, 1) == pytest.approx(1.0, abs=1e-6)
