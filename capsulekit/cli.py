@@ -622,6 +622,56 @@ def infer(
     console.print(f"wrote {out}/capsules.csv, population.json, fig10.png, report.html")
 
 
+# --- diagnosis (capsulekit.diagnosis) --------------------------------------------------------------
+
+
+@app.command()
+def diagnose(
+    batch: Path = typer.Argument(..., help="A measurements CSV, a `capsulekit measure` output folder, or a "
+                                           "recording (measured first into OUT/measure)."),
+    law: str = typer.Option("nh", help="The base model's law (with parameters: sk:C=1)."),
+    chart: list[Path] = typer.Option([], help="Chart file to read before the shipped charts, repeatable (the "
+                                              "families in it are what membrane hypotheses are tested with)."),
+    geometry: str = typer.Option(None, help="square, rectangular or circular, for a table without a channel column."),
+    contours: Path = typer.Option(None, help="Folder of recorded contours <capsule>.csv (z_um,y_um)."),
+    meta: Path = typer.Option(None, help="Metadata of a recording (as `capsulekit measure --meta`)."),
+    hypothesis: list[str] = typer.Option([], help="Test only these hypotheses (repeatable; default: all registered)."),
+    known: list[str] = typer.Option([], help="A parameter measured apart, NAME=VALUE±SD (e.g. pixel-size=0±0.002), "
+                                             "repeatable."),
+    contour_error_um: float = typer.Option(0.5, help="Edge error of the recorded contours [µm]."),
+    resolution_error: bool = typer.Option(True, help="Carry the charts' resolution error."),
+    out: Path = typer.Option(Path("diagnosis-output"), help="Output folder (created)."),
+) -> None:
+    """Say where a batch of recorded capsules departs from the base model, which physics it left out, and
+    the batch refitted with it: OUT/diagnosis.json, report.txt, residuals.png, gs_lambda.png."""
+    from capsulekit.charts import ChartFileError
+    from capsulekit.diagnosis import diagnose as run_diagnosis
+    from capsulekit.diagnosis import hypotheses
+    from capsulekit.diagnosis.inputs import parse_known, read_batch
+    from capsulekit.diagnosis.report import report_text, write_diagnosis
+    from capsulekit.inverse import load_charts
+
+    try:
+        registered = hypotheses()
+        unknown = [h for h in hypothesis if h not in registered]
+        if unknown:
+            raise ck.CapsulekitError(f"unknown hypothesis {unknown[0]!r}; registered: {', '.join(sorted(registered))}")
+        table, measured, notes = read_batch(batch, geometry=geometry, contours=contours, meta=meta,
+                                            measure_out=out / "measure")
+        measured.update(parse_known(known))
+        candidates = {k: v for k, v in registered.items() if not hypothesis or k in hypothesis}
+        with console.status(f"diagnosing {len(table)} capsules against {law}"):
+            result = run_diagnosis(table, law, charts=load_charts(chart), candidates=candidates, measured=measured,
+                                   contour_error_um=contour_error_um, resolution=resolution_error)
+        result.notes[:0] = notes
+        write_diagnosis(result, out)
+    except (ck.CapsulekitError, ChartFileError, ValueError, OSError) as err:
+        console.print(f"[red]error:[/red] {err}", highlight=False, soft_wrap=True)
+        raise typer.Exit(USAGE_EXIT_CODE) from None
+    console.print(report_text(result), highlight=False, soft_wrap=True)
+    console.print(f"wrote {out}/diagnosis.json, report.txt, residuals.png, gs_lambda.png")
+
+
 # --- recordings: measure, render, compare-masks (capsulekit.recordings) ---------------------------
 
 NO_CAPSULE_EXIT_CODE = 3

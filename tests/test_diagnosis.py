@@ -3,17 +3,19 @@ contour offsets and regions against closed forms, and end to end a null batch, a
 analysed as NH, and an edge offset (an inverse crime: the recordings are chart profiles with correlated
 edge noise; the blind study with finer simulations and rendered recordings is docs/mismatch.md's)."""
 
+import json
 import math
 
 import numpy as np
 import pytest
+from typer.testing import CliRunner
 
 from capsulekit.charts import find_chart, shipped_charts
+from capsulekit.cli import app
 from capsulekit.diagnosis import diagnose, hypotheses
 from capsulekit.diagnosis.hypotheses import Point, Setting, axisymmetric_outline
 from capsulekit.diagnosis.residuals import (
            REGIONS,
-           contour_residual,
            curvature,
            normal_offsets,
            outward_normals,
@@ -147,3 +149,45 @@ def test_an_edge_offset_is_found_and_told_apart_from_a_pixel_size_error_only_whe
     assert edge.low < 0.6 < edge.high and edge.high - edge.low < 0.3
     assert named.population("after").Gs_N_m == pytest.approx(GS_N_M, rel=0.05)
     assert abs(math.log(named.population("after").Gs_N_m / GS_N_M)) < abs(math.log(named.population("before").Gs_N_m / GS_N_M))
+
+
+def write_batch(measurements, folder):
+    """A batch as ``capsulekit measure`` writes one: measurements.csv, contours/ (µm) and summary.json."""
+    rows = []
+    (folder / "contours").mkdir(parents=True)
+    for c in measurements.capsules:
+        rows.append({"capsule": c.capsule, "channel": "circular", "ell_um": c.ell_um, "L_um": c.observed["L"] * c.ell_um,
+                     "Lp_um": c.observed["Lp"] * c.ell_um, "a_app_um": c.observed["a_app"] * c.ell_um,
+                     "vo_mm_s": c.vo_m_s * 1e3, "mu_Pa_s": c.mu_Pa_s})
+        np.savetxt(folder / "contours" / f"{c.capsule}.csv", c.contour * c.ell_um, delimiter=",", header="z_um,y_um",
+                   comments="")
+    keys = list(rows[0])
+    (folder / "measurements.csv").write_text("\n".join([",".join(keys)] + [",".join(str(r[k]) for k in keys)
+                                                                          for r in rows]) + "\n")
+    (folder / "summary.json").write_text(json.dumps({"walls": {"found": True, "separation_um": 2 * ELL_UM,
+                                                               "channel_width_um": 2 * ELL_UM},
+                                                     "metadata": {"pixel_size_um": 0.425}}))
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+def test_the_cli_reads_a_measured_folder_takes_the_pixel_size_from_its_walls_and_writes_the_report(tube, tmp_path):
+    """The walls in view pin the pixel size (ε = 0 ± 0.003), so an edge offset is no longer its twin."""
+    _, nh, _ = tube
+    write_batch(batch(nh, 1, edge_um=0.6), tmp_path / "measured")
+    out = tmp_path / "diagnosis"
+    args = ["diagnose", str(tmp_path / "measured"), "--law", "nh", "--out", str(out)]
+    result = CliRunner().invoke(app, [*args, "--hypothesis", "edge-offset", "--hypothesis", "pixel-size",
+                                      "--hypothesis", "blur"])
+    assert result.exit_code == 0, result.output
+    document = json.loads((out / "diagnosis.json").read_text())
+    assert document["verdict"] == "missing-physics" and document["named"] == "edge-offset", document["words"]
+    by_name = {h["name"]: h for h in document["hypotheses"]}
+    assert by_name["edge-offset"]["low"] < 0.6 < by_name["edge-offset"]["high"]
+    assert "measured apart" in by_name["pixel-size"]["note"] and not by_name["pixel-size"]["significant"]
+    assert document["Gs_before"]["value"] > 0 and document["Gs_after"]["value"] > 0
+    assert {"front tip", "flanks"} <= {r["region"] for r in document["regions_before"]}
+    assert (out / "residuals.png").stat().st_size > 0 and (out / "gs_lambda.png").stat().st_size > 0
+    bad = CliRunner().invoke(app, [*args, "--known", "pixel-size=0"])
+    assert bad.exit_code == 2 and "NAME=VALUE±SD" in bad.output
+    unknown = CliRunner().invoke(app, [*args, "--hypothesis", "phlogiston"])
+    assert unknown.exit_code == 2 and "registered" in unknown.output

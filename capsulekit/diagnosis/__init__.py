@@ -8,10 +8,17 @@ the model left out, its value, and the batch refitted with it.
   :mod:`.refit` analyses the batch again with the one named.
 """
 
-from capsulekit.diagnosis.analysis import Diagnosis, DiagnosisError, diagnose, hypotheses
+from capsulekit.diagnosis.analysis import (
+           Diagnosis,
+           DiagnosisError,
+           diagnose,
+           hypotheses,
+           pixel_size_from_walls,
+)
 from capsulekit.diagnosis.hypotheses import Hypothesis, Point, Prediction, Setting
 from capsulekit.diagnosis.ranking import HypothesisScore, RegionTest, Verdict
 from capsulekit.diagnosis.residuals import REGIONS, ContourResidual, contour_residual
 
 __all__ = ["REGIONS", "ContourResidual", "Diagnosis", "DiagnosisError", "Hypothesis", "HypothesisScore", "Point",
-           "Prediction", "RegionTest", "Setting", "Verdict", "contour_residual", "diagnose", "hypotheses"]
+           "Prediction", "RegionTest", "Setting", "Verdict", "contour_residual", "diagnose", "hypotheses",
+           "pixel_size_from_walls"]

@@ -13,10 +13,12 @@ is analysed again, so that the batch's G_s and its drift with Λ can be read bef
 from __future__ import annotations
 
 import logging
+import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from capsulekit._typing import Array
 from capsulekit.charts.chart import Chart, OutsideChartError
 from capsulekit.diagnosis.evidence import Evidence, gather
 from capsulekit.diagnosis.hypotheses import Hypothesis, Setting
@@ -27,6 +29,7 @@ from capsulekit.diagnosis.ranking import (
            Verdict,
            decide,
            rank,
+           region_tests,
            score_all,
            score_alternative,
 )
@@ -84,6 +87,28 @@ class Diagnosis:
     after: InverseResult | None = None
     refit_law: str | None = None
     notes: list[str] = field(default_factory=list)
+    signatures: dict[str, Array] = field(default_factory=dict, repr=False)
+    evidence_after: list[Evidence] = field(default_factory=list, repr=False)
+
+    @property
+    def named(self) -> HypothesisScore | None:
+        """The score of the hypothesis the verdict names (None when it names none)."""
+        return next((s for s in self.scores if s.name == self.verdict.hypothesis), None)
+
+    def offsets_after(self) -> Array | None:
+        """Every capsule's contour offsets [µm] once the named hypothesis is in, ``(n, STATIONS)``: from the
+        refit (each corrected contour against its refitted chart profile) where there is one, else its
+        fitted value times its signature subtracted; None when the verdict names none."""
+        if self.evidence_after:
+            return np.stack([e.contour.offsets * e.point.ell_um for e in self.evidence_after])
+        named = self.named
+        if named is None or not math.isfinite(named.value):
+            return None
+        rows = []
+        for e in self.evidence:
+            change = self.signatures.get(e.capsule, np.zeros_like(e.residual))[: len(e.contour.offsets)]
+            rows.append((e.contour.offsets - named.value * change) * e.point.ell_um)
+        return np.stack(rows)
 
     def population(self, which: str = "before") -> PopulationFit | None:
         """The batch's likelihood population fit (shared G_s, its Λ drift) before or after the refit."""
@@ -94,8 +119,8 @@ class Diagnosis:
 
 
 def diagnose(measurements: Measurements, law: str = "nh", *, charts: list[Chart] | None = None,
-             candidates: dict[str, Hypothesis] | None = None, contour_error_um: float = CONTOUR_ERROR_UM,
-             resolution: bool = True) -> Diagnosis:
+             candidates: dict[str, Hypothesis] | None = None, measured: dict[str, tuple[float, float]] | None = None,
+             contour_error_um: float = CONTOUR_ERROR_UM, resolution: bool = True) -> Diagnosis:
     """Diagnose a batch (module docstring).
 
     Parameters
@@ -110,6 +135,10 @@ def diagnose(measurements: Measurements, law: str = "nh", *, charts: list[Chart]
         the membrane hypotheses are tested with.
     candidates
         The hypotheses to test (default: :func:`hypotheses`).
+    measured
+        Parameters measured apart, by hypothesis: (value, standard deviation) in the parameter's units,
+        e.g. ``{"pixel-size": (0.0, 0.002)}`` when the channel walls in the image give the pixel size
+        (:func:`pixel_size_from_walls`).
     contour_error_um
         Edge error of the recorded contours [µm].
     resolution
@@ -143,7 +172,10 @@ def diagnose(measurements: Measurements, law: str = "nh", *, charts: list[Chart]
         verdict = Verdict("not-identifiable", f"{len(evidence)} capsule(s) with a fitted contour; record the contours "
                                               f"of at least {MIN_CAPSULES} capsules inside the chart")
         return Diagnosis(law, chart.describe(), verdict, [], [], [], evidence, before, notes=notes)
-    scores, signatures = score_all(evidence, setting, candidates)
+    unknown = sorted(set(measured or {}) - set(candidates))
+    if unknown:
+        raise DiagnosisError(f"measured parameters of unknown hypotheses {unknown}; known: {sorted(candidates)}")
+    scores, signatures = score_all(evidence, setting, candidates, measured)
     refits: dict[str, InverseResult] = {}
     for score in scores:
         h = candidates[score.name]
@@ -155,7 +187,7 @@ def diagnose(measurements: Measurements, law: str = "nh", *, charts: list[Chart]
     scores = rank(scores)
     verdict, regions_before, regions_after = decide(evidence, scores, signatures, candidates)
     diagnosis = Diagnosis(law, chart.describe(), verdict, scores, regions_before, regions_after, evidence, before,
-                          notes=notes)
+                          notes=notes, signatures=signatures.get(verdict.hypothesis or "", {}))
     if verdict.hypothesis is not None and verdict.code != "not-identifiable":
         h = candidates[verdict.hypothesis]
         value = next(s.value for s in scores if s.name == h.name)
@@ -167,7 +199,45 @@ def diagnose(measurements: Measurements, law: str = "nh", *, charts: list[Chart]
             diagnosis.after = _analysed(measurements, h, law, value, charts, contour_error_um, resolution, notes)
         if diagnosis.after is not None:
             diagnosis.refit_law = diagnosis.after.laws[0]
+            _after_refit(diagnosis, charts, contour_error_um, resolution)
     return diagnosis
+
+
+def _after_refit(diagnosis: Diagnosis, charts: list[Chart], contour_error_um: float, resolution: bool) -> None:
+    """The refit's own evidence and region tests; structure left once the hypothesis is in makes the
+    verdict ``unexplained``."""
+    after = diagnosis.after
+    assert after is not None
+    if len(after.used) != 1:
+        return
+    chart = next(iter(after.used.values()))
+    setting, table = Setting(chart, tuple(charts)), table_for(chart, resolution=resolution)
+    fits = {f.capsule: f for f in after.fits}
+    diagnosis.evidence_after = [e for c in after.measurements.capsules if c.capsule in fits and (
+        e := gather(c, fits[c.capsule], setting, table, contour_error_um=contour_error_um)) is not None]
+    diagnosis.regions_after = region_tests(diagnosis.evidence_after)
+    left = [t.region for t in diagnosis.regions_after if t.significant]
+    if left and diagnosis.verdict.code == "missing-physics":
+        diagnosis.verdict = replace(diagnosis.verdict, code="unexplained",
+                                    words=diagnosis.verdict.words + f", but the {', '.join(left)} still depart once it "
+                                                                    "is refitted")
+
+
+WALL_LOCALISATION_PX = 0.2
+"""Standard deviation of one wall's row in the background image [px] (its dark line's centre)."""
+
+
+def pixel_size_from_walls(summary: dict) -> tuple[float, float] | None:
+    """The pixel-size error ε measured by the channel walls in view (``capsulekit measure``'s
+    ``summary.json``): their separation over the channel width minus 1, with the standard deviation of
+    two wall rows each :data:`WALL_LOCALISATION_PX` uncertain; None without walls."""
+    walls = summary.get("walls") or {}
+    if not walls.get("found"):
+        return None
+    width = float(walls["channel_width_um"])
+    pixel = float((summary.get("metadata") or {}).get("pixel_size_um", math.nan))
+    error = math.sqrt(2) * WALL_LOCALISATION_PX * pixel / width if math.isfinite(pixel) else 0.01
+    return float(walls["separation_um"]) / width - 1.0, error
 
 
 def _likelihood(result: InverseResult) -> PopulationFit:

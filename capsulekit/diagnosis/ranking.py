@@ -95,11 +95,13 @@ def _stack(evidence: list[Evidence], columns: list[Array]) -> tuple[Array, Array
     return r, s, np.stack([e.nuisance for e in evidence]), np.stack([e.weights for e in evidence])
 
 
-def score_all(evidence: list[Evidence], setting: Setting, hypotheses: dict[str, Hypothesis]
+def score_all(evidence: list[Evidence], setting: Setting, hypotheses: dict[str, Hypothesis],
+              measured: dict[str, tuple[float, float]] | None = None
               ) -> tuple[list[HypothesisScore], dict[str, dict[str, Array]]]:
     """Every hypothesis but the alternatives fitted alone (an alternative's score is left ``untested``
     for :func:`score_alternative`), and the signatures by hypothesis and capsule; :func:`rank` them
-    once every score is in."""
+    once every score is in. ``measured`` gives a hypothesis's parameter as measured apart (value,
+    standard deviation; e.g. the pixel size from the walls in the image), which then sets its value."""
     scores: list[HypothesisScore] = []
     signatures: dict[str, dict[str, Array]] = {}
     for h in hypotheses.values():
@@ -118,7 +120,7 @@ def score_all(evidence: list[Evidence], setting: Setting, hypotheses: dict[str, 
         if len(used) < MIN_CAPSULES:
             score.note = f"its charts reach {len(used)} of the {len(evidence)} capsules"
             continue
-        _combine(score, used, [columns[e.capsule] for e in used], h)
+        _combine(score, used, [columns[e.capsule] for e in used], h, (measured or {}).get(h.name))
     return scores, signatures
 
 
@@ -157,9 +159,11 @@ def rank(scores: list[HypothesisScore]) -> list[HypothesisScore]:
                                          s.p_value if s.status == "tested" and math.isfinite(s.p_value) else 1.0))
 
 
-def _combine(score: HypothesisScore, used: list[Evidence], columns: list[Array], h: Hypothesis) -> None:
-    """The contour channel (with its systematic floor) and the population channel, combined by inverse
-    variance (module docstring of :mod:`capsulekit.diagnosis.score`)."""
+def _combine(score: HypothesisScore, used: list[Evidence], columns: list[Array], h: Hypothesis,
+             measured: tuple[float, float] | None = None) -> None:
+    """The contour channel (with its systematic floor) and the population channel combined by inverse
+    variance; a parameter measured apart takes the measured value instead (the data's estimate is kept
+    in the note), so that a hypothesis the measurement rules out is not named."""
     residuals, signatures, nuisance, weights = _stack(used, columns)
     fit = shared_fit(residuals, signatures, nuisance, weights)
     moved = absorbed(signatures, nuisance, weights)[..., 0]
@@ -173,13 +177,18 @@ def _combine(score: HypothesisScore, used: list[Evidence], columns: list[Array],
     if fit.identifiable[0] and unit_um > 0:
         contour, contour_var = float(fit.value[0]), float(fit.std[0] ** 2 + (SYSTEMATIC_UM / unit_um) ** 2)
     precision = 1 / contour_var + 1 / population_var
-    if precision == 0:
+    if precision == 0 and not measured:
         score.status = "not identifiable"
         score.note = f"a/ℓ, Ca and the shared G_s absorb it: record {h.record}"
         return
-    value = (np.nan_to_num(contour) / contour_var + np.nan_to_num(population) / population_var) / precision
-    std = math.sqrt(1 / precision)
     dof = len(used) - 2
+    if precision > 0:
+        value = (np.nan_to_num(contour) / contour_var + np.nan_to_num(population) / population_var) / precision
+        std = math.sqrt(1 / precision)
+    if measured:  # the value is the measured one; the data's own estimate only checks it
+        data = f"the data alone ask for {value:.3g} ± {std:.2g}; " if precision > 0 else ""
+        value, std, dof = measured[0], measured[1], 10**6
+        score.note = f"{data}measured apart: {measured[0]:.3g} ± {measured[1]:.2g}"
     half = stats.t.ppf(0.975, dof) * std
     score.status = "tested"
     score.value, score.low, score.high = float(value), float(value - half), float(value + half)
@@ -189,7 +198,7 @@ def _combine(score: HypothesisScore, used: list[Evidence], columns: list[Array],
     score.contour_value, score.contour_std = contour, math.sqrt(contour_var)
     score.population_value, score.population_std = population, math.sqrt(population_var)
     score.effect_um = abs(float(value)) * unit_um
-    if math.isfinite(contour) and math.isfinite(population):
+    if math.isfinite(contour) and math.isfinite(population) and not measured:
         disagreement = (contour - population) ** 2 / (contour_var + population_var)
         if stats.chi2.sf(disagreement, 1) < SIGNIFICANCE:
             score.note = (f"the contours ({contour:.3g} ± {math.sqrt(contour_var):.2g}) and the population "

@@ -17,7 +17,6 @@ from __future__ import annotations
 import csv
 import html
 import io
-import json
 import math
 from pathlib import Path
 
@@ -26,37 +25,9 @@ import numpy as np
 from capsulekit.charts.chart import area_centroid_z
 from capsulekit.inverse.analysis import InverseResult
 from capsulekit.inverse.fit import CapsuleFit
-from capsulekit.output._atomic import atomic_write
+from capsulekit.output._atomic import json_ready, save_figure, write_json, write_text
 
 COLORS = {"nh": "tab:blue", "sk": "tab:red"}
-
-
-def _write_text(path: Path, text: str) -> None:
-    def write(tmp: Path) -> None:
-        tmp.write_text(text, encoding="utf-8")
-
-    atomic_write(path, write)
-
-
-def _json_default(value):
-    if isinstance(value, (np.floating, np.integer)):
-        return value.item()
-    if hasattr(value, "__dataclass_fields__"):
-        from dataclasses import asdict
-
-        return asdict(value)
-    raise TypeError(f"not JSON-serialisable: {type(value).__name__}")
-
-
-def _clean(value):
-    """NaN → None, recursively, so that the JSON is standard."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    if isinstance(value, dict):
-        return {k: _clean(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_clean(v) for v in value]
-    return value
 
 
 def capsule_rows(result: InverseResult) -> list[dict]:
@@ -68,13 +39,13 @@ def capsule_rows(result: InverseResult) -> list[dict]:
 
 
 def population_document(result: InverseResult) -> dict:
-    return _clean(json.loads(json.dumps({
+    return json_ready({
         "laws": result.laws, "charts": result.charts, "notes": result.notes,
         "populations": [p.as_dict() for p in result.populations],
         "comparison": result.comparison, "verdict": result.verdict(),
         "capsules": len(result.measurements), "source": result.measurements.source,
         "rejected": [{"row": r.row, "capsule": r.capsule, "column": r.column, "message": r.message}
-                     for r in result.measurements.rejected]}, default=_json_default)))
+                     for r in result.measurements.rejected]})
 
 
 def write_report(result: InverseResult, out: str | Path, *, overlays: bool = True) -> Path:
@@ -87,15 +58,15 @@ def write_report(result: InverseResult, out: str | Path, *, overlays: bool = Tru
         writer = csv.DictWriter(buffer, fieldnames=list(rows[0]))
         writer.writeheader()
         writer.writerows(rows)
-    _write_text(out / "capsules.csv", buffer.getvalue())
-    _write_text(out / "capsules.json", json.dumps(_clean(rows), indent=1, default=_json_default))
-    _write_text(out / "population.json", json.dumps(population_document(result), indent=1))
+    write_text(out / "capsules.csv", buffer.getvalue())
+    write_json(out / "capsules.json", rows)
+    write_json(out / "population.json", population_document(result))
     fig10(result, out / "fig10.png")
     if overlays:
         profile_overlays(result, out / "overlays")
     text = report_text(result)
-    _write_text(out / "report.txt", text)
-    _write_text(out / "report.html", report_html(result, text))
+    write_text(out / "report.txt", text)
+    write_text(out / "report.html", report_html(result, text))
     return out
 
 
@@ -127,7 +98,7 @@ def fig10(result: InverseResult, path: Path) -> None:
     axes[0].set_ylabel("G_s [N/m]")
     fig.suptitle("Shear modulus against mean elongation (paper Fig. 10)")
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def profile_overlays(result: InverseResult, folder: Path) -> None:
@@ -162,17 +133,7 @@ def profile_overlays(result: InverseResult, folder: Path) -> None:
         ax.set_title(f"capsule {capsule.capsule}")
         ax.legend(fontsize=7, loc="lower left")
         fig.tight_layout()
-        _save(fig, folder / f"{_safe(capsule.capsule)}.png")
-
-
-def _save(fig, path: Path) -> None:
-    import matplotlib.pyplot as plt
-
-    def write(tmp: Path) -> None:
-        fig.savefig(tmp, dpi=110, format="png")
-
-    atomic_write(path, write)
-    plt.close(fig)
+        save_figure(fig, folder / f"{_safe(capsule.capsule)}.png")
 
 
 def _safe(name: str) -> str:
