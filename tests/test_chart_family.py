@@ -92,6 +92,16 @@ def test_the_selection_defaults_to_the_papers_model_and_interpolates_when_asked(
         choose_chart(charts, "sk:C=2", "circular")
 
 
+def test_a_blended_chart_has_its_own_leave_one_out_error_so_the_inverse_can_hold_it(charts):
+    """A chart between members is what ``infer --prestress 0.03`` fits on, with its resolution error
+    (this was a KeyError: the leave-one-out rebuilt the chart from file datasets a blend has not)."""
+    from capsulekit.inverse.table import model_errors
+
+    between = select_chart(charts, "nh", "circular", prestress=0.03)
+    errors = model_errors(between, ("L", "Lp"), resolution=True)
+    assert errors["L"] > 0 and np.isfinite(errors["Lp"])
+
+
 def test_find_chart_takes_the_papers_model_from_a_family(charts):
     from capsulekit.charts import find_chart
 

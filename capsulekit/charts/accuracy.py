@@ -20,9 +20,8 @@ from capsulekit.charts.chart import Chart, row_spline
 
 
 def _without(chart: Chart, steady: np.ndarray) -> Chart:
-    data = dict(chart.data)
-    data["steady"] = steady.astype(np.int8)
-    return replace(Chart.from_group(data, chart.key, chart.source), attrs=chart.attrs)
+    """``chart`` with only the ``steady`` cases (a chart read from a file or one blended in a family)."""
+    return replace(chart, steady=steady, data={**chart.data, "steady": steady.astype(np.int8)})
 
 
 def leave_one_out(chart: Chart, name: str | tuple[str, ...]) -> dict[str, Array]:
