@@ -125,7 +125,8 @@ def test_a_null_batch_is_consistent_and_sk_capsules_analysed_as_nh_name_the_law_
     assert null.verdict.code == "consistent", null.verdict.words
     assert not any(s.significant for s in null.scores)
     assert {s.name: s.status for s in null.scores}["viscosity"] == "not identifiable"
-    assert {s.name: s.status for s in null.scores}["prestress"] == "untested"  # no tube prestress family shipped
+    assert {s.name: s.status for s in null.scores}["prestress"] == "tested"  # the shipped tube family α 0, 0.02, 0.05
+    assert {s.name: s.status for s in null.scores}["bending"] == "untested"  # no bending family shipped
     wrong = diagnose(batch(sk, 2), "nh", charts=charts)
     assert wrong.verdict.code == "missing-physics" and wrong.verdict.hypothesis == "law-family", wrong.verdict.words
     before, after = wrong.population("before"), wrong.population("after")
@@ -149,6 +150,20 @@ def test_an_edge_offset_is_found_and_told_apart_from_a_pixel_size_error_only_whe
     assert edge.low < 0.6 < edge.high and edge.high - edge.low < 0.3
     assert named.population("after").Gs_N_m == pytest.approx(GS_N_M, rel=0.05)
     assert abs(math.log(named.population("after").Gs_N_m / GS_N_M)) < abs(math.log(named.population("before").Gs_N_m / GS_N_M))
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+def test_a_concealed_prestress_is_named_with_its_value_and_the_refit_corrects_gs(tube):
+    """Capsules of the shipped α = 0.02 tube chart analysed with the stress-free base model (the walls
+    pinning the pixel size): G_s is 24 % high before, within 5 % after."""
+    charts, _, _ = tube
+    inflated = find_chart(charts, law="nh", geometry="circular", prestress=0.02)
+    result = diagnose(batch(inflated, 3), "nh", charts=charts, measured={"pixel-size": (0.0, 0.003)})
+    assert result.verdict.code == "missing-physics" and result.verdict.hypothesis == "prestress", result.verdict.words
+    assert result.named.low < 0.02 < result.named.high and result.named.high - result.named.low < 0.02
+    assert result.population("before").Gs_N_m > 1.15 * GS_N_M
+    assert result.population("after").Gs_N_m == pytest.approx(GS_N_M, rel=0.05)
+    assert not any(t.significant for t in result.regions_after)
 
 
 def write_batch(measurements, folder):
