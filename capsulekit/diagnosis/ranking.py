@@ -65,7 +65,8 @@ class HypothesisScore:
     parameter's units (the 95 % interval of the combined estimate), ``status`` one of ``tested``,
     ``untested`` (``note`` says what to build), ``not identifiable`` (a/ℓ, Ca and the shared G_s absorb
     its signature, or it has none). ``contour_*`` and ``population_*`` are the two channels' estimates
-    and standard deviations, ``effect_um`` the RMS contour offset its fitted value makes [µm]."""
+    and standard deviations, ``effect_um`` the RMS contour offset its fitted value makes [µm],
+    ``conditional_p`` its contour p-value jointly with the named hypothesis (:func:`decide`)."""
 
     name: str
     group: str
@@ -84,6 +85,7 @@ class HypothesisScore:
     population_value: float = math.nan
     population_std: float = math.nan
     effect_um: float = math.nan
+    conditional_p: float = math.nan
     note: str = ""
 
 
@@ -273,6 +275,28 @@ class Verdict:
     twin: str | None = None
 
 
+def _jointly(evidence: list[Evidence], top: HypothesisScore, others: list[HypothesisScore],
+             signatures: dict[str, dict[str, Array]], tested: int) -> list[str]:
+    """Each other significant hypothesis re-tested on the contours jointly with the top one (its
+    ``conditional_p``, with the top one's signature fitted alongside); the names still significant
+    (at the Holm level of the first step over the ``tested``)."""
+    names = []
+    for other in others:
+        if top.name not in signatures or other.name not in signatures:
+            continue
+        used = [e for e in evidence if e.capsule in signatures[top.name] and e.capsule in signatures[other.name]]
+        if len(used) <= MIN_CAPSULES:
+            continue
+        columns = [np.column_stack([signatures[top.name][e.capsule], signatures[other.name][e.capsule]]) for e in used]
+        joint = shared_fit(*_stack(used, columns))
+        other.conditional_p = float(joint.p_value[1])
+        if other.conditional_p < SIGNIFICANCE / tested:
+            names.append(other.name)
+        else:
+            other.note = (other.note + "; " if other.note else "") + f"explained by {top.name} (jointly p = {other.conditional_p:.2g})"
+    return names
+
+
 def decide(evidence: list[Evidence], scores: list[HypothesisScore], signatures: dict[str, dict[str, Array]],
            hypotheses: dict[str, Hypothesis]) -> tuple[Verdict, list[RegionTest], list[RegionTest]]:
     """The verdict, with the region tests before and after the top hypothesis is fitted out."""
@@ -297,6 +321,9 @@ def decide(evidence: list[Evidence], scores: list[HypothesisScore], signatures: 
                  f"{top.low:.3g} to {top.high:.3g}; it removes {100 * top.explained:.0f} % of the contour residual)")
     else:
         words = f"missing physics: {top.name} (the capsules prefer it, t = {top.t:.2g}, p = {top.p_value:.2g})"
+    also = _jointly(evidence, top, significant[1:], signatures, len([s for s in scores if s.status == "tested"]))
+    if also:
+        words += "; also " + ", ".join(also) + f" (each significant jointly with {top.name})"
     left = [t.region for t in after if t.significant]
     if left:
         return Verdict("unexplained", words + f", but the {', '.join(left)} still depart once it is fitted",

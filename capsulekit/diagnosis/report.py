@@ -25,7 +25,7 @@ from capsulekit.output._atomic import save_figure, write_json, write_text
 
 HYPOTHESIS_KEYS = ("name", "group", "status", "t", "p_value", "significant", "parameter", "value", "low", "high",
                    "explained", "capsules", "contour_value", "contour_std", "population_value", "population_std",
-                   "effect_um", "note")
+                   "effect_um", "conditional_p", "note")
 """The keys of each entry of ``hypotheses`` in ``diagnosis.json`` (``t`` written as ``score``)."""
 
 

@@ -1,0 +1,186 @@
+"""The blind mismatch study (issue 18, docs/mismatch.md): batches with an effect concealed, simulated finer
+than the charts, rendered as recordings, measured and diagnosed without the answer, then scored.
+
+Each batch of :data:`SPEC` is ``capsules`` capsules of one G_s at (a/ℓ, Ca) drawn at random inside the
+shipped tube NH chart's domain (Ca between 0.01 and 0.9 Ca_max(a/ℓ)), each
+
+1. **simulated** by the axisymmetric solver from rest at :data:`NODES` meridian nodes (the charts have
+   33: no inverse crime) with the batch's physics (the law, prestress, K_s/G_s);
+2. **rendered** as a recording of 40 frames with the default microscope (0.425 µm/px, 1 µm dark
+   membrane band, Gaussian PSF of 1 px, camera noise of 3 grey levels, the tube's walls in view) and a
+   flow rate unknown to the analysis, and **measured** by ``capsulekit measure``'s pipeline
+   (:func:`capsulekit.recordings.measure_recording`) with the batch's edge setting (``outer`` conceals
+   an edge offset: the band's outer edge instead of its mid-line);
+3. **diagnosed** (:func:`capsulekit.diagnosis.diagnose`, base model NH, the charts given by ``--chart`` and
+   the shipped ones) from the measured folder alone; the answers are kept in ``answers.json`` apart and
+   read only by the scoring.
+
+Scores: top-1 attribution over the effect batches (the verdict names the concealed hypothesis),
+false alarms over the null batches (any verdict but ``consistent``), the concealed parameter against
+its estimate, the corrected batch G_s against the truth. Every stage is cached under ``--work``
+(rerun the same command to resume); the batches are regenerated from the seeds, never stored.
+
+Needs for the membrane batches the tube families: ``chart build --law nh --geometry circular
+--prestress 0.02,0.05 ...`` (the prestress batch) and ES charts at K_s/G_s 3 and 10 (area dilatation);
+a batch whose hypothesis has no chart is diagnosed all the same (its hypothesis is "untested").
+
+How long: about 15 s a capsule to simulate and 6 s to render and measure, 10 s a batch to diagnose:
+some 70 minutes on the 2-core machine for the default SPEC (9 batches of 20).
+
+    python benchmarks/mismatch_study.py --work study --chart tube-families.h5 --json mismatch.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from capsulekit.charts import ChartSpec, find_chart, shipped_charts
+from capsulekit.charts.cases import run_case
+from capsulekit.diagnosis import diagnose
+from capsulekit.diagnosis.inputs import read_batch
+from capsulekit.inverse import load_charts
+from capsulekit.recordings import (
+    MeasureOptions,
+    Recording,
+    SteadyCapsule,
+    measure_recording,
+    render,
+    resolve_metadata,
+)
+from capsulekit.recordings.synthetic import sidecar
+from capsulekit.recordings.writer import write_tables
+
+NODES = 49
+"""Meridian nodes of the simulated capsules (the shipped tube charts have 33)."""
+
+ELL_UM = 20.0
+GS_N_M = 0.036
+MU_PA_S = 0.05
+
+SPEC = [
+    {"batch": "null-1", "seed": 11}, {"batch": "null-2", "seed": 12}, {"batch": "null-3", "seed": 13},
+    {"batch": "null-4", "seed": 14},
+    {"batch": "law", "seed": 21, "law": "sk", "law_parameters": {"area_ratio": 1.0}, "answer": "law-family"},
+    {"batch": "prestress", "seed": 31, "prestress": 0.03, "answer": "prestress", "value": 0.03},
+    {"batch": "area", "seed": 41, "law": "es", "law_parameters": {"dilatation_ratio": 10.0},
+     "answer": "area-dilatation", "value": 7.0},
+    {"batch": "edge", "seed": 51, "edge": "outer", "answer": "edge-offset"},
+]
+"""The batches: a seed, the capsules' physics, the measurement's edge, and the answer (kept apart)."""
+
+
+def draw(chart, seed: int, count: int) -> list[tuple[float, float]]:
+    rng = np.random.default_rng(seed)
+    points = []
+    while len(points) < count:
+        a = float(rng.uniform(0.88, 1.15))
+        low, high = chart.ca_bounds(a)
+        points.append((a, float(math.exp(rng.uniform(math.log(max(low, 0.01)), math.log(0.9 * high))))))
+    return points
+
+
+def simulate(batch: dict, a: float, ca: float, cache: Path) -> dict | None:
+    """One capsule's steady profile and v_o/V (cached as JSON)."""
+    if cache.exists():
+        return json.loads(cache.read_text()) or None
+    spec = ChartSpec(law=batch.get("law", "nh"), size_ratios=(a,), capillary_numbers=(ca,), geometry="circular",
+                     law_parameters=batch.get("law_parameters", {}), nodes=NODES, prestress=batch.get("prestress", 0.0))
+    result = run_case(spec, (0, 0))
+    out = {"profile": result.profile.tolist(), "vo_over_V": result.observables["vo_over_V"],
+           "outcome": result.outcome} if result.steady else {}
+    cache.parent.mkdir(parents=True, exist_ok=True)
+    cache.write_text(json.dumps(out))
+    return out or None
+
+
+def measured_batch(batch: dict, points: list, work: Path) -> tuple[Path, list[dict]]:
+    """Simulate, render and measure every capsule of ``batch`` into ``work/<batch>/measured``."""
+    folder = work / batch["batch"]
+    truths = []
+    rows, contours, summaries = [], {}, []
+    options = MeasureOptions(edge=batch.get("edge", "membrane"))
+    for k, (a, ca) in enumerate(points):
+        state = simulate(batch, a, ca, folder / "runs" / f"{k:02d}.json")
+        if state is None:
+            continue
+        capsule = SteadyCapsule(np.array(state["profile"]), state["vo_over_V"], "circular")
+        velocity = GS_N_M * ca / MU_PA_S * 1e3  # V [mm/s] making G_s = μ V / Ca the batch's
+        frames, truth = render(capsule, ell_um=ELL_UM, mean_velocity_mm_s=velocity, viscosity_Pa_s=MU_PA_S,
+                               seed=1000 * batch["seed"] + k)
+        m = measure_recording(Recording(frames=frames, source=Path(f"{batch['batch']}-{k}"), file_metadata={}),
+                              resolve_metadata({}, sidecar(truth)), options=options)
+        if not m.capsules:
+            continue
+        row = dict(m.capsules[0])
+        row["capsule"] = f"{batch['batch']}-{k:02d}"
+        rows.append(row)
+        contours[row["capsule"]] = next(iter(m.contours.values()))
+        summaries.append(m.summary)
+        truths.append({"capsule": row["capsule"], "size_ratio": a, "ca": ca})
+    merged = replace(m, capsules=rows, frames=[], contours=contours, outlines={}, summary=summaries[0])
+    write_tables(merged, folder / "measured")  # one channel, one microscope: the first summary's walls stand
+    return folder / "measured", truths
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--work", type=Path, default=Path("mismatch-study"))
+    parser.add_argument("--chart", type=Path, action="append", default=[])
+    parser.add_argument("--capsules", type=int, default=20)
+    parser.add_argument("--only", action="append", default=[], help="run only these batches")
+    parser.add_argument("--json", type=Path, default=None)
+    args = parser.parse_args()
+    nh = find_chart(shipped_charts(), law="nh", geometry="circular")
+    charts = load_charts(args.chart)
+    answers, verdicts = {}, {}
+    for batch in SPEC:
+        if args.only and batch["batch"] not in args.only:
+            continue
+        folder, truths = measured_batch(batch, draw(nh, batch["seed"], args.capsules), args.work)
+        answers[batch["batch"]] = {"answer": batch.get("answer"), "value": batch.get("value"), "truth": truths}
+        table, known, _ = read_batch(folder)
+        result = diagnose(table, "nh", charts=charts, measured=known)
+        named = result.named
+        after = result.population("after") or result.population("before")
+        verdicts[batch["batch"]] = {
+            "verdict": result.verdict.code, "named": result.verdict.hypothesis, "twin": result.verdict.twin,
+            "words": result.verdict.words, "value": named.value if named else None,
+            "low": named.low if named else None, "high": named.high if named else None,
+            "Gs_before": result.population("before").Gs_N_m if result.population("before") else None,
+            "Gs_after": after.Gs_N_m if after else None, "capsules": len(result.evidence)}
+        print(batch["batch"], verdicts[batch["batch"]], flush=True)
+    (args.work / "answers.json").write_text(json.dumps(answers, indent=1))
+    report = score(answers, verdicts)
+    print(json.dumps(report, indent=1))
+    if args.json:
+        args.json.write_text(json.dumps({"verdicts": verdicts, "score": report}, indent=1))
+
+
+def score(answers: dict, verdicts: dict) -> dict:
+    """The study's scores (module docstring), from the answers read only now."""
+    effects = [b for b, a in answers.items() if a["answer"]]
+    nulls = [b for b, a in answers.items() if not a["answer"]]
+    out: dict = {"effect_batches": len(effects), "null_batches": len(nulls)}
+    out["top1"] = sum(verdicts[b]["named"] == answers[b]["answer"] for b in effects) / max(len(effects), 1)
+    out["false_alarms"] = sum(verdicts[b]["verdict"] != "consistent" for b in nulls) / max(len(nulls), 1)
+    out["per_batch"] = {}
+    for b in effects:
+        v, a = verdicts[b], answers[b]
+        entry = {"answer": a["answer"], "named": v["named"], "verdict": v["verdict"]}
+        if a["value"] is not None and v["value"] is not None and v["named"] == a["answer"]:
+            entry.update(true=a["value"], estimate=v["value"], low=v["low"], high=v["high"])
+        if v["Gs_after"]:
+            entry["Gs_error_after"] = v["Gs_after"] / GS_N_M - 1
+            entry["Gs_error_before"] = v["Gs_before"] / GS_N_M - 1
+        out["per_batch"][b] = entry
+    return out
+
+
+if __name__ == "__main__":
+    main()
