@@ -356,6 +356,35 @@ def test_the_shipped_tube_charts_answer_queries_with_no_file_and_agree_with_the_
     assert json.loads(result.output)["L"] == pytest.approx(sk.interpolate("L", 1.03, 0.061))
 
 
+def test_the_shipped_square_nh_prestress_family_shrinks_the_parachute_and_is_read_in_between():
+    """The square NH family α = 0, 0.02, 0.05 (docs/physics-effects.md, "The shipped square prestress
+    family"): every member on the α = 0 chart's grid and mesh, its steady domain inside that chart's (each
+    case was seeded by the member below it), the parachute shallower at every α step (docs/physics-effects.md:
+    the prestress tension resists the rear's inversion), v_o/V within 1 %; the chart at α = 0.03 lies
+    between its neighbours, and ``chart query --prestress`` reads it."""
+    from capsulekit.charts import find_chart, shipped_charts
+    from capsulekit.charts.family import chart_at, family
+
+    charts = shipped_charts()
+    base = find_chart(charts, law="nh", geometry="square")
+    members = family(charts, "prestress", base)
+    assert [v for v, _ in members] == [0.0, 0.02, 0.05]
+    for (_, lower), (_, upper) in zip(members, members[1:]):
+        assert upper.attrs["nodes"] == 2562 and not np.any(upper.steady & ~lower.steady)
+    for a, ca in ((0.9, 0.05), (1.0, 0.04), (1.0, 0.08)):
+        depths = [c.interpolate("Lp", a, ca) for _, c in members]
+        assert depths[0] > depths[1] > depths[2], (a, ca, depths)
+        speeds = [c.interpolate("vo_over_V", a, ca) for _, c in members]
+        assert max(speeds) / min(speeds) < 1.01
+    between = chart_at(members, "prestress", 0.03)
+    depth = between.interpolate("Lp", 1.0, 0.04)
+    assert members[2][1].interpolate("Lp", 1.0, 0.04) < depth < members[1][1].interpolate("Lp", 1.0, 0.04)
+    result = CliRunner().invoke(app, ["chart", "query", "--law", "nh", "--geometry", "square", "--size-ratio", "1.0",
+                                      "--ca", "0.04", "--prestress", "0.03"])
+    assert result.exit_code == 0, result.output
+    assert json.loads(result.output)["Lp"] == pytest.approx(depth, rel=1e-9)
+
+
 def test_the_shipped_square_nh_chart_covers_the_paper_domain_inside_ca_max_and_agrees_with_r1():
     """The 2562-node square NH chart (docs/charts.md): its domain ends inside the square Ca_max brackets
     of docs/validation.md (≥ 0.13, 0.10, 0.07, 0.055 at a/ℓ 0.9, 1.0, 1.1, 1.2), v_o/V lies between the
