@@ -4,6 +4,7 @@ nodes, about 1 s a case)."""
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import signal
@@ -369,7 +370,7 @@ def test_the_shipped_square_nh_prestress_family_shrinks_the_parachute_and_is_rea
     base = find_chart(charts, law="nh", geometry="square")
     members = family(charts, "prestress", base)
     assert [v for v, _ in members] == [0.0, 0.02, 0.05]
-    for (_, lower), (_, upper) in zip(members, members[1:]):
+    for (_, lower), (_, upper) in itertools.pairwise(members):
         assert upper.attrs["nodes"] == 2562 and not np.any(upper.steady & ~lower.steady)
     for a, ca in ((0.9, 0.05), (1.0, 0.04), (1.0, 0.08)):
         depths = [c.interpolate("Lp", a, ca) for _, c in members]
