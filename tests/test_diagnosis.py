@@ -206,3 +206,19 @@ def test_the_cli_reads_a_measured_folder_takes_the_pixel_size_from_its_walls_and
     assert bad.exit_code == 2 and "NAME=VALUE±SD" in bad.output
     unknown = CliRunner().invoke(app, [*args, "--hypothesis", "phlogiston"])
     assert unknown.exit_code == 2 and "registered" in unknown.output
+
+
+def test_the_cli_measures_a_recording_first_and_says_one_capsule_cannot_be_diagnosed(tmp_path):
+    runner = CliRunner()
+    src = tmp_path / "render"
+    result = runner.invoke(app, ["render", "chart", "--law", "nh", "--size-ratio", "1.0", "--ca", "0.04",
+                                 "--frames", "8", "--rows", "160", "--cols", "512", "--out", str(src)])
+    assert result.exit_code == 0, result.output
+    out = tmp_path / "diagnosis"
+    result = runner.invoke(app, ["diagnose", str(src / "frames.tif"), "--meta", str(src / "meta.yaml"), "--out",
+                                 str(out), "--hypothesis", "edge-offset"])
+    assert result.exit_code == 0, result.output
+    assert (out / "measure" / "measurements.csv").exists() and (out / "measure" / "contours" / "0.csv").exists()
+    document = json.loads((out / "diagnosis.json").read_text())
+    assert document["verdict"] == "not-identifiable" and "at least 3 capsules" in document["words"]
+    assert any("walls" in n for n in document["notes"])  # the rendered tube's walls were in view

@@ -109,7 +109,8 @@ def residual_figure(diagnosis: Diagnosis, path: Path) -> None:
         for values, label in ((before, "base model"), (after, f"with {diagnosis.verdict.hypothesis}")):
             if values is None:
                 continue
-            mean, se = values.mean(axis=0), values.std(axis=0, ddof=1) / np.sqrt(len(values))
+            mean = values.mean(axis=0)
+            se = values.std(axis=0, ddof=1) / np.sqrt(len(values)) if len(values) > 1 else np.zeros_like(mean)
             line.plot(fraction, mean, label=label)
             line.fill_between(fraction, mean - se, mean + se, alpha=0.3)
         line.axhline(0.0, color="k", lw=0.5)
