@@ -658,8 +658,12 @@ def diagnose(
             raise ck.CapsulekitError(f"unknown hypothesis {unknown[0]!r}; registered: {', '.join(sorted(registered))}")
         table, measured, notes = read_batch(batch, geometry=geometry, contours=contours, meta=meta,
                                             measure_out=out / "measure")
-        measured.update(parse_known(known))
+        given = parse_known(known)
+        if set(given) - set(registered):
+            raise ck.CapsulekitError(f"--known names unknown hypotheses {sorted(set(given) - set(registered))}; "
+                                     f"registered: {', '.join(sorted(registered))}")
         candidates = {k: v for k, v in registered.items() if not hypothesis or k in hypothesis}
+        measured = {k: v for k, v in {**measured, **given}.items() if k in candidates}  # those tested only
         with console.status(f"diagnosing {len(table)} capsules against {law}"):
             result = run_diagnosis(table, law, charts=load_charts(chart), candidates=candidates, measured=measured,
                                    contour_error_um=contour_error_um, resolution=resolution_error)

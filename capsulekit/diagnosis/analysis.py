@@ -113,9 +113,7 @@ class Diagnosis:
     def population(self, which: str = "before") -> PopulationFit | None:
         """The batch's likelihood population fit (shared G_s, its Λ drift) before or after the refit."""
         result = self.before if which == "before" else self.after
-        if result is None:
-            return None
-        return next((p for p in result.populations if p.method == "likelihood"), None)
+        return None if result is None else result.population(result.laws[0], "likelihood")
 
 
 def diagnose(measurements: Measurements, law: str = "nh", *, charts: list[Chart] | None = None,
@@ -153,6 +151,9 @@ def diagnose(measurements: Measurements, law: str = "nh", *, charts: list[Chart]
     """
     charts = load_charts() if charts is None else charts
     candidates = hypotheses() if candidates is None else candidates
+    unknown = sorted(set(measured or {}) - set(candidates))
+    if unknown:
+        raise DiagnosisError(f"measured parameters of unknown hypotheses {unknown}; known: {sorted(candidates)}")
     before = infer(measurements, [law], charts=charts, methods=("likelihood",), resolution=resolution,
                    contour_error_um=contour_error_um)
     if len(before.used) != 1:
@@ -172,9 +173,6 @@ def diagnose(measurements: Measurements, law: str = "nh", *, charts: list[Chart]
         verdict = Verdict("not-identifiable", f"{len(evidence)} capsule(s) with a fitted contour; record the contours "
                                               f"of at least {MIN_CAPSULES} capsules inside the chart")
         return Diagnosis(law, chart.describe(), verdict, [], [], [], evidence, before, notes=notes)
-    unknown = sorted(set(measured or {}) - set(candidates))
-    if unknown:
-        raise DiagnosisError(f"measured parameters of unknown hypotheses {unknown}; known: {sorted(candidates)}")
     scores, signatures = score_all(evidence, setting, candidates, measured)
     refits: dict[str, InverseResult] = {}
     for score in scores:
@@ -183,14 +181,14 @@ def diagnose(measurements: Measurements, law: str = "nh", *, charts: list[Chart]
             result = _analysed(measurements, h, law, 1.0, charts, contour_error_um, resolution, notes)
             if result is not None:
                 refits[h.name] = result
-                score_alternative(score, _likelihood(before), _likelihood(result), _paired_chi2(before, result))
+                score_alternative(score, before.population(law, "likelihood"), result.population(result.laws[0], "likelihood"))
     scores = rank(scores)
     verdict, regions_before, regions_after = decide(evidence, scores, signatures, candidates)
     diagnosis = Diagnosis(law, chart.describe(), verdict, scores, regions_before, regions_after, evidence, before,
                           notes=notes, signatures=signatures.get(verdict.hypothesis or "", {}))
     if verdict.hypothesis is not None and verdict.code != "not-identifiable":
         h = candidates[verdict.hypothesis]
-        value = next(s.value for s in scores if s.name == h.name)
+        value = diagnosis.named.value if diagnosis.named else 1.0
         if h.name in refits:
             diagnosis.after = refits[h.name]
         elif h.refit is None:
@@ -238,23 +236,6 @@ def pixel_size_from_walls(summary: dict) -> tuple[float, float] | None:
     pixel = float((summary.get("metadata") or {}).get("pixel_size_um", math.nan))
     error = math.sqrt(2) * WALL_LOCALISATION_PX * pixel / width if math.isfinite(pixel) else 0.01
     return float(walls["separation_um"]) / width - 1.0, error
-
-
-def _likelihood(result: InverseResult) -> PopulationFit:
-    return next(p for p in result.populations if p.method == "likelihood")
-
-
-def _paired_chi2(first: InverseResult, second: InverseResult) -> tuple[list[float], list[float]]:
-    """Each capsule's χ² at its batch's shared G_s under two analyses, over the capsules both fitted."""
-    at = []
-    for result in (first, second):
-        profiles = _likelihood(result).profiles
-        if profiles is None:
-            return [], []
-        k = int(np.argmin(profiles.fine.sum(axis=0)))
-        at.append(dict(zip(profiles.capsules, profiles.fine[:, k], strict=True)))
-    common = sorted(set(at[0]) & set(at[1]))
-    return [float(at[0][c]) for c in common], [float(at[1][c]) for c in common]
 
 
 def _analysed(measurements: Measurements, hypothesis: Hypothesis, law: str, value: float, charts: list[Chart],

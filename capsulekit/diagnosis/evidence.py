@@ -30,7 +30,7 @@ from capsulekit.charts.chart import OutsideChartError
 from capsulekit.diagnosis.hypotheses import Hypothesis, Point, Prediction, Setting
 from capsulekit.diagnosis.residuals import STATIONS, ContourResidual, contour_residual, normal_offsets
 from capsulekit.inverse.fit import CapsuleFit
-from capsulekit.inverse.likelihood import CONTOUR_ERROR_UM, CONTOUR_SAMPLES
+from capsulekit.inverse.likelihood import CONTOUR_ERROR_UM, CONTOUR_SAMPLES, contour_variance
 from capsulekit.inverse.measurements import Capsule
 from capsulekit.inverse.table import ChartTable
 
@@ -72,10 +72,6 @@ class Evidence:
     log_gs: float
     gs_gradient: Array
 
-    @property
-    def has_velocity(self) -> bool:
-        return len(self.residual) > STATIONS
-
 
 def _vector(prediction: Prediction, base: Prediction) -> Array:
     """The offsets of ``prediction`` from ``base`` at its stations, then the v_o/V difference: ``(STATIONS + 1,)``."""
@@ -96,8 +92,7 @@ def gather(capsule: Capsule, fit: CapsuleFit, setting: Setting, table: ChartTabl
         return None
     contour = contour_residual(capsule.capsule, capsule.contour, base.profile)
     velocity = "vo_over_V" in capsule.observed
-    sigma2 = (contour_error_um / capsule.ell_um) ** 2 + (table.model_error["L"] / 2) ** 2
-    weights = np.full(STATIONS, CONTOUR_SAMPLES / STATIONS / sigma2)
+    weights = np.full(STATIONS, CONTOUR_SAMPLES / STATIONS / contour_variance(table, capsule, contour_error_um))
     residual = contour.offsets
     if velocity:
         variance = capsule.error["vo_over_V"] ** 2 + table.model_error["vo_over_V"] ** 2

@@ -36,7 +36,7 @@ import numpy as np
 
 from capsulekit._typing import Array
 from capsulekit.charts.chart import Chart, OutsideChartError
-from capsulekit.charts.family import chart_at, chart_parameter, family
+from capsulekit.charts.family import chart_at, family, select_chart
 from capsulekit.diagnosis import refit
 from capsulekit.diagnosis.residuals import centred, curvature, normal_offsets, outward_normals, stations
 from capsulekit.inverse.measurements import Capsule
@@ -94,24 +94,18 @@ class Setting:
         like = like or self.chart
         key = (like.key, name, value)
         if key not in self._cache:
-            members = family(list(self.charts) + [like], name, like)
             try:
-                self._cache[key] = chart_at(members, name, value) if len(members) > 1 or (
-                    members and np.isclose(members[0][0], value)) else None
+                self._cache[key] = chart_at(family(list(self.charts) + [like], name, like), name, value)
             except OutsideChartError:
                 self._cache[key] = None
         return self._cache[key]
 
     def law_chart(self, law: str, **parameters: float) -> Chart | None:
-        """A chart of ``law`` on the base chart's channel, resolution and grid, with the law's
-        ``parameters`` (others at their defaults), without prestress or bending."""
-        for chart in self.charts:
-            if (chart.law == law and chart.geometry == self.chart.geometry
-                    and chart.attrs.get("nodes") == self.chart.attrs.get("nodes")
-                    and chart_parameter(chart, "prestress") == 0 and chart_parameter(chart, "bending_modulus") == 0
-                    and all(np.isclose(chart_parameter(chart, k), v) for k, v in parameters.items())):
-                return chart
-        return None
+        """A chart of ``law`` with the law's ``parameters`` (others at their defaults), without prestress
+        or bending, on the base chart's channel and resolution (:func:`~capsulekit.charts.family.select_chart`)."""
+        text = law + (":" + ",".join(f"{k}={v:g}" for k, v in parameters.items()) if parameters else "")
+        nodes = self.chart.attrs.get("nodes")
+        return select_chart(list(self.charts), text, self.chart.geometry, lambda c: c.attrs.get("nodes") == nodes)
 
 
 def _always(setting: Setting) -> str | None:
@@ -142,8 +136,8 @@ class Hypothesis:
         with at ``value`` (:mod:`capsulekit.diagnosis.refit`); None when it has no refit.
     alternative
         True for a discrete alternative too far from the base model for its linear response to say
-        anything (another law family): it is scored by refitting the batch at value 1 and comparing
-        the two fits capsule by capsule (:func:`~capsulekit.diagnosis.score.paired_preference`).
+        anything (another law family): it is scored by refitting the batch at value 1
+        (:func:`~capsulekit.diagnosis.ranking.score_alternative`).
     """
 
     name: str

@@ -35,13 +35,13 @@ from capsulekit.diagnosis.hypotheses import Hypothesis, Setting
 from capsulekit.diagnosis.residuals import REGIONS, STATIONS
 from capsulekit.diagnosis.score import (
     absorbed,
+    holm,
     overlap,
-    paired_preference,
     population_slope,
     project_out,
     shared_fit,
 )
-from capsulekit.inverse.population import PopulationFit
+from capsulekit.inverse.population import PopulationFit, compare_laws
 
 SIGNIFICANCE = 0.05
 """The batch's false-alarm rate: Holm's family-wise level over the hypotheses (and over the regions)."""
@@ -126,27 +126,26 @@ def score_all(evidence: list[Evidence], setting: Setting, hypotheses: dict[str, 
     return scores, signatures
 
 
-def score_alternative(score: HypothesisScore, base: PopulationFit, alternative: PopulationFit,
-                      paired: tuple[list[float], list[float]]) -> None:
+def score_alternative(score: HypothesisScore, base: PopulationFit, alternative: PopulationFit) -> None:
     """Score a discrete alternative (its value is 1). The evidence against the base model is its G_s
     drifting with Λ (the population's likelihood-ratio statistic of no drift, χ² with one degree of
-    freedom under the base model: the paper's criterion, calibrated); it counts for the alternative
-    only when the alternative fits the batch better (Σ_i χ²_i(base) − χ²_i(alternative) > 0, each at its
-    shared G_s) and drifts less; otherwise p = 1. The capsule-by-capsule preference
-    (:func:`~capsulekit.diagnosis.score.paired_preference`) is the t reported."""
-    t, _, used = paired_preference(*paired)
+    freedom under the base model: the paper's criterion, calibrated; ``t`` its signed root); it counts
+    for the alternative only when the alternative fits the batch better (its shared-G_s χ² over the
+    capsules both fitted lower: :func:`~capsulekit.inverse.population.compare_laws`) and drifts less;
+    otherwise p = 1."""
+    comparison = compare_laws({base.law: base, alternative.law: alternative})
     drift = _lambda_drift(base)
-    score.capsules = used
-    if used < MIN_CAPSULES or not math.isfinite(drift):
-        score.note = f"{used} capsules fitted under both"
+    if comparison is None or comparison.capsules < MIN_CAPSULES or not math.isfinite(drift):
+        score.note = f"{0 if comparison is None else comparison.capsules} capsules fitted under both"
         return
-    improvement = float(np.sum(np.asarray(paired[0]) - np.asarray(paired[1])))
+    improvement = comparison.chi2[base.law] - comparison.chi2[alternative.law]
     better = improvement > 0 and _lambda_drift(alternative) < drift
     score.status = "tested"
-    score.value, score.t = 1.0, t
+    score.capsules = comparison.capsules
+    score.value, score.t = 1.0, math.sqrt(max(drift, 0.0)) if better else 0.0
     score.p_value = float(stats.chi2.sf(drift, 1)) if better else 1.0
-    score.note = (f"Σ Δχ² = {improvement:.1f} over {used} capsules; Λ drift Δχ² {drift:.1f} under the base law, "
-                  f"{_lambda_drift(alternative):.1f} under the alternative")
+    score.note = (f"Δχ² = {improvement:.1f} over {comparison.capsules} capsules; Λ drift Δχ² {drift:.1f} under the "
+                  f"base law, {_lambda_drift(alternative):.1f} under the alternative")
 
 
 def _lambda_drift(population: PopulationFit) -> float:
@@ -155,7 +154,9 @@ def _lambda_drift(population: PopulationFit) -> float:
 
 def rank(scores: list[HypothesisScore]) -> list[HypothesisScore]:
     """Mark the significant ones (Holm) and sort: significant first, then by p-value; untested last."""
-    _holm(scores)
+    tested = [s for s in scores if s.status == "tested"]
+    for s, significant in zip(tested, holm([s.p_value for s in tested], SIGNIFICANCE), strict=True):
+        s.significant = bool(significant)
     order = {"tested": 0, "not identifiable": 1, "untested": 2}
     return sorted(scores, key=lambda s: (order[s.status], not s.significant,
                                          s.p_value if s.status == "tested" and math.isfinite(s.p_value) else 1.0))
@@ -207,14 +208,6 @@ def _combine(score: HypothesisScore, used: list[Evidence], columns: list[Array],
                           f"({population:.3g} ± {math.sqrt(population_var):.2g}) disagree on its value")
 
 
-def _holm(scores: list[HypothesisScore]) -> None:
-    tested = sorted((s for s in scores if s.status == "tested" and math.isfinite(s.p_value)), key=lambda s: s.p_value)
-    for k, s in enumerate(tested):
-        if s.p_value > SIGNIFICANCE / (len(tested) - k):
-            break
-        s.significant = True
-
-
 def overlap_of(evidence: list[Evidence], signatures: dict[str, dict[str, Array]], first: str, second: str) -> float:
     """|cos| between two hypotheses' projected signatures over the capsules both reach."""
     used = [e for e in evidence if e.capsule in signatures[first] and e.capsule in signatures[second]]
@@ -257,11 +250,8 @@ def region_tests(evidence: list[Evidence], removed: dict[str, Array] | None = No
         t = per_capsule.mean() / spread
         tests.append(RegionTest(name, float(per_capsule.mean()), float(t),
                                 float(2 * stats.t.sf(abs(t), len(per_capsule) - 1))))
-    ordered = sorted(tests, key=lambda x: x.p_value)
-    for k, test in enumerate(ordered):
-        if test.p_value > SIGNIFICANCE / (len(ordered) - k):
-            break
-        test.significant = True
+    for test, significant in zip(tests, holm([t.p_value for t in tests], SIGNIFICANCE), strict=True):
+        test.significant = bool(significant)
     return tests
 
 

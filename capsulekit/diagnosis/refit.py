@@ -21,12 +21,13 @@ import numpy as np
 
 from capsulekit.charts.cases import resample_closed
 from capsulekit.diagnosis.residuals import curvature, outward_normals
-from capsulekit.inverse.likelihood import PROFILE_SCALARS
+from capsulekit.inverse.likelihood import CONTOUR_POINTS, PROFILE_SCALARS
 from capsulekit.inverse.measurements import Capsule
 from capsulekit.recordings.profile import contour_measures
 
-REFIT_POINTS = 256
-"""Points a corrected contour is resampled to."""
+REFIT_POINTS = CONTOUR_POINTS
+"""Points a corrected contour is resampled to: what the contour fit reads (its curvature, for ``blur``,
+is then taken over ~2 µm steps of a 20 µm capsule, not over the recorded contour's noise)."""
 
 
 def _with_contour(capsule: Capsule, contour) -> Capsule:

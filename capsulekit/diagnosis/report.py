@@ -14,13 +14,13 @@
 
 from __future__ import annotations
 
+import textwrap
 from pathlib import Path
 
 import numpy as np
 
 from capsulekit.diagnosis.analysis import Diagnosis
 from capsulekit.diagnosis.residuals import REGIONS
-from capsulekit.inverse.analysis import InverseResult
 from capsulekit.output._atomic import save_figure, write_json, write_text
 
 HYPOTHESIS_KEYS = ("name", "group", "status", "t", "p_value", "significant", "parameter", "value", "low", "high",
@@ -29,14 +29,12 @@ HYPOTHESIS_KEYS = ("name", "group", "status", "t", "p_value", "significant", "pa
 """The keys of each entry of ``hypotheses`` in ``diagnosis.json`` (``t`` written as ``score``)."""
 
 
-def _population(result: InverseResult | None) -> dict | None:
-    if result is None:
-        return None
-    population = next((p for p in result.populations if p.method == "likelihood"), None)
+def _population(diagnosis: Diagnosis, which: str) -> dict | None:
+    population = diagnosis.population(which)
     if population is None:
         return None
     drift = next((t for t in population.trends if t.against == "Λ"), None)
-    return {"law": result.laws[0], "value": population.Gs_N_m, "low": population.Gs_low_N_m,
+    return {"law": population.law, "value": population.Gs_N_m, "low": population.Gs_low_N_m,
             "high": population.Gs_high_N_m, "capsules": population.capsules, "p_shared": population.p_shared,
             "lambda_drift": None if drift is None else {"slope": drift.slope, "low": drift.low, "high": drift.high,
                                                         "drifts": drift.drifts, "words": drift.words}}
@@ -59,7 +57,7 @@ def document(diagnosis: Diagnosis) -> dict:
     return {"verdict": diagnosis.verdict.code, "words": diagnosis.verdict.words,
             "named": diagnosis.verdict.hypothesis, "twin": diagnosis.verdict.twin, "law": diagnosis.law,
             "chart": diagnosis.chart, "refit_law": diagnosis.refit_law, "hypotheses": hypotheses,
-            "Gs_before": _population(diagnosis.before), "Gs_after": _population(diagnosis.after),
+            "Gs_before": _population(diagnosis, "before"), "Gs_after": _population(diagnosis, "after"),
             "regions_before": diagnosis.regions_before, "regions_after": diagnosis.regions_after,
             "capsules": capsules, "notes": diagnosis.notes}
 
@@ -68,8 +66,8 @@ def report_text(diagnosis: Diagnosis) -> str:
     """The verdict in words and the hypothesis table, as plain text."""
     lines = [f"Diagnosis of {len(diagnosis.evidence)} capsules against {diagnosis.law} ({diagnosis.chart})",
              "", f"Verdict: {diagnosis.verdict.code}", f"  {diagnosis.verdict.words}", ""]
-    for label, result in (("before", diagnosis.before), ("after", diagnosis.after)):
-        g = _population(result)
+    for label in ("before", "after"):
+        g = _population(diagnosis, label)
         if g is not None:
             drift = g["lambda_drift"]["words"] if g["lambda_drift"] else ""
             lines.append(f"G_s {label} ({g['law']}): {g['value']:.4g} N/m ({g['low']:.4g}–{g['high']:.4g}); {drift}")
@@ -125,7 +123,7 @@ def residual_figure(diagnosis: Diagnosis, path: Path) -> None:
             drawn = shapes.scatter(points[:, 0], points[:, 1], c=offsets, cmap="coolwarm", vmin=-limit, vmax=limit, s=4)
         fig.colorbar(drawn, ax=shapes, label="offset [µm] (recorded outside: red)")
         shapes.set(aspect="equal", xlabel="z [µm]", ylabel="y [µm]", title="every capsule's fitted profile")
-    fig.suptitle(f"{diagnosis.verdict.code}: {diagnosis.verdict.words[:110]}", fontsize=8)
+    fig.suptitle(textwrap.fill(f"{diagnosis.verdict.code}: {diagnosis.verdict.words}", 160), fontsize=8)
     fig.tight_layout()
     save_figure(fig, path)
 
@@ -139,7 +137,7 @@ def gs_figure(diagnosis: Diagnosis, path: Path) -> None:
 
     fig, ax = plt.subplots(figsize=(5.5, 4.2))
     for result, label, marker in ((diagnosis.before, f"{diagnosis.law} (base)", "o"),
-                                  (diagnosis.after, f"{diagnosis.refit_law} (refit)", "s")):
+                                  (diagnosis.after, _refit_label(diagnosis), "s")):
         if result is None:
             continue
         fits = [f for f in result.fits if f.fitted and f.method == "likelihood"]
@@ -151,6 +149,12 @@ def gs_figure(diagnosis: Diagnosis, path: Path) -> None:
     ax.legend(fontsize=8)
     fig.tight_layout()
     save_figure(fig, path)
+
+
+def _refit_label(diagnosis: Diagnosis) -> str:
+    named = diagnosis.named
+    what = f", {named.name} {named.value:.3g}" if named is not None and named.name != "law-family" else ""
+    return f"{diagnosis.refit_law} (refit{what})"
 
 
 def write_diagnosis(diagnosis: Diagnosis, out: str | Path) -> Path:

@@ -139,11 +139,11 @@ def shared_fit(residuals: Array, signatures: Array, nuisance: Array, weights: Ar
         sk = s[..., keep]
         a = information[np.ix_(keep, keep)]
         rhs = np.einsum("nkh,nk,nk->h", sk, w, r)
-        theta = np.linalg.solve(a, rhs)
+        inverse = np.linalg.pinv(a)  # twins make A singular: their overlap is still read from it
+        theta = inverse @ rhs
         left = r - np.einsum("nkh,h->nk", sk, theta)
         g = np.einsum("nkh,nk,nk->nh", sk, w, left)
         b = n / (n - len(keep)) * g.T @ g
-        inverse = np.linalg.inv(a)
         cov = inverse @ b @ inverse
         value[keep] = theta
         covariance[np.ix_(keep, keep)] = cov
@@ -160,15 +160,13 @@ def overlap(fit: SharedFit, first: int, second: int) -> float:
     return float(abs(g[first, second]) / np.sqrt(g[first, first] * g[second, second]))
 
 
-def paired_preference(base: ArrayLike, alternative: ArrayLike) -> tuple[float, float, int]:
-    """Whether the capsules prefer an alternative model to the base one (Vuong's test for non-nested
-    models, with the capsules as the independent units): d_i = χ²_i(base) − χ²_i(alternative), each at
-    its model's shared G_s; t = mean(d) / (std(d)/√N) and the one-sided p-value of Student's t with
-    N − 1 degrees of freedom (small when the alternative fits better). Returns (t, p, N)."""
-    d = np.asarray(base, dtype=float) - np.asarray(alternative, dtype=float)
-    d = d[np.isfinite(d)]
-    if len(d) < 3:
-        return math.nan, math.nan, len(d)
-    spread = float(d.std(ddof=1)) / math.sqrt(len(d))
-    t = float(d.mean() / spread) if spread > 0 else math.copysign(math.inf, float(d.mean()) or 1.0)
-    return t, float(stats.t.sf(t, len(d) - 1)), len(d)
+def holm(p_values: ArrayLike, level: float) -> np.ndarray:
+    """Holm's step-down test of several p-values at family-wise ``level``: which are significant (NaN never)."""
+    p = np.asarray(p_values, dtype=float)
+    significant = np.zeros(len(p), dtype=bool)
+    order = [k for k in np.argsort(p) if np.isfinite(p[k])]
+    for rank, k in enumerate(order):
+        if p[k] > level / (len(order) - rank):
+            break
+        significant[k] = True
+    return significant

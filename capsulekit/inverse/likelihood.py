@@ -163,6 +163,12 @@ def shear_modulus(table: ChartTable, capsule: Capsule, a: Array, ca: Array) -> A
     return capsule.mu_Pa_s * capsule.vo_m_s / table.at("vo_over_V", a, ca) / ca
 
 
+def contour_variance(table: ChartTable, capsule: Capsule, contour_error_um: float = CONTOUR_ERROR_UM) -> float:
+    """σ_c² of the contour χ² (module docstring), over ℓ²: the edge error combined with the chart's (half
+    its error on L, the length two edges make)."""
+    return (contour_error_um / capsule.ell_um) ** 2 + (table.model_error["L"] / 2) ** 2
+
+
 def _on_edge(surface: Array, index: tuple) -> bool:
     """Whether grid point ``index`` has a neighbour outside the domain or the grid."""
     for axis in range(surface.ndim):
@@ -184,7 +190,7 @@ def _contour_surface(table: ChartTable, capsule: Capsule, contour: Array, region
     """
     recorded = resample_closed(contour, CONTOUR_POINTS)
     recorded[:, 0] -= area_centroid_z(recorded)
-    sigma2 = (contour_error_um / capsule.ell_um) ** 2 + (table.model_error["L"] / 2) ** 2
+    sigma2 = contour_variance(table, capsule, contour_error_um)
     rows, cols = np.nonzero(region)
     a_box = (table.size_ratios[rows.min()], table.size_ratios[rows.max()])
     ca_box = (table.capillary_numbers[cols.min()], table.capillary_numbers[cols.max()])
