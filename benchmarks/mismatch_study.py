@@ -102,6 +102,9 @@ def simulate(batch: dict, a: float, ca: float, cache: Path) -> dict | None:
 def measured_batch(batch: dict, points: list, work: Path) -> tuple[Path, list[dict]]:
     """Simulate, render and measure every capsule of ``batch`` into ``work/<batch>/measured``."""
     folder = work / batch["batch"]
+    done = folder / "truths.json"
+    if done.exists() and len(json.loads(done.read_text())["points"]) == len(points):
+        return folder / "measured", json.loads(done.read_text())["truths"]
     truths = []
     rows, contours, summaries = [], {}, []
     options = MeasureOptions(edge=batch.get("edge", "membrane"))
@@ -125,6 +128,7 @@ def measured_batch(batch: dict, points: list, work: Path) -> tuple[Path, list[di
         truths.append({"capsule": row["capsule"], "size_ratio": a, "ca": ca})
     merged = replace(m, capsules=rows, frames=[], contours=contours, outlines={}, summary=summaries[0])
     write_tables(merged, folder / "measured")  # one channel, one microscope: the first summary's walls stand
+    done.write_text(json.dumps({"points": points, "truths": truths}))  # the batch is measured: rerun diagnoses only
     return folder / "measured", truths
 
 

@@ -106,7 +106,7 @@ class MirrorSymmetry:
         """The projection ``(n, 3)`` of a nodal vector field onto the symmetric fields:
         (1/4) Σ_g M_g v(g x) at every node (each element of G is its own inverse)."""
         v = np.asarray(values, dtype=float)
-        return sum(v[self.permutations[g]] * MIRRORS[g] for g in range(4)) / 4.0
+        return np.sum([v[self.permutations[g]] * MIRRORS[g] for g in range(4)], axis=0) / 4.0
 
     def asymmetry(self, points: Array) -> float:
         """Largest distance between a node of a mesh with these permutations and the mirror image

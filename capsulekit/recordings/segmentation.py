@@ -68,7 +68,7 @@ def median_background(frames: np.ndarray, *, max_frames: int = 101) -> np.ndarra
     return np.asarray(np.median(frames[pick], axis=0), dtype=np.float32)
 
 
-def find_walls(background: Array, width_px: float) -> tuple[float, float] | None:
+def find_walls(background: np.ndarray, width_px: float) -> tuple[float, float] | None:
     """Rows of the two channel walls: the pair of dark lines of the background's row profile whose
     separation is nearest ``width_px``, at sub-pixel rows (a parabola through each minimum); None when
     the profile has fewer than two dark lines."""
