@@ -7,6 +7,10 @@ The recorded profile is the section of the capsule by the mid-depth plane x = 0 
   a convex rear);
 - S: area enclosed by the profile; a_app = (3 ℓ S / 2π)^(1/3) (paper eq. 2);
 - P: profile perimeter; mean elongation Λ = P / (2π a) (paper eq. 14).
+
+A microscope focused away from the mid-plane sees instead the capsule's **outline**, its projection
+along the line of sight x (:func:`projected_outline`; :func:`meridian_outline` for an axisymmetric
+capsule): the two differ where a parachute's rim hides its rear dimple.
 """
 
 from __future__ import annotations
@@ -71,6 +75,42 @@ def mid_plane_profile(mesh: SurfaceMesh) -> Array:
     if not loops:
         raise MeshError("the plane x = 0 does not cut the capsule")
     return loops[0][:, [2, 1]]
+
+
+def segment_outline(start: Array, end: Array, samples: int = 256) -> Array:
+    """The outline in (z, y) of the union of segments ``start[k] → end[k]`` (``(m, 2)`` each, (z, y)):
+    at each of ``samples`` z from the smallest to the largest, the largest and the smallest y at which a
+    segment crosses that z, as a closed counter-clockwise polygon ``(2 samples, 2)`` from the front
+    (largest z) along the top.
+
+    The outline of a projected surface of flat triangles is that of its projected edges: the largest y
+    of a triangle's section at z lies on one of its edges.
+    """
+    p, q = np.asarray(start, dtype=float), np.asarray(end, dtype=float)
+    z = np.linspace(min(p[:, 0].min(), q[:, 0].min()), max(p[:, 0].max(), q[:, 0].max()), samples)
+    low, high = np.minimum(p[:, 0], q[:, 0]), np.maximum(p[:, 0], q[:, 0])
+    dz = np.where(high > low, q[:, 0] - p[:, 0], 1.0)
+    crosses = (z[:, None] >= low[None]) & (z[:, None] <= high[None]) & (high > low)[None]
+    y = p[None, :, 1] + (z[:, None] - p[None, :, 0]) / dz[None] * (q[:, 1] - p[:, 1])[None]
+    top = np.where(crosses, y, -np.inf).max(axis=1)
+    bottom = np.where(crosses, y, np.inf).min(axis=1)
+    return np.vstack([np.column_stack([z[::-1], top[::-1]]), np.column_stack([z, bottom])])
+
+
+def meridian_outline(profile: Array, samples: int = 256) -> Array:
+    """The outline seen from the side of the axisymmetric capsule whose meridian section (z, y) is the
+    closed polygon ``profile`` ``(k, 2)`` (both halves): :func:`segment_outline` of its sides (a
+    parachute's dimple is hidden behind its rim)."""
+    p = np.asarray(profile, dtype=float)
+    return segment_outline(p, np.roll(p, -1, axis=0), samples)
+
+
+def projected_outline(mesh: SurfaceMesh, samples: int = 256) -> Array:
+    """The capsule's outline seen along x (a microscope's line of sight through the depth), in (z, y):
+    :func:`segment_outline` of its edges projected on the zy plane, ``(2 samples, 2)``."""
+    edges = mesh.edges
+    zy = mesh.points[:, [2, 1]]
+    return segment_outline(zy[edges[:, 0]], zy[edges[:, 1]], samples)
 
 
 def profile_observables(mesh: SurfaceMesh, *, length_scale: float = 1.0,

@@ -5,24 +5,27 @@ edge noise; the blind study with finer simulations and rendered recordings is do
 
 import json
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 from typer.testing import CliRunner
 
+import capsulekit as ck
 from capsulekit.charts import find_chart, shipped_charts
 from capsulekit.cli import app
 from capsulekit.diagnosis import diagnose, hypotheses
-from capsulekit.diagnosis.hypotheses import Point, Setting, axisymmetric_outline
+from capsulekit.diagnosis.hypotheses import Point, Setting, outline
 from capsulekit.diagnosis.residuals import (
-           REGIONS,
-           curvature,
-           normal_offsets,
-           outward_normals,
-           profile_regions,
-           stations,
+    REGIONS,
+    curvature,
+    normal_offsets,
+    outward_normals,
+    profile_regions,
+    stations,
 )
 from capsulekit.inverse.measurements import Capsule, Measurements
+from capsulekit.observables import meridian_outline, mid_plane_profile
 from capsulekit.recordings.profile import contour_measures
 
 ELL_UM = 20.0
@@ -69,13 +72,30 @@ def test_regions_follow_the_normal_and_a_dimple_exists_only_behind_a_parachute(t
 def test_the_outline_hides_the_dimple_and_equals_a_convex_profile(tube):
     _, nh, _ = tube
     convex = stations(nh.profile(1.1, 0.01))
-    assert np.abs(normal_offsets(axisymmetric_outline(convex, 512), convex)).max() < 2e-3
+    assert np.abs(normal_offsets(meridian_outline(convex, 512), convex)).max() < 2e-3
     parachute = stations(nh.profile(0.9, 0.1))
-    offsets = normal_offsets(axisymmetric_outline(parachute, 512), parachute)
+    offsets = normal_offsets(meridian_outline(parachute, 512), parachute)
     regions = profile_regions(parachute)
     depth = nh.interpolate("Lp", 0.9, 0.1)
     assert offsets[regions == 4].max() == pytest.approx(depth, rel=0.15)  # the dimple's depth, seen flat
     assert np.abs(offsets[regions < 3]).max() < 2e-3
+
+
+def test_in_the_square_channel_the_outline_is_the_charts_interpolated_mesh_projected_and_hides_the_dimple():
+    square = find_chart(shipped_charts(), law="nh", geometry="square", prestress=0.0)
+    i, j = np.argwhere(square.steady)[len(np.argwhere(square.steady)) // 2]
+    assert np.array_equal(square.shape(square.size_ratios[i], square.capillary_numbers[j]), square.values("shape")[i, j])
+    mesh = ck.icosphere(4).with_points(square.shape(0.925, 0.05))  # between nodes: the two interpolants agree
+    assert np.abs(normal_offsets(stations(mid_plane_profile(mesh)), stations(square.profile(0.925, 0.05)))).max() < 1e-3
+    setting = Setting(square, ())
+    assert hypotheses()["focus"].missing(setting) is None
+    assert "no 3D steady shapes" in hypotheses()["focus"].missing(
+        Setting(replace(square, data={k: v for k, v in square.data.items() if k != "shape"})))
+    point = Point(0.9, 0.1, ELL_UM)
+    parachute = setting.base(point).profile
+    offsets, regions = normal_offsets(outline(setting, point), parachute), profile_regions(parachute)
+    assert offsets[regions == 4].max() == pytest.approx(square.interpolate("Lp", 0.9, 0.1), rel=0.15)
+    assert np.abs(offsets[regions < 2]).max() < 2e-3  # front tip and shoulders: the outline is the mid-plane
 
 
 def test_the_blur_signature_of_a_sphere_is_minus_sigma_squared_over_twice_the_radius(tube):

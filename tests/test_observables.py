@@ -6,7 +6,15 @@ from scipy.special import ellipe
 
 import capsulekit as ck
 from capsulekit.geometry.sections import plane_section
-from capsulekit.observables import profile_observables, tip_stretch, widest_cross_section
+from capsulekit.observables import (
+    meridian_outline,
+    mid_plane_profile,
+    point_polygon_distance,
+    profile_observables,
+    projected_outline,
+    tip_stretch,
+    widest_cross_section,
+)
 
 P1_TOL = 2e-3  # second-order chord error of a 2562-node inscribed mesh (h ≈ 0.07 a)
 
@@ -51,6 +59,31 @@ def test_parachute_depth_of_a_dimpled_sphere():
     assert obs.La == pytest.approx(2.0, abs=1e-3)
     assert obs.L == pytest.approx(2.25, abs=2e-3)
     assert obs.Lp == pytest.approx(0.25, abs=3e-3)
+
+
+def dimpled_sphere_outline(count=4000):
+    """The side outline of the dimpled sphere above in closed form: with u = √(1 − ρ²) its meridian is
+    z = u + u² (front) and z = u² − u (rear), so at each z the outline's radius is that of the smallest
+    u (the rim hides the dimple): the rear from z = −1/4 to 0, the front from 0 to 2."""
+    z = np.concatenate([np.linspace(-0.25, 0.0, count), np.linspace(0.0, 2.0, count)[1:]])
+    u = np.where(z < 0, (1 - np.sqrt(1 + 4 * z)) / 2, (np.sqrt(1 + 4 * z) - 1) / 2)
+    rho = np.sqrt(np.clip(1 - u**2, 0, None))
+    return np.vstack([np.column_stack([z[::-1], rho[::-1]]), np.column_stack([z, -rho])[:-1]])
+
+
+def test_the_outline_of_a_dimpled_sphere_hides_its_dimple_seen_through_the_depth_or_from_its_meridian():
+    base = ck.icosphere(5)
+    p = base.points.copy()
+    p[:, 2] += 1.0 * (1 - p[:, 0] ** 2 - p[:, 1] ** 2)
+    mesh = base.with_points(p)
+    exact = dimpled_sphere_outline()
+    for outline in (projected_outline(mesh, 512), meridian_outline(mid_plane_profile(mesh), 512)):
+        assert point_polygon_distance(outline, exact).max() < 1e-3  # chord error, h ≈ 0.035 (measured 4.4e-4)
+        assert outline[:, 0].min() == pytest.approx(-0.25, abs=1e-3)  # the rim's z, not the dimple's 0
+        assert outline[:, 0].max() == pytest.approx(2.0, abs=1e-3)
+    # an ellipsoid's outline through the depth is its zy ellipse, whatever its depth
+    outline = projected_outline(ellipsoid(4, (1.3, 0.5, 0.9)))
+    assert np.abs((outline[:, 0] / 0.9) ** 2 + (outline[:, 1] / 0.5) ** 2 - 1).max() < 2 * P1_TOL  # measured 2.3e-3 at 2562 nodes
 
 
 def test_sections_of_a_sphere_are_circles():

@@ -36,6 +36,9 @@ LAGRANGE_ROWS = 4
 PROFILE = "profile"
 """The field name of the steady mid-plane profiles (:meth:`Chart.values`)."""
 
+SHAPE = "shape"
+"""The field name of the steady meshes' nodes (:meth:`Chart.values`)."""
+
 
 class OutsideChartError(CapsulekitError, ValueError):
     """A point outside the domain where the chart has steady states."""
@@ -156,7 +159,10 @@ class Chart:
         """The stored values of field ``name`` on the grid: an observable ``(n_a, n_ca)``; several
         observables stacked, ``(n_a, n_ca, len(name))``; or ``profile`` ``(n_a, n_ca, K, 2)`` — each
         steady mid-plane profile (z, y) over ℓ, from its front tip, shifted along z so that its area
-        centroid is at z = 0 (the microscope's frame)."""
+        centroid is at z = 0 (the microscope's frame); or ``shape`` ``(n_a, n_ca, n, d)`` — each steady
+        mesh's nodes over ℓ ((x, y, z) of the 3D solver's surface, (z, r) of the axisymmetric one's
+        meridian), shifted along z so that their mean z is 0 (the nodes are the same material points
+        in every case, so they interpolate like the profile's points)."""
         if isinstance(name, tuple):
             return np.stack([self.values(n) for n in name], axis=-1)
         if name in self.observables:
@@ -164,7 +170,13 @@ class Chart:
         if name == PROFILE:
             profiles = np.array(self.data["profile"], dtype=float)
             return profiles - np.stack([area_centroid_z(profiles), np.zeros(profiles.shape[:2])], axis=-1)[:, :, None, :]
-        raise KeyError(f"unknown observable {name!r}; the chart has {sorted(self.observables)} and {PROFILE!r}")
+        if name == SHAPE and SHAPE in self.data:
+            nodes = np.array(self.data[SHAPE], dtype=float)
+            axis = 2 if nodes.shape[-1] == 3 else 0
+            nodes[..., axis] -= nodes[..., axis].mean(axis=-1, keepdims=True)
+            return nodes
+        raise KeyError(f"unknown observable {name!r}; the chart has {sorted(self.observables)}, {PROFILE!r}"
+                       + (f" and {SHAPE!r}" if SHAPE in self.data else ""))
 
     def _row_splines(self, name: str | tuple[str, ...]) -> list[CubicSpline | None]:
         if name not in self._splines:
@@ -204,6 +216,21 @@ class Chart:
         """
         self.check_inside(size_ratio, capillary_number)
         return self.tabulate(PROFILE, [size_ratio], [capillary_number])[0, 0]
+
+    def shape(self, size_ratio: float, capillary_number: float) -> Array:
+        """The steady mesh's nodes ``(n, d)`` over ℓ at (a/ℓ, Ca), mean z at 0 (:meth:`values`), the
+        stored nodes interpolated point by point like :meth:`profile`.
+
+        Raises
+        ------
+        OutsideChartError
+            Outside the domain, or where a row's steady cases lack their shapes.
+        """
+        self.check_inside(size_ratio, capillary_number)
+        nodes = self.tabulate(SHAPE, [size_ratio], [capillary_number])[0, 0]
+        if np.isnan(nodes).any():
+            raise OutsideChartError(f"chart {self.key} has no steady shapes on both sides of a/ℓ {size_ratio:g}")
+        return nodes
 
     def tabulate(self, name: str | tuple[str, ...], size_ratios: Array | list[float], capillary_numbers: Array | list[float]) -> Array:
         """Field ``name`` (an observable, several, or ``profile``: :meth:`values`) on the grid ``size_ratios`` ×

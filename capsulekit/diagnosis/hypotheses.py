@@ -35,11 +35,13 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from capsulekit._typing import Array
-from capsulekit.charts.chart import Chart, OutsideChartError
+from capsulekit.charts.chart import SHAPE, Chart, OutsideChartError, area_centroid_z
 from capsulekit.charts.family import chart_at, family, select_chart
 from capsulekit.diagnosis import refit
 from capsulekit.diagnosis.residuals import centred, curvature, normal_offsets, outward_normals, stations
+from capsulekit.geometry.shapes import icosphere, icosphere_level
 from capsulekit.inverse.measurements import Capsule
+from capsulekit.observables import meridian_outline, mid_plane_profile, projected_outline
 
 GROUPS = ("optics", "experiment", "membrane", "position")
 """Kinds of hypothesis, instrument first."""
@@ -166,32 +168,35 @@ def _blur(setting: Setting, point: Point, variance_um2: float) -> Prediction:
     return _along_normal(base, -0.5 * variance_um2 / point.ell_um**2 * curvature(base.profile))
 
 
-def axisymmetric_outline(profile: Array, samples: int = 256) -> Array:
-    """The outline of an axisymmetric body seen from the side, from its meridian profile (z, y)
-    ``(k, 2)``: at each z the largest distance from the axis at which the profile crosses that z (so a
-    parachute's dimple is hidden behind its rim), as a closed counter-clockwise polygon ``(2 samples, 2)``."""
-    p = np.asarray(profile, dtype=float)
-    q = np.roll(p, -1, axis=0)
-    z = np.linspace(p[:, 0].min(), p[:, 0].max(), samples)
-    low, high = np.minimum(p[:, 0], q[:, 0]), np.maximum(p[:, 0], q[:, 0])
-    crosses = (z[:, None] >= low[None]) & (z[:, None] <= high[None]) & (high > low)[None]
-    t = np.where(crosses, (z[:, None] - p[None, :, 0]) / np.where(high > low, q[:, 0] - p[:, 0], 1.0)[None], 0.0)
-    y = np.abs(p[None, :, 1] + t * (q[:, 1] - p[:, 1])[None])
-    envelope = np.where(crosses, y, 0.0).max(axis=1)
-    top = np.column_stack([z[::-1], envelope[::-1]])
-    return np.vstack([top, np.column_stack([z, -envelope])])
+def outline(setting: Setting, point: Point) -> Array:
+    """The base model's capsule at ``point`` as the microscope sees it out of focus: its outline along the
+    line of sight (:mod:`capsulekit.observables`) over ℓ, in the frame of the base prediction's profile
+    (its area centroid at z = 0) — from the meridian profile in the tube, from the chart's interpolated
+    3D mesh otherwise (:meth:`~capsulekit.charts.chart.Chart.shape`), shifted as its own mid-plane
+    profile is."""
+    key = ("outline", setting.chart.key, point.size_ratio, point.capillary_number)
+    if key not in setting._cache:
+        if setting.chart.geometry == "circular":
+            seen = meridian_outline(setting.base(point).profile)
+        else:
+            nodes = setting.chart.shape(point.size_ratio, point.capillary_number)
+            mesh = icosphere(icosphere_level(len(nodes))).with_points(nodes)
+            seen = projected_outline(mesh)
+            seen[:, 0] -= area_centroid_z(mid_plane_profile(mesh))
+        setting._cache[key] = seen
+    return setting._cache[key]
 
 
 def _focus(setting: Setting, point: Point, fraction: float) -> Prediction:
     base = setting.base(point)
-    outline = centred(axisymmetric_outline(base.profile))
-    return _along_normal(base, fraction * normal_offsets(outline, base.profile))
+    return _along_normal(base, fraction * normal_offsets(outline(setting, point), base.profile))
 
 
-def _axisymmetric_only(setting: Setting) -> str | None:
-    if setting.chart.geometry == "circular":
+def _outline_missing(setting: Setting) -> str | None:
+    chart = setting.chart
+    if chart.geometry == "circular" or np.shape(chart.data.get(SHAPE, ()))[-1:] == (3,):
         return None
-    return "the outline of a non-axisymmetric capsule needs the chart's 3D shapes projected (not built)"
+    return f"chart {chart.key} stores no 3D steady shapes to project (rebuild it with this capsulekit)"
 
 
 def _pixel_size(setting: Setting, point: Point, error: float) -> Prediction:
@@ -278,7 +283,7 @@ BUILTIN_HYPOTHESES: dict[str, Hypothesis] = {h.name: h for h in (
     Hypothesis("blur", "optics", "σ² [µm²]", 1.0, _blur, "the point-spread function (an image of a sub-micron bead)",
                refit=refit.blur),
     Hypothesis("focus", "optics", "outline fraction", 0.5, _focus,
-               "a focus series (z-stack) of one capsule", _axisymmetric_only),
+               "a focus series (z-stack) of one capsule", _outline_missing),
     Hypothesis("pixel-size", "optics", "ε (relative)", 0.01, _pixel_size,
                "a calibration grid or the channel width in the image", refit=refit.pixel_size),
     Hypothesis("viscosity", "experiment", "relative error of μ", 0.1, _viscosity,
