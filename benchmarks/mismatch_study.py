@@ -28,6 +28,9 @@ How long: about 15 s a capsule to simulate and 6 s to render and measure, 10 s a
 some 70 minutes on the 2-core machine for the default SPEC (9 batches of 20).
 
     python benchmarks/mismatch_study.py --work study --chart tube-families.h5 --json mismatch.json
+
+``--calibrate K`` then diagnoses K batches resampled from the null batches' capsules (:func:`calibrate`):
+the false-alarm rate of the whole chain (simulation finer than the charts, rendering, measurement).
 """
 
 from __future__ import annotations
@@ -139,6 +142,8 @@ def main() -> None:
     parser.add_argument("--capsules", type=int, default=20)
     parser.add_argument("--only", action="append", default=[], help="run only these batches")
     parser.add_argument("--json", type=Path, default=None)
+    parser.add_argument("--calibrate", type=int, default=0, metavar="K",
+                        help="then diagnose K batches resampled from the null batches' capsules (false alarms)")
     args = parser.parse_args()
     nh = find_chart(shipped_charts(), law="nh", geometry="circular")
     charts = load_charts(args.chart)
@@ -161,9 +166,44 @@ def main() -> None:
         print(batch["batch"], verdicts[batch["batch"]], flush=True)
     (args.work / "answers.json").write_text(json.dumps(answers, indent=1))
     report = score(answers, verdicts)
+    if args.calibrate:
+        nulls = [args.work / b["batch"] / "measured" for b in SPEC if not b.get("answer") and b["batch"] in answers]
+        report["calibration"] = calibrate(nulls, charts, args.calibrate, args.capsules)
     print(json.dumps(report, indent=1))
     if args.json:
         args.json.write_text(json.dumps({"verdicts": verdicts, "score": report}, indent=1))
+
+
+def calibrate(folders: list[Path], charts: list, count: int, size: int, seed: int = 7) -> dict:
+    """The false-alarm rate of ``count`` batches of ``size`` capsules drawn without replacement (within a
+    batch) from the pooled capsules of the measured null ``folders`` — one channel and microscope, so
+    the first folder's walls stand for all. The batches share capsules: their verdicts are not
+    independent, and the interval (Clopper–Pearson, 95 %) is for the resampled population."""
+    from scipy.stats import beta
+
+    from capsulekit.inverse.measurements import Measurements
+
+    pool, known = [], {}
+    for folder in folders:
+        table, found, _ = read_batch(folder)
+        pool += table.capsules
+        known = known or found
+    rng = np.random.default_rng(seed)
+    verdicts = []
+    for _ in range(count):
+        pick = rng.choice(len(pool), size=min(size, len(pool)), replace=False)
+        result = diagnose(Measurements([pool[i] for i in sorted(pick)]), "nh", charts=charts, measured=known)
+        verdicts.append((result.verdict.code, result.verdict.hypothesis))
+        print("calibration", len(verdicts), verdicts[-1], flush=True)
+    alarms = sum(code != "consistent" for code, _ in verdicts)
+    low = float(beta.ppf(0.025, alarms, count - alarms + 1)) if alarms else 0.0
+    high = float(beta.ppf(0.975, alarms + 1, count - alarms)) if alarms < count else 1.0
+    named: dict[str, int] = {}
+    for code, name in verdicts:
+        if code != "consistent":
+            named[name or code] = named.get(name or code, 0) + 1
+    return {"batches": count, "pool": len(pool), "size": size, "false_alarms": alarms / count,
+            "interval": [low, high], "named": named}
 
 
 def score(answers: dict, verdicts: dict) -> dict:

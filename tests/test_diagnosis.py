@@ -186,6 +186,21 @@ def test_a_concealed_prestress_is_named_with_its_value_and_the_refit_corrects_gs
     assert not any(t.significant for t in result.regions_after)
 
 
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+def test_a_concealed_area_dilatation_is_named_by_its_refits_and_the_refit_corrects_gs(tube):
+    """Capsules of the shipped Evans–Skalak K_s/G_s = 10 tube chart analysed as NH (walls pinning the
+    pixel size): G_s is twice the truth and drifts with Λ; the refits over Δ(K_s/G_s) 0–7 fit best at
+    7 (the family's edge) and better than the edge offset the contours alone point to."""
+    charts, _, _ = tube
+    stiff = next(c for c in charts if c.law == "es" and c.attrs["law_parameters"]["dilatation_ratio"] == 10)
+    result = diagnose(batch(stiff, 3), "nh", charts=charts, measured={"pixel-size": (0.0, 0.003)})
+    assert result.verdict.code == "missing-physics" and result.verdict.hypothesis == "area-dilatation", result.verdict.words
+    assert result.named.low <= 7 <= result.named.high
+    assert result.population("before").Gs_N_m > 1.8 * GS_N_M
+    assert result.population("after").Gs_N_m == pytest.approx(GS_N_M, rel=0.06)  # measured +4.8 %
+    assert {s.name: s.significant for s in result.scores}["edge-offset"]  # significant alone, beaten by the refit
+
+
 def write_batch(measurements, folder):
     """A batch as ``capsulekit measure`` writes one: measurements.csv, contours/ (µm) and summary.json."""
     rows = []

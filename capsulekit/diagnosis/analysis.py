@@ -30,6 +30,7 @@ from capsulekit.diagnosis.ranking import (
            decide,
            rank,
            region_tests,
+           scan_alternative,
            score_all,
            score_alternative,
 )
@@ -37,7 +38,7 @@ from capsulekit.errors import CapsulekitError
 from capsulekit.inverse.analysis import InverseResult, MissingChartError, infer, load_charts, table_for
 from capsulekit.inverse.likelihood import CONTOUR_ERROR_UM
 from capsulekit.inverse.measurements import Measurements
-from capsulekit.inverse.population import PopulationFit
+from capsulekit.inverse.population import LawComparison, PopulationFit, compare_laws
 from capsulekit.plugins import available
 
 log = logging.getLogger(__name__)
@@ -175,15 +176,20 @@ def diagnose(measurements: Measurements, law: str = "nh", *, charts: list[Chart]
         return Diagnosis(law, chart.describe(), verdict, [], [], [], evidence, before, notes=notes)
     scores, signatures = score_all(evidence, setting, candidates, measured)
     refits: dict[str, InverseResult] = {}
+    base = before.population(law, "likelihood")
     for score in scores:
         h = candidates[score.name]
         if h.alternative and not score.note and h.refit is not None:
-            result = _analysed(measurements, h, law, 1.0, charts, contour_error_um, resolution, notes)
-            if result is not None:
-                refits[h.name] = result
-                score_alternative(score, before.population(law, "likelihood"), result.population(result.laws[0], "likelihood"))
+            tried = {v: r for v in (h.values(setting) if h.values else (1.0,))
+                     if (r := _analysed(measurements, h, law, v, charts, contour_error_um, resolution, notes)) is not None}
+            if tried:
+                value, low, high, scan = scan_alternative({v: _population(r) for v, r in tried.items()})
+                refits[h.name] = tried[value]
+                score_alternative(score, base, _population(tried[value]), value, low, high, scan)
     scores = rank(scores)
-    verdict, regions_before, regions_after = decide(evidence, scores, signatures, candidates)
+    verdict, regions_before, regions_after = decide(evidence, scores, signatures, candidates,
+                                                    _compare_refits(measurements, scores, candidates, refits, law, charts,
+                                                                    contour_error_um, resolution, notes))
     diagnosis = Diagnosis(law, chart.describe(), verdict, scores, regions_before, regions_after, evidence, before,
                           notes=notes, signatures=signatures.get(verdict.hypothesis or "", {}))
     if verdict.hypothesis is not None and verdict.code != "not-identifiable":
@@ -236,6 +242,28 @@ def pixel_size_from_walls(summary: dict) -> tuple[float, float] | None:
     pixel = float((summary.get("metadata") or {}).get("pixel_size_um", math.nan))
     error = math.sqrt(2) * WALL_LOCALISATION_PX * pixel / width if math.isfinite(pixel) else 0.01
     return float(walls["separation_um"]) / width - 1.0, error
+
+
+def _population(result: InverseResult) -> PopulationFit:
+    return result.population(result.laws[0], "likelihood")
+
+
+def _compare_refits(measurements: Measurements, scores: list[HypothesisScore], candidates: dict[str, Hypothesis],
+                    refits: dict[str, InverseResult], law: str, charts: list[Chart], contour_error_um: float,
+                    resolution: bool, notes: list[str]) -> LawComparison | None:
+    """The significant hypotheses' refits compared (shared-G_s χ² over the capsules all fitted) when an
+    alternative is among them (:func:`~capsulekit.diagnosis.ranking.decide`); each refit made is kept in
+    ``refits``. None otherwise."""
+    significant = [s for s in scores if s.significant]
+    if len(significant) < 2 or not any(candidates[s.name].alternative for s in significant):
+        return None
+    for s in significant:
+        h = candidates[s.name]
+        if s.name not in refits and h.refit is not None:
+            result = _analysed(measurements, h, law, s.value, charts, contour_error_um, resolution, notes)
+            if result is not None:
+                refits[s.name] = result
+    return compare_laws({s.name: _population(refits[s.name]) for s in significant if s.name in refits})
 
 
 def _analysed(measurements: Measurements, hypothesis: Hypothesis, law: str, value: float, charts: list[Chart],

@@ -137,9 +137,12 @@ class Hypothesis:
         ``refit(capsules, law, value)``: the capsules, law and chart parameters to analyse the batch
         with at ``value`` (:mod:`capsulekit.diagnosis.refit`); None when it has no refit.
     alternative
-        True for a discrete alternative too far from the base model for its linear response to say
-        anything (another law family): it is scored by refitting the batch at value 1
-        (:func:`~capsulekit.diagnosis.ranking.score_alternative`).
+        True for an alternative too far from the base model for its linear response to say anything
+        (another law family, a large change of K_s/G_s): it is scored by refitting the batch
+        (:func:`~capsulekit.diagnosis.ranking.score_alternative`) at each of ``values``.
+    values
+        ``values(setting)``: the values an alternative's refit scans, the best fitting one its estimate
+        (:func:`~capsulekit.diagnosis.ranking.scan_alternative`); None: the value 1 alone.
     """
 
     name: str
@@ -151,6 +154,7 @@ class Hypothesis:
     missing: Callable[[Setting], str | None] = _always
     refit: Callable[[list[Capsule], str, float], tuple[list[Capsule], str, dict]] | None = None
     alternative: bool = False
+    values: Callable[[Setting], tuple[float, ...]] | None = None
 
 
 def _along_normal(base: Prediction, offset: Array, vo_over_V: float | None = None) -> Prediction:
@@ -242,6 +246,18 @@ def _area_dilatation(setting: Setting, point: Point, change: float) -> Predictio
     return _difference(setting, point, low, high, 1.0)
 
 
+AREA_STEP = 1.0
+"""Spacing of the K_s/G_s values ``area-dilatation``'s refit scans."""
+
+
+def _area_values(setting: Setting) -> tuple[float, ...]:
+    """Δ(K_s/G_s) from 0 to the Evans–Skalak family's largest member, every :data:`AREA_STEP`."""
+    low = setting.law_chart("es", dilatation_ratio=BASE_AREA_RATIO)
+    members = family(list(setting.charts), "dilatation_ratio", low) if low is not None else []
+    top = max((value for value, _ in members), default=BASE_AREA_RATIO)
+    return tuple(float(v) for v in np.arange(0.0, top - BASE_AREA_RATIO + 1e-9, AREA_STEP))
+
+
 def _area_missing(setting: Setting) -> str | None:
     low = setting.law_chart("es", dilatation_ratio=BASE_AREA_RATIO)
     if low is not None and len(family(list(setting.charts), "dilatation_ratio", low)) > 1:
@@ -292,7 +308,8 @@ BUILTIN_HYPOTHESES: dict[str, Hypothesis] = {h.name: h for h in (
                "the flow rate (v_o/V) or capsules at a second flow rate",
                _family_missing("prestress", "--prestress", "0.02,0.05"), refit.family_parameter("prestress")),
     Hypothesis("area-dilatation", "membrane", "Δ(K_s/G_s)", 2.0, _area_dilatation,
-               "the flow rate (v_o/V) or capsules at a second flow rate", _area_missing, refit.area_dilatation(BASE_AREA_RATIO)),
+               "the flow rate (v_o/V) or capsules at a second flow rate", _area_missing, refit.area_dilatation(BASE_AREA_RATIO),
+               alternative=True, values=_area_values),
     Hypothesis("law-family", "membrane", "the other family (1)", 1.0, _law_family,
                "capsules over a wider range of deformation (Λ)", _law_missing, refit.law_family(OTHER_FAMILY),
                alternative=True),

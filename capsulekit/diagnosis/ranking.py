@@ -41,7 +41,7 @@ from capsulekit.diagnosis.score import (
     project_out,
     shared_fit,
 )
-from capsulekit.inverse.population import PopulationFit, compare_laws
+from capsulekit.inverse.population import PREFERENCE, LawComparison, PopulationFit, compare_laws
 
 SIGNIFICANCE = 0.05
 """The batch's false-alarm rate: Holm's family-wise level over the hypotheses (and over the regions)."""
@@ -126,13 +126,41 @@ def score_all(evidence: list[Evidence], setting: Setting, hypotheses: dict[str, 
     return scores, signatures
 
 
-def score_alternative(score: HypothesisScore, base: PopulationFit, alternative: PopulationFit) -> None:
-    """Score a discrete alternative (its value is 1). The evidence against the base model is its G_s
-    drifting with Λ (the population's likelihood-ratio statistic of no drift, χ² with one degree of
-    freedom under the base model: the paper's criterion, calibrated; ``t`` its signed root); it counts
-    for the alternative only when the alternative fits the batch better (its shared-G_s χ² over the
-    capsules both fitted lower: :func:`~capsulekit.inverse.population.compare_laws`) and drifts less;
-    otherwise p = 1."""
+def overdispersion(chi2: float, capsules: int) -> float:
+    """The factor a batch's shared-G_s χ² exceeds its degrees of freedom by (at least 1): Δχ² between
+    models are read in its units (the contours' stations are correlated, so χ² runs above N − 1)."""
+    return max(1.0, chi2 / max(capsules - 1, 1))
+
+
+def scan_alternative(refits: dict[float, PopulationFit]) -> tuple[float, float, float, str]:
+    """The best of an alternative's refits at several values (:attr:`Hypothesis.values`): the value whose
+    shared-G_s χ² over the capsules every refit fitted is least, and the 95 % interval of the values
+    within 3.84 of it (in units of :func:`overdispersion`; the scan's resolution, not interpolated),
+    with a note; one refit is its own estimate."""
+    values = sorted(refits)
+    if len(values) == 1:
+        return values[0], values[0], values[0], ""
+    comparison = compare_laws({repr(v): refits[v] for v in values})
+    if comparison is None or comparison.capsules < MIN_CAPSULES:
+        return values[0], math.nan, math.nan, "too few capsules fitted at every value to scan"
+    chi2 = np.array([comparison.chi2[repr(v)] for v in values])
+    best = int(np.argmin(chi2))
+    inside = [v for v, c in zip(values, chi2, strict=True)
+              if (c - chi2[best]) / overdispersion(chi2[best], comparison.capsules) <= stats.chi2.ppf(0.95, 1)]
+    note = f"scanned {values[0]:g} to {values[-1]:g} over {comparison.capsules} capsules"
+    if best in (0, len(values) - 1):
+        note += f"; the best fit is at the scan's edge ({values[best]:g}: the charts reach no further)"
+    return values[best], min(inside), max(inside), note
+
+
+def score_alternative(score: HypothesisScore, base: PopulationFit, alternative: PopulationFit,
+                      value: float = 1.0, low: float = math.nan, high: float = math.nan, note: str = "") -> None:
+    """Score an alternative refitted at ``value`` (the best of a scan, interval ``low`` to ``high``:
+    :func:`scan_alternative`). The evidence against the base model is its G_s drifting with Λ (the
+    population's likelihood-ratio statistic of no drift, χ² with one degree of freedom under the base
+    model: the paper's criterion, calibrated; ``t`` its signed root); it counts for the alternative only
+    when the alternative fits the batch better (its shared-G_s χ² over the capsules both fitted lower:
+    :func:`~capsulekit.inverse.population.compare_laws`) and drifts less; otherwise p = 1."""
     comparison = compare_laws({base.law: base, alternative.law: alternative})
     drift = _lambda_drift(base)
     if comparison is None or comparison.capsules < MIN_CAPSULES or not math.isfinite(drift):
@@ -142,10 +170,11 @@ def score_alternative(score: HypothesisScore, base: PopulationFit, alternative: 
     better = improvement > 0 and _lambda_drift(alternative) < drift
     score.status = "tested"
     score.capsules = comparison.capsules
-    score.value, score.t = 1.0, math.sqrt(max(drift, 0.0)) if better else 0.0
+    score.value, score.low, score.high = value, low, high
+    score.t = math.sqrt(max(drift, 0.0)) if better else 0.0
     score.p_value = float(stats.chi2.sf(drift, 1)) if better else 1.0
     score.note = (f"Δχ² = {improvement:.1f} over {comparison.capsules} capsules; Λ drift Δχ² {drift:.1f} under the "
-                  f"base law, {_lambda_drift(alternative):.1f} under the alternative")
+                  f"base law, {_lambda_drift(alternative):.1f} under the alternative" + (f"; {note}" if note else ""))
 
 
 def _lambda_drift(population: PopulationFit) -> float:
@@ -288,10 +317,28 @@ def _jointly(evidence: list[Evidence], top: HypothesisScore, others: list[Hypoth
 
 
 def decide(evidence: list[Evidence], scores: list[HypothesisScore], signatures: dict[str, dict[str, Array]],
-           hypotheses: dict[str, Hypothesis]) -> tuple[Verdict, list[RegionTest], list[RegionTest]]:
-    """The verdict, with the region tests before and after the top hypothesis is fitted out."""
+           hypotheses: dict[str, Hypothesis], refits: LawComparison | None = None
+           ) -> tuple[Verdict, list[RegionTest], list[RegionTest]]:
+    """The verdict, with the region tests before and after the top hypothesis is fitted out. ``refits``
+    compares the significant hypotheses' refits when one of them is an alternative (an alternative has
+    no contour signature to test the others jointly with): the best fitting refit is the top one, and a
+    second within 2 of it (Δχ² in units of :func:`overdispersion`: a quasi-AIC, every hypothesis adding
+    one shared parameter; the inverse's threshold for "cannot tell the laws apart",
+    :data:`~capsulekit.inverse.population.PREFERENCE`) its twin."""
     before = region_tests(evidence)
     significant = [s for s in scores if s.significant]
+    if refits is not None and len(significant) > 1:
+        significant.sort(key=lambda s: refits.chi2.get(s.name, math.inf))
+        top, runner = significant[0], significant[1]
+        margin = ((refits.chi2.get(runner.name, math.inf) - refits.chi2[top.name])
+                  / overdispersion(refits.chi2[top.name], refits.capsules))
+        top.note = (top.note + "; " if top.note else "") + (
+            f"its refit fits best of the significant ones (next {runner.name}, Δχ² {margin:.3g} in units of the "
+            f"batch's overdispersion)")
+        if margin < PREFERENCE[0][0]:
+            return Verdict("not-identifiable",
+                           f"{top.name} and {runner.name}, refitted, explain these capsules equally well; record "
+                           f"{hypotheses[top.name].record} to tell them apart", top.name, runner.name), before, before
     structured = [t.region for t in before if t.significant]
     if not significant:
         if structured:
@@ -300,7 +347,8 @@ def decide(evidence: list[Evidence], scores: list[HypothesisScore], signatures: 
         return Verdict("consistent", "consistent with the base model: no hypothesis tested and no region of the "
                                      "contour departs from it significantly"), before, before
     top = significant[0]
-    after = region_tests(evidence, signatures.get(top.name), top.value) if top.name in signatures else before
+    # an alternative has no signature to subtract: its regions after are its refit's (analysis._after_refit)
+    after = region_tests(evidence, signatures.get(top.name), top.value) if top.name in signatures else []
     for other in significant[1:]:
         if top.name in signatures and other.name in signatures and overlap_of(evidence, signatures, top.name, other.name) > TWIN_OVERLAP:
             return Verdict("not-identifiable",
@@ -309,6 +357,9 @@ def decide(evidence: list[Evidence], scores: list[HypothesisScore], signatures: 
     if top.name in signatures:
         words = (f"missing physics: {top.name} ({top.parameter} ≈ {top.value:.3g}, 95 % interval "
                  f"{top.low:.3g} to {top.high:.3g}; it removes {100 * top.explained:.0f} % of the contour residual)")
+    elif math.isfinite(top.low) and top.high > top.low:
+        words = (f"missing physics: {top.name} ({top.parameter} ≈ {top.value:.3g}, 95 % interval {top.low:.3g} to "
+                 f"{top.high:.3g} over the values refitted; the capsules prefer it, p = {top.p_value:.2g})")
     else:
         words = f"missing physics: {top.name} (the capsules prefer it, t = {top.t:.2g}, p = {top.p_value:.2g})"
     also = _jointly(evidence, top, significant[1:], signatures, len([s for s in scores if s.status == "tested"]))
