@@ -167,7 +167,8 @@ def test_an_edge_offset_is_found_and_told_apart_from_a_pixel_size_error_only_whe
     named = diagnose(shifted, "nh", charts=charts, candidates=optics)
     assert named.verdict.code == "missing-physics" and named.verdict.hypothesis == "edge-offset", named.verdict.words
     edge = named.scores[0]
-    assert edge.low < 0.6 < edge.high and edge.high - edge.low < 0.3
+    # refined by refits (measured 0.627 [0.453, 0.800]; the linear estimate 0.566 [0.44, 0.69])
+    assert edge.low < 0.6 < edge.high and edge.high - edge.low < 0.4
     assert named.population("after").Gs_N_m == pytest.approx(GS_N_M, rel=0.05)
     assert abs(math.log(named.population("after").Gs_N_m / GS_N_M)) < abs(math.log(named.population("before").Gs_N_m / GS_N_M))
 
@@ -180,7 +181,10 @@ def test_a_concealed_prestress_is_named_with_its_value_and_the_refit_corrects_gs
     inflated = find_chart(charts, law="nh", geometry="circular", prestress=0.02)
     result = diagnose(batch(inflated, 3), "nh", charts=charts, measured={"pixel-size": (0.0, 0.003)})
     assert result.verdict.code == "missing-physics" and result.verdict.hypothesis == "prestress", result.verdict.words
-    assert result.named.low < 0.02 < result.named.high and result.named.high - result.named.low < 0.02
+    # the profile likelihood's interval over the refits, in units of the batch's overdispersion (measured
+    # 0.0212 [0.0088, 0.0336]; the linear estimate was 0.0183 [0.0096, 0.027])
+    assert result.named.low < 0.02 < result.named.high and result.named.high - result.named.low < 0.03
+    assert "refined by" in result.named.note
     assert result.population("before").Gs_N_m > 1.15 * GS_N_M
     assert result.population("after").Gs_N_m == pytest.approx(GS_N_M, rel=0.05)
     assert not any(t.significant for t in result.regions_after)

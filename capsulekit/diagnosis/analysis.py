@@ -28,6 +28,7 @@ from capsulekit.diagnosis.ranking import (
            RegionTest,
            Verdict,
            decide,
+           overdispersion,
            rank,
            region_tests,
            scan_alternative,
@@ -185,22 +186,25 @@ def diagnose(measurements: Measurements, law: str = "nh", *, charts: list[Chart]
             if tried:
                 value, low, high, scan = scan_alternative({v: _population(r) for v, r in tried.items()})
                 refits[h.name] = tried[value]
-                score_alternative(score, base, _population(tried[value]), value, low, high, scan)
+                score_alternative(score, base, _population(tried[value]), value, low, high, scan,
+                                  parameters=int(len(tried) > 1))
     scores = rank(scores)
-    verdict, regions_before, regions_after = decide(evidence, scores, signatures, candidates,
-                                                    _compare_refits(measurements, scores, candidates, refits, law, charts,
-                                                                    contour_error_um, resolution, notes))
+    compared = _compare_refits(measurements, scores, candidates, refits, law, charts, contour_error_um, resolution, notes)
+    verdict, regions_before, regions_after = decide(evidence, scores, signatures, candidates, compared)
     diagnosis = Diagnosis(law, chart.describe(), verdict, scores, regions_before, regions_after, evidence, before,
                           notes=notes, signatures=signatures.get(verdict.hypothesis or "", {}))
     if verdict.hypothesis is not None and verdict.code != "not-identifiable":
         h = candidates[verdict.hypothesis]
-        value = diagnosis.named.value if diagnosis.named else 1.0
-        if h.name in refits:
+        named = diagnosis.named
+        if h.alternative and h.name in refits:
             diagnosis.after = refits[h.name]
         elif h.refit is None:
             notes.append(f"{h.name} has no refit")
-        else:
-            diagnosis.after = _analysed(measurements, h, law, value, charts, contour_error_um, resolution, notes)
+        else:  # its value from refits: the linear estimate is biased where the response bends
+            assert named is not None
+            diagnosis.after = _profiled(measurements, h, law, named, charts, contour_error_um, resolution, notes)
+            diagnosis.verdict, diagnosis.regions_before, diagnosis.regions_after = decide(
+                evidence, scores, signatures, candidates, compared)
         if diagnosis.after is not None:
             diagnosis.refit_law = diagnosis.after.laws[0]
             _after_refit(diagnosis, charts, contour_error_um, resolution)
@@ -264,6 +268,53 @@ def _compare_refits(measurements: Measurements, scores: list[HypothesisScore], c
             if result is not None:
                 refits[s.name] = result
     return compare_laws({s.name: _population(refits[s.name]) for s in significant if s.name in refits})
+
+
+PROFILE_STEPS = (-2.0, -1.0, 0.0, 1.0, 2.0)
+"""Where a named membrane parameter is refitted about its linear estimate, in its standard errors."""
+
+
+def _profiled(measurements: Measurements, h: Hypothesis, law: str, score: HypothesisScore, charts: list[Chart],
+              contour_error_um: float, resolution: bool, notes: list[str]) -> InverseResult | None:
+    """The refit of a named hypothesis at its profile-likelihood value: refits at
+    :data:`PROFILE_STEPS` standard errors about the linear estimate (moved on by four where the least χ²
+    is at an end, twice at most), a parabola through the shared-G_s χ² of the three about the least
+    (over the capsules all fitted), its vertex the value and Δχ² 3.84 in units of the batch's
+    overdispersion the interval; ``score`` is updated, the linear estimate kept in its note. The
+    family charts' response to α or k_b is far from linear over their range, so the linear estimate
+    is biased toward 0 (α 0.0248 [0.0204, 0.0292] for capsules at 0.03); an edge offset's too, once
+    the population channel weighs in (δ 0.857 µm where the refits' χ² still falls at 1.0)."""
+    centre, std = score.value, (score.high - score.low) / (2 * 1.96)
+    if not (math.isfinite(centre) and math.isfinite(std) and std > 0):
+        return _analysed(measurements, h, law, centre, charts, contour_error_um, resolution, notes)
+    tried: dict[float, InverseResult] = {}
+    for _ in range(3):
+        for step in PROFILE_STEPS:
+            v = float(centre + step * std)
+            if v not in tried and (r := _analysed(measurements, h, law, v, charts, contour_error_um, resolution, [])):
+                tried[v] = r
+        comparison = compare_laws({repr(v): _population(r) for v, r in tried.items()}) if len(tried) >= 3 else None
+        if comparison is None:
+            return tried.get(score.value) or _analysed(measurements, h, law, score.value, charts, contour_error_um,
+                                                       resolution, notes)
+        values = np.array(sorted(tried))
+        chi2 = np.array([comparison.chi2[repr(float(v))] for v in values])
+        best = int(np.argmin(chi2))
+        if 0 < best < len(values) - 1:
+            break
+        centre = float(values[best] + (4 if best else -4) * std)
+    else:
+        notes.append(f"{h.name}: the refits' χ² still falls at {values[best]:.3g}, the end of what was refitted")
+        return tried[float(values[best])]
+    a, b, _ = np.polyfit(values[best - 1:best + 2], chi2[best - 1:best + 2], 2)
+    if a <= 0:
+        return tried[float(values[best])]
+    vertex = float(-b / (2 * a))
+    half = math.sqrt(3.84 * overdispersion(float(chi2[best]), comparison.capsules) / a)
+    score.note = (score.note + "; " if score.note else "") + (
+        f"the linear estimate {score.value:.3g} [{score.low:.3g}, {score.high:.3g}] refined by {len(tried)} refits")
+    score.value, score.low, score.high = vertex, vertex - half, vertex + half
+    return _analysed(measurements, h, law, vertex, charts, contour_error_um, resolution, notes)
 
 
 def _analysed(measurements: Measurements, hypothesis: Hypothesis, law: str, value: float, charts: list[Chart],

@@ -58,6 +58,15 @@ interpolation and resolution, and the bias of nearest-point offsets on a noisy c
 region means reach ~0.05 µm at 0.3 µm edge noise). It is added to every region mean's error and, as the
 equivalent error of its parameter, to every hypothesis's contour estimate."""
 
+SYSTEMATIC_LOG_GS = 0.02
+"""The spread of ln G_s across a batch's capsules that the base model is not trusted below, one standard
+deviation, added as the equivalent error of its parameter to every hypothesis's population estimate:
+the charts' resolution error moves a capsule's fitted Ca by a few per cent, smoothly over (a/ℓ, Ca)
+(an error of 0.0093ℓ in L/ℓ, docs/charts.md, is 5 % of ln Ca where dL/d ln Ca ≈ 0.17ℓ), which the
+regression of ln G_s on a signature reads as a trend. Without it one of the blind study's four null
+batches (capsules at 49 meridian nodes, the charts at 33) named prestress α = 0.0045 from the population
+alone (±0.0014; the contours said 0.002 ± 0.008); docs/mismatch.md has the calibration."""
+
 
 @dataclass
 class HypothesisScore:
@@ -153,28 +162,58 @@ def scan_alternative(refits: dict[float, PopulationFit]) -> tuple[float, float, 
     return values[best], min(inside), max(inside), note
 
 
+def vuong(base: PopulationFit, alternative: PopulationFit, parameters: int = 0) -> tuple[float, float, int]:
+    """Vuong's (1989) test of two non-nested models on a batch: each capsule's χ² at its model's shared
+    G_s, d_i the base's minus the alternative's (positive where the alternative fits better), and
+    z = (Σ d_i − 2 k) / (√N sd(d)) standard normal when both fit equally well, k the alternative's
+    extra shared parameters (its AIC penalty). The capsules' own spread of d_i is the error, whatever the
+    contours' overdispersion. Returns z, its one-sided p-value (the alternative better) and N."""
+    per = []
+    for population in (base, alternative):
+        assert population.profiles is not None
+        per.append(population.profiles)
+    common = set(per[0].capsules) & set(per[1].capsules)
+    at = []
+    for profiles in per:
+        sub = profiles.subset(common)
+        k = int(np.argmin(sub.fine.sum(axis=0)))
+        at.append(dict(zip(sub.capsules, sub.fine[:, k], strict=True)))
+    d = np.array([at[0][c] - at[1][c] for c in sorted(common)])
+    if len(d) < MIN_CAPSULES or not d.std(ddof=1) > 0:
+        return math.nan, 1.0, len(d)
+    z = float((d.sum() - 2 * parameters) / (math.sqrt(len(d)) * d.std(ddof=1)))
+    return z, float(stats.norm.sf(z)), len(d)
+
+
 def score_alternative(score: HypothesisScore, base: PopulationFit, alternative: PopulationFit,
-                      value: float = 1.0, low: float = math.nan, high: float = math.nan, note: str = "") -> None:
-    """Score an alternative refitted at ``value`` (the best of a scan, interval ``low`` to ``high``:
-    :func:`scan_alternative`). The evidence against the base model is its G_s drifting with Λ (the
-    population's likelihood-ratio statistic of no drift, χ² with one degree of freedom under the base
-    model: the paper's criterion, calibrated; ``t`` its signed root); it counts for the alternative only
-    when the alternative fits the batch better (its shared-G_s χ² over the capsules both fitted lower:
-    :func:`~capsulekit.inverse.population.compare_laws`) and drifts less; otherwise p = 1."""
-    comparison = compare_laws({base.law: base, alternative.law: alternative})
-    drift = _lambda_drift(base)
-    if comparison is None or comparison.capsules < MIN_CAPSULES or not math.isfinite(drift):
-        score.note = f"{0 if comparison is None else comparison.capsules} capsules fitted under both"
+                      value: float = 1.0, low: float = math.nan, high: float = math.nan, note: str = "",
+                      parameters: int = 0) -> None:
+    """Score an alternative refitted at ``value`` (the best of a scan over ``parameters`` shared
+    parameters, interval ``low`` to ``high``: :func:`scan_alternative`) by two statistics, Bonferroni
+    over the two: :func:`vuong`'s test against the base model (the whole fit), and the base model's G_s
+    drifting with Λ (the paper's symptom of a wrong law: the population's likelihood-ratio statistic of
+    no drift, χ²₁ under the base model) — each strong where the other is weak (an SK batch analysed as
+    NH drifts, Δχ² 16, and fits 17 better; an ES one fits 118 better and barely drifts). Counted only
+    when the alternative fits better (z > 0) and drifts no more; otherwise p = 1."""
+    if base.profiles is None or alternative.profiles is None:
+        score.note = "no likelihood populations to compare"
         return
-    improvement = comparison.chi2[base.law] - comparison.chi2[alternative.law]
-    better = improvement > 0 and _lambda_drift(alternative) < drift
+    z, p, capsules = vuong(base, alternative, parameters)
+    drift, drift_after = _lambda_drift(base), _lambda_drift(alternative)
+    if capsules < MIN_CAPSULES or not math.isfinite(z):
+        score.note = f"{capsules} capsules fitted under both"
+        return
+    comparison = compare_laws({base.law: base, alternative.law: alternative})
+    improvement = math.nan if comparison is None else comparison.chi2[base.law] - comparison.chi2[alternative.law]
+    better = z > 0 and not drift_after > drift
     score.status = "tested"
-    score.capsules = comparison.capsules
+    score.capsules = capsules
     score.value, score.low, score.high = value, low, high
-    score.t = math.sqrt(max(drift, 0.0)) if better else 0.0
-    score.p_value = float(stats.chi2.sf(drift, 1)) if better else 1.0
-    score.note = (f"Δχ² = {improvement:.1f} over {comparison.capsules} capsules; Λ drift Δχ² {drift:.1f} under the "
-                  f"base law, {_lambda_drift(alternative):.1f} under the alternative" + (f"; {note}" if note else ""))
+    p_drift = float(stats.chi2.sf(drift, 1)) if math.isfinite(drift) else 1.0
+    score.p_value = min(1.0, 2 * min(p, p_drift)) if better else 1.0
+    score.t = float(stats.norm.isf(score.p_value / 2)) if better else 0.0
+    score.note = (f"Vuong z = {z:.2f} over {capsules} capsules (Δχ² {improvement:.1f}); Λ drift Δχ² {drift:.1f} under "
+                  f"the base law, {drift_after:.1f} under the alternative" + (f"; {note}" if note else ""))
 
 
 def _lambda_drift(population: PopulationFit) -> float:
@@ -203,6 +242,9 @@ def _combine(score: HypothesisScore, used: list[Evidence], columns: list[Array],
     log_gs = np.array([e.log_gs for e in used])
     known = np.isfinite(log_gs) & np.isfinite(change)
     population, population_var = population_slope(log_gs[known], change[known])
+    if math.isfinite(population):  # the floor of G_s trends across the batch the charts are trusted to
+        unit_gs = float(np.std(change[known]))
+        population_var += (SYSTEMATIC_LOG_GS / unit_gs) ** 2
     visible = project_out(signatures, nuisance, weights)[:, :STATIONS, 0] * np.array([e.point.ell_um for e in used])[:, None]
     unit_um = float(np.sqrt(np.mean(visible**2)))
     contour, contour_var = math.nan, math.inf
@@ -357,7 +399,7 @@ def decide(evidence: list[Evidence], scores: list[HypothesisScore], signatures: 
     if top.name in signatures:
         words = (f"missing physics: {top.name} ({top.parameter} ≈ {top.value:.3g}, 95 % interval "
                  f"{top.low:.3g} to {top.high:.3g}; it removes {100 * top.explained:.0f} % of the contour residual)")
-    elif math.isfinite(top.low) and top.high > top.low:
+    elif math.isfinite(top.low) and hypotheses[top.name].values is not None:
         words = (f"missing physics: {top.name} ({top.parameter} ≈ {top.value:.3g}, 95 % interval {top.low:.3g} to "
                  f"{top.high:.3g} over the values refitted; the capsules prefer it, p = {top.p_value:.2g})")
     else:
