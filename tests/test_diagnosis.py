@@ -203,6 +203,7 @@ def test_a_concealed_area_dilatation_is_named_by_its_refits_and_the_refit_correc
     assert result.population("before").Gs_N_m > 1.8 * GS_N_M
     assert result.population("after").Gs_N_m == pytest.approx(GS_N_M, rel=0.06)  # measured +4.8 %
     assert {s.name: s.significant for s in result.scores}["edge-offset"]  # significant alone, beaten by the refit
+    assert result.scores[0].name == "area-dilatation"  # ranked first in the report and diagnosis.json
 
 
 def write_batch(measurements, folder):

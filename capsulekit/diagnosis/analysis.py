@@ -208,6 +208,7 @@ def diagnose(measurements: Measurements, law: str = "nh", *, charts: list[Chart]
         if diagnosis.after is not None:
             diagnosis.refit_law = diagnosis.after.laws[0]
             _after_refit(diagnosis, charts, contour_error_um, resolution)
+    scores.sort(key=lambda s: s.name != diagnosis.verdict.hypothesis)  # the named one first (it may have won on its refit)
     return diagnosis
 
 
