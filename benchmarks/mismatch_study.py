@@ -20,14 +20,15 @@ false alarms over the null batches (any verdict but ``consistent``), the conceal
 its estimate, the corrected batch G_s against the truth. Every stage is cached under ``--work``
 (rerun the same command to resume); the batches are regenerated from the seeds, never stored.
 
-Needs for the membrane batches the tube families: ``chart build --law nh --geometry circular
---prestress 0.02,0.05 ...`` (the prestress batch) and ES charts at K_s/G_s 3 and 10 (area dilatation);
-a batch whose hypothesis has no chart is diagnosed all the same (its hypothesis is "untested").
+The membrane batches' hypotheses read the shipped tube families (NH prestress α 0, 0.02, 0.05;
+Evans–Skalak K_s/G_s 3 and 10); ``--chart`` adds others. A batch whose hypothesis has no chart is
+diagnosed all the same (its hypothesis is "untested").
 
-How long: about 15 s a capsule to simulate and 6 s to render and measure, 10 s a batch to diagnose:
-some 70 minutes on the 2-core machine for the default SPEC (9 batches of 20).
+How long: about 15 s a capsule to simulate and 6 s to render and measure, 20–45 s a batch to diagnose:
+some 45 minutes on the 2-core machine for the default SPEC (8 batches of 20; docs/mismatch.md has the
+run), 3 minutes to re-diagnose the cached batches, and ``--calibrate 40`` another 20–25 minutes.
 
-    python benchmarks/mismatch_study.py --work study --chart tube-families.h5 --json mismatch.json
+    python benchmarks/mismatch_study.py --work study --json mismatch.json [--calibrate 40]
 
 ``--calibrate K`` then diagnoses K batches resampled from the null batches' capsules (:func:`calibrate`):
 the false-alarm rate of the whole chain (simulation finer than the charts, rendering, measurement).
@@ -105,6 +106,11 @@ def simulate(batch: dict, a: float, ca: float, cache: Path) -> dict | None:
 def measured_batch(batch: dict, points: list, work: Path) -> tuple[Path, list[dict]]:
     """Simulate, render and measure every capsule of ``batch`` into ``work/<batch>/measured``."""
     folder = work / batch["batch"]
+    stamp = folder / "spec.json"  # the cached runs and measurement are this batch's only
+    if stamp.exists() and json.loads(stamp.read_text()) != {"spec": batch, "nodes": NODES}:
+        raise SystemExit(f"{folder} holds a batch of another specification: remove it or choose another --work")
+    folder.mkdir(parents=True, exist_ok=True)
+    stamp.write_text(json.dumps({"spec": batch, "nodes": NODES}))
     done = folder / "truths.json"
     if done.exists() and len(json.loads(done.read_text())["points"]) == len(points):
         return folder / "measured", json.loads(done.read_text())["truths"]
