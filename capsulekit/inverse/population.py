@@ -157,7 +157,16 @@ def profile_trend(profiles: GsProfiles, x: Array, against: str) -> Trend:
         at = (1 - t) * values[rows, low] + t * values[rows, low + 1]
         best[k] = np.min(np.where(ok, at, np.inf).sum(axis=0))
     k = int(np.argmin(best))
-    inside = SLOPES[best <= best[k] + TREND_DELTA]
+    # the interval is the run of slopes about the best within TREND_DELTA: each capsule's profile is a
+    # minimum over sampled (a/ℓ, Ca) points, so the batch's profile in b is bumpy, and a slope beyond a
+    # bump above the threshold is not inside (b = 0 inside exactly when no drift)
+    below = best <= best[k] + TREND_DELTA
+    lo, hi = k, k
+    while lo > 0 and below[lo - 1]:
+        lo -= 1
+    while hi < len(SLOPES) - 1 and below[hi + 1]:
+        hi += 1
+    inside = SLOPES[lo:hi + 1]
     zero = float(np.interp(0.0, SLOPES, best))
     slope = float(SLOPES[k])
     span = (float(np.min(x)), float(np.max(x)))
