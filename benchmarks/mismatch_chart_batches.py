@@ -5,6 +5,10 @@ of 0.3 µm, ℓ = 20 µm, no flow rate). An inverse crime: these measure the mac
 ``benchmarks/mismatch_study.py``'s.
 
     python benchmarks/mismatch_chart_batches.py            # about 4 minutes here
+    python benchmarks/mismatch_chart_batches.py --square   # the square channel's focus rows
+
+In the square channel the contours are the shipped square NH chart's profiles moved a fraction of the
+way to the outline of its mesh (``batch(..., focus=)``).
 """
 
 from __future__ import annotations
@@ -25,6 +29,12 @@ WALLS = {"pixel-size": (0.0, 0.003)}
 
 
 def main() -> None:
+    if "--square" in sys.argv:
+        charts = [c for c in shipped_charts() if c.geometry == "square"]
+        square = find_chart(charts, law="nh", geometry="square", prestress=0.0)
+        report([(f"square, outline fraction {f:g}, walls", batch(square, 3, focus=f), WALLS, None)
+                for f in (0.0, 0.2, 0.5)], charts)
+        return
     charts = [c for c in shipped_charts() if c.geometry == "circular"]
     nh = find_chart(charts, law="nh", geometry="circular")
     sk = find_chart(charts, law="sk", geometry="circular")
@@ -40,6 +50,11 @@ def main() -> None:
         ("capsules of the ES K_s/G_s = 10 tube chart, walls", batch(stiff, 3), WALLS, None),
         ("capsules of the ES K_s/G_s = 3 tube chart, walls", batch(es3, 3), WALLS, None),
     ]
+    report(rows, charts)
+
+
+def report(rows: list, charts: list) -> None:
+    """Diagnose each row (name, batch, measured, hypothesis left out) and print it as a table row."""
     for name, measurements, measured, without in rows:
         candidates = {k: v for k, v in hypotheses().items() if k != without}
         start = time.perf_counter()

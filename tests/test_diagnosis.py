@@ -118,22 +118,27 @@ def correlated(rng, count, sigma_um, correlation=0.8):
     return e * sigma_um / ELL_UM
 
 
-def batch(chart, seed, *, edge_um=0.0, count=20, noise_um=0.3):
+def batch(chart, seed, *, edge_um=0.0, count=20, noise_um=0.3, focus=0.0):
     """``count`` capsules of one G_s (V = G_s Ca / μ) at random (a/ℓ, Ca) inside ``chart``, their contours
-    the chart's profiles moved outward by ``edge_um`` with correlated edge noise; no flow rate."""
+    the chart's profiles moved ``focus`` of the way to the capsule's outline (the focus hypothesis's
+    forward model) and outward by ``edge_um``, with correlated edge noise; no flow rate."""
     rng = np.random.default_rng(seed)
+    setting = Setting(chart, ())
     capsules = []
     while len(capsules) < count:
         a = rng.uniform(0.88, 1.15)
         low, high = chart.ca_bounds(a)
         ca = math.exp(rng.uniform(math.log(max(low, 0.01)), math.log(0.9 * high)))
         p = stations(chart.profile(a, ca), 128)
+        if focus:
+            p = stations(p + focus * normal_offsets(outline(setting, Point(a, ca, ELL_UM)), p)[:, None]
+                         * outward_normals(p), 128)
         p = p + (edge_um / ELL_UM + correlated(rng, len(p), noise_um))[:, None] * outward_normals(p)
         measured = contour_measures(p, 1.0)  # as capsulekit measure does, over ℓ
         observed = {"L": measured["L"], "Lp": max(measured["Lp"], 0.0), "a_app": measured["a_app"]}
         error = {"L": 0.02 * observed["L"], "Lp": 0.02, "a_app": 0.01 * observed["a_app"]}
         vo = chart.interpolate("vo_over_V", a, ca) * GS_N_M * ca / MU_PA_S
-        capsules.append(Capsule(f"c{len(capsules)}", len(capsules) + 1, "circular", ELL_UM, math.nan, math.nan,
+        capsules.append(Capsule(f"c{len(capsules)}", len(capsules) + 1, chart.geometry, ELL_UM, math.nan, math.nan,
                                 observed, error, vo, MU_PA_S, math.nan, {"vo": 0.01, "mu": 0.02, "V": 0.0}, contour=p))
     return Measurements(capsules)
 
