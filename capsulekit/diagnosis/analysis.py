@@ -272,7 +272,7 @@ def _compare_refits(measurements: Measurements, scores: list[HypothesisScore], c
 
 
 PROFILE_STEPS = (-2.0, -1.0, 0.0, 1.0, 2.0)
-"""Where a named membrane parameter is refitted about its linear estimate, in its standard errors."""
+"""Where a named hypothesis's parameter is refitted about its linear estimate, in its standard errors."""
 
 
 def _profiled(measurements: Measurements, h: Hypothesis, law: str, score: HypothesisScore, charts: list[Chart],
@@ -305,17 +305,25 @@ def _profiled(measurements: Measurements, h: Hypothesis, law: str, score: Hypoth
             break
         centre = float(values[best] + (4 if best else -4) * std)
     else:
-        notes.append(f"{h.name}: the refits' χ² still falls at {values[best]:.3g}, the end of what was refitted")
-        return tried[float(values[best])]
+        return _least(score, float(values[best]), tried, "its χ² still falls there, the end of what was refitted")
     a, b, _ = np.polyfit(values[best - 1:best + 2], chi2[best - 1:best + 2], 2)
     if a <= 0:
-        return tried[float(values[best])]
+        return _least(score, float(values[best]), tried, "its χ² is not convex there")
     vertex = float(-b / (2 * a))
     half = math.sqrt(3.84 * overdispersion(float(chi2[best]), comparison.capsules) / a)
     score.note = (score.note + "; " if score.note else "") + (
         f"the linear estimate {score.value:.3g} [{score.low:.3g}, {score.high:.3g}] refined by {len(tried)} refits")
     score.value, score.low, score.high = vertex, vertex - half, vertex + half
     return _analysed(measurements, h, law, vertex, charts, contour_error_um, resolution, notes)
+
+
+def _least(score: HypothesisScore, value: float, tried: dict[float, InverseResult], why: str) -> InverseResult:
+    """``score`` moved to the refitted ``value`` of least χ² (its interval widened to hold it), and that refit."""
+    score.note = (score.note + "; " if score.note else "") + (
+        f"the linear estimate {score.value:.3g} [{score.low:.3g}, {score.high:.3g}] moved to the least χ² of "
+        f"{len(tried)} refits, {value:.3g} ({why})")
+    score.value, score.low, score.high = value, min(score.low, value), max(score.high, value)
+    return tried[value]
 
 
 def _analysed(measurements: Measurements, hypothesis: Hypothesis, law: str, value: float, charts: list[Chart],
