@@ -5,6 +5,8 @@ nominal weights ignore)."""
 import numpy as np
 import pytest
 
+from capsulekit.diagnosis.analysis import _least
+from capsulekit.diagnosis.ranking import HypothesisScore
 from capsulekit.diagnosis.score import overlap, project_out, shared_fit
 
 N, K = 20, 65
@@ -84,3 +86,11 @@ def test_a_signature_that_size_and_ca_absorb_is_not_identifiable_and_twins_overl
     signature = smooth_fields(rng, N, 1)
     twins = np.concatenate([signature, 2.0 * signature + 1e-9 * smooth_fields(rng, N, 1)], axis=-1)
     assert overlap(shared_fit(residual, twins, nuisance, weights), 0, 1) == pytest.approx(1.0, abs=1e-6)
+
+
+def test_a_value_refined_to_the_end_of_its_refits_moves_there_with_an_interval_that_holds_it():
+    score = HypothesisScore("prestress", "membrane", "α", "tested", value=0.02, low=0.015, high=0.025)
+    refit = object()
+    assert _least(score, 0.031, {0.02: None, 0.031: refit}, "test") is refit
+    assert (score.value, score.low, score.high) == (0.031, 0.015, 0.031)
+    assert "linear estimate 0.02 [0.015, 0.025]" in score.note
