@@ -4,10 +4,12 @@ nominal weights ignore)."""
 
 import numpy as np
 import pytest
+from scipy.stats import norm
 
 from capsulekit.diagnosis.analysis import _least
-from capsulekit.diagnosis.ranking import HypothesisScore
+from capsulekit.diagnosis.ranking import HypothesisScore, vuong
 from capsulekit.diagnosis.score import overlap, project_out, shared_fit
+from capsulekit.inverse.population import GsProfiles, PopulationFit
 
 N, K = 20, 65
 
@@ -94,3 +96,23 @@ def test_a_value_refined_to_the_end_of_its_refits_moves_there_with_an_interval_t
     assert _least(score, 0.031, {0.02: None, 0.031: refit}, "test") is refit
     assert (score.value, score.low, score.high) == (0.031, 0.015, 0.031)
     assert "linear estimate 0.02 [0.015, 0.025]" in score.note
+
+
+def profiles_of(chi2_at_best):
+    """A population whose capsules' G_s profiles are parabolas with their least χ² ``chi2_at_best``."""
+    grid = np.linspace(-1.0, 1.0, 41)
+    fine = np.asarray(chi2_at_best, dtype=float)[:, None] + (grid[None, :] / 0.1) ** 2
+    names = tuple(f"c{k}" for k in range(len(chi2_at_best)))
+    return PopulationFit("law", "likelihood", len(names),
+                         profiles=GsProfiles(names, grid, fine, grid, fine, np.asarray(chi2_at_best, dtype=float)))
+
+
+def test_vuong_is_the_summed_chi2_difference_over_its_spread_and_charges_the_scans_parameter():
+    rng = np.random.default_rng(3)
+    base = rng.uniform(5.0, 15.0, 20)
+    d = rng.normal(2.0, 1.0, 20)
+    z, p, n = vuong(profiles_of(base), profiles_of(base - d), parameters=1)
+    assert n == 20 and z == pytest.approx((d.sum() - 2) / (np.sqrt(20) * d.std(ddof=1)))
+    assert p == pytest.approx(norm.sf(z))
+    z_worse, p_worse, _ = vuong(profiles_of(base), profiles_of(base + d))
+    assert z_worse < 0 and p_worse > 0.99
