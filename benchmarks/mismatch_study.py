@@ -43,12 +43,14 @@ from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+from scipy.stats import beta
 
 from capsulekit.charts import ChartSpec, find_chart, shipped_charts
 from capsulekit.charts.cases import run_case
 from capsulekit.diagnosis import diagnose
 from capsulekit.diagnosis.inputs import read_batch
 from capsulekit.inverse import load_charts
+from capsulekit.inverse.measurements import Measurements
 from capsulekit.recordings import (
     MeasureOptions,
     Recording,
@@ -185,10 +187,6 @@ def calibrate(folders: list[Path], charts: list, count: int, size: int, seed: in
     batch) from the pooled capsules of the measured null ``folders`` — one channel and microscope, so
     the first folder's walls stand for all. The batches share capsules: their verdicts are not
     independent, and the interval (Clopper–Pearson, 95 %) is for the resampled population."""
-    from scipy.stats import beta
-
-    from capsulekit.inverse.measurements import Measurements
-
     pool, known = [], {}
     for folder in folders:
         table, found, _ = read_batch(folder)

@@ -111,8 +111,9 @@ def test_vuong_is_the_summed_chi2_difference_over_its_spread_and_charges_the_sca
     rng = np.random.default_rng(3)
     base = rng.uniform(5.0, 15.0, 20)
     d = rng.normal(2.0, 1.0, 20)
-    z, p, n = vuong(profiles_of(base), profiles_of(base - d), parameters=1)
+    z, p, n, total = vuong(profiles_of(base), profiles_of(base - d), parameters=1)
+    assert total == pytest.approx(d.sum())
     assert n == 20 and z == pytest.approx((d.sum() - 2) / (np.sqrt(20) * d.std(ddof=1)))
     assert p == pytest.approx(norm.sf(z))
-    z_worse, p_worse, _ = vuong(profiles_of(base), profiles_of(base + d))
+    z_worse, p_worse, _, _ = vuong(profiles_of(base), profiles_of(base + d))
     assert z_worse < 0 and p_worse > 0.99

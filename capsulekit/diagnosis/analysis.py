@@ -27,9 +27,11 @@ from capsulekit.diagnosis.ranking import (
            HypothesisScore,
            RegionTest,
            Verdict,
+           add_note,
            decide,
            overdispersion,
            rank,
+           refit_chi2,
            region_tests,
            scan_alternative,
            score_all,
@@ -294,12 +296,11 @@ def _profiled(measurements: Measurements, h: Hypothesis, law: str, score: Hypoth
             v = float(centre + step * std)
             if v not in tried and (r := _analysed(measurements, h, law, v, charts, contour_error_um, resolution, [])):
                 tried[v] = r
-        comparison = compare_laws({repr(v): _population(r) for v, r in tried.items()}) if len(tried) >= 3 else None
-        if comparison is None:
+        scanned = refit_chi2({v: _population(r) for v, r in tried.items()}) if len(tried) >= 3 else None
+        if scanned is None:
             return tried.get(score.value) or _analysed(measurements, h, law, score.value, charts, contour_error_um,
                                                        resolution, notes)
-        values = np.array(sorted(tried))
-        chi2 = np.array([comparison.chi2[repr(float(v))] for v in values])
+        values, chi2, capsules = scanned
         best = int(np.argmin(chi2))
         if 0 < best < len(values) - 1:
             break
@@ -310,18 +311,17 @@ def _profiled(measurements: Measurements, h: Hypothesis, law: str, score: Hypoth
     if a <= 0:
         return _least(score, float(values[best]), tried, "its χ² is not convex there")
     vertex = float(-b / (2 * a))
-    half = math.sqrt(3.84 * overdispersion(float(chi2[best]), comparison.capsules) / a)
-    score.note = (score.note + "; " if score.note else "") + (
-        f"the linear estimate {score.value:.3g} [{score.low:.3g}, {score.high:.3g}] refined by {len(tried)} refits")
+    half = math.sqrt(3.84 * overdispersion(float(chi2[best]), capsules) / a)
+    add_note(score, f"the linear estimate {score.value:.3g} [{score.low:.3g}, {score.high:.3g}] refined by "
+                    f"{len(tried)} refits")
     score.value, score.low, score.high = vertex, vertex - half, vertex + half
     return _analysed(measurements, h, law, vertex, charts, contour_error_um, resolution, notes)
 
 
 def _least(score: HypothesisScore, value: float, tried: dict[float, InverseResult], why: str) -> InverseResult:
     """``score`` moved to the refitted ``value`` of least χ² (its interval widened to hold it), and that refit."""
-    score.note = (score.note + "; " if score.note else "") + (
-        f"the linear estimate {score.value:.3g} [{score.low:.3g}, {score.high:.3g}] moved to the least χ² of "
-        f"{len(tried)} refits, {value:.3g} ({why})")
+    add_note(score, f"the linear estimate {score.value:.3g} [{score.low:.3g}, {score.high:.3g}] moved to the least "
+                    f"χ² of {len(tried)} refits, {value:.3g} ({why})")
     score.value, score.low, score.high = value, min(score.low, value), max(score.high, value)
     return tried[value]
 

@@ -133,6 +133,7 @@ def _difference(setting: Setting, move, base: Prediction) -> Array | None:
 def signature(hypothesis: Hypothesis, setting: Setting, evidence: Evidence) -> Array | None:
     """The change of ``evidence``'s components per unit of ``hypothesis``'s parameter at its point
     (module docstring); None where the charts it needs do not reach the point."""
+    assert hypothesis.predict is not None, "an alternative has no signature: it is scored by refits"
     try:
         base = setting.base(evidence.point)
         moved = hypothesis.predict(setting, evidence.point, hypothesis.step)

@@ -15,12 +15,13 @@ taken at θ = ``step``. The built-ins (physics.md §7):
 - experiment — ``viscosity``: a wrong μ scales G_s and nothing recorded (never identifiable from the
   recording: measure μ);
 - membrane — ``prestress`` (α), ``bending`` (k_b/(G_s ℓ²)): the base chart's family in that parameter
-  (:mod:`capsulekit.charts.family`); ``area-dilatation``: the change of Evans–Skalak's steady states
-  when K_s/G_s moves from 3 (NH's and SK C = 1's small-strain value) by Δ, added to the base model;
-  ``law-family``: the other family's law (NH ↔ SK C = 1), a discrete alternative: its prediction at θ
-  is a fraction θ of the way from the base law's steady state to the other's at the same (a/ℓ, Ca), but
-  a strain-softening and a strain-hardening capsule of the same shape differ in Ca by up to several
-  times, so it is scored by the refit (``alternative``).
+  (:mod:`capsulekit.charts.family`); ``area-dilatation``: Evans–Skalak with K_s/G_s = 3 + Δ (3: NH's
+  and SK C = 1's small-strain value) in place of the base law; ``law-family``: the other family's law
+  (NH ↔ SK C = 1). These two are **alternatives**, scored by refitting the batch under them
+  (``alternative``, ``values``), with no prediction of their own: a strain-softening and a
+  strain-hardening capsule of the same shape differ in Ca by up to several times, and from K_s/G_s 3 to
+  10 the change of the steady states is far from linear (a linear score at Δ = 2 found Δ ≈ 4.6, p 0.05,
+  for a batch at 7).
 
 A hypothesis that needs charts the user does not have says which (``missing``), and is reported as
 untested with the command that builds them. Plugins add hypotheses through the entry-point group
@@ -128,7 +129,7 @@ class Hypothesis:
         The value at which its linear response is taken, in the parameter's units.
     predict
         ``predict(setting, point, value)``: the :class:`Prediction` at ``value`` (raises
-        :class:`OutsideChartError` where the charts it needs do not reach).
+        :class:`OutsideChartError` where the charts it needs do not reach); None for an alternative.
     record
         What to record to tell it apart from what it resembles.
     missing
@@ -149,7 +150,7 @@ class Hypothesis:
     group: str
     parameter: str
     step: float
-    predict: Callable[[Setting, Point, float], Prediction]
+    predict: Callable[[Setting, Point, float], Prediction] | None
     record: str
     missing: Callable[[Setting], str | None] = _always
     refit: Callable[[list[Capsule], str, float], tuple[list[Capsule], str, dict]] | None = None
@@ -212,13 +213,6 @@ def _viscosity(setting: Setting, point: Point, error: float) -> Prediction:
     return setting.base(point)
 
 
-def _difference(setting: Setting, point: Point, low: Chart, high: Chart, weight: float) -> Prediction:
-    """The base steady state moved by ``weight`` times the change from chart ``low`` to ``high`` at ``point``."""
-    base, a, b = setting.base(point), setting.prediction(low, point), setting.prediction(high, point)
-    return _along_normal(base, weight * normal_offsets(b.profile, a.profile),
-                         base.vo_over_V + weight * (b.vo_over_V - a.vo_over_V))
-
-
 def _family_member(name: str) -> Callable[[Setting, Point, float], Prediction]:
     def predict(setting: Setting, point: Point, value: float) -> Prediction:
         chart = setting.member(name, value)
@@ -236,14 +230,6 @@ def _family_missing(name: str, flag: str, example: str) -> Callable[[Setting], s
         return f"a chart family in {name}: chart build ... {flag} 0,{example}"
 
     return missing
-
-
-def _area_dilatation(setting: Setting, point: Point, change: float) -> Prediction:
-    low = setting.law_chart("es", dilatation_ratio=BASE_AREA_RATIO)
-    high = setting.member("dilatation_ratio", BASE_AREA_RATIO + change, like=low) if low is not None else None
-    if low is None or high is None:
-        raise OutsideChartError(f"no Evans-Skalak chart at K_s/G_s {BASE_AREA_RATIO + change:g}")
-    return _difference(setting, point, low, high, 1.0)
 
 
 AREA_STEP = 1.0
@@ -267,13 +253,6 @@ def _area_missing(setting: Setting) -> str | None:
 
 OTHER_FAMILY = {"nh": ("sk", {"area_ratio": 1.0}), "sk": ("nh", {})}
 """The law family ``law-family`` moves toward, by base law."""
-
-
-def _law_family(setting: Setting, point: Point, fraction: float) -> Prediction:
-    other = _other_law(setting)
-    if other is None:
-        raise OutsideChartError("no chart of the other law family")
-    return _difference(setting, point, setting.chart, other, fraction)
 
 
 def _other_law(setting: Setting) -> Chart | None:
@@ -307,10 +286,10 @@ BUILTIN_HYPOTHESES: dict[str, Hypothesis] = {h.name: h for h in (
     Hypothesis("prestress", "membrane", "α", 0.02, _family_member("prestress"),
                "the flow rate (v_o/V) or capsules at a second flow rate",
                _family_missing("prestress", "--prestress", "0.02,0.05"), refit.family_parameter("prestress")),
-    Hypothesis("area-dilatation", "membrane", "Δ(K_s/G_s)", 2.0, _area_dilatation,
+    Hypothesis("area-dilatation", "membrane", "Δ(K_s/G_s)", 1.0, None,
                "the flow rate (v_o/V) or capsules at a second flow rate", _area_missing, refit.area_dilatation(BASE_AREA_RATIO),
                alternative=True, values=_area_values),
-    Hypothesis("law-family", "membrane", "the other family (1)", 1.0, _law_family,
+    Hypothesis("law-family", "membrane", "the other family (1)", 1.0, None,
                "capsules over a wider range of deformation (Λ)", _law_missing, refit.law_family(OTHER_FAMILY),
                alternative=True),
     Hypothesis("bending", "membrane", "k_b/(G_s ℓ²)", 0.01, _family_member("bending_modulus"),

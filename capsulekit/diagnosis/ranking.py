@@ -61,11 +61,13 @@ equivalent error of its parameter, to every hypothesis's contour estimate."""
 SYSTEMATIC_LOG_GS = 0.02
 """The spread of ln G_s across a batch's capsules that the base model is not trusted below, one standard
 deviation, added as the equivalent error of its parameter to every hypothesis's population estimate:
-the charts' resolution error moves a capsule's fitted Ca by a few per cent, smoothly over (a/ℓ, Ca)
-(an error of 0.0093ℓ in L/ℓ, docs/charts.md, is 5 % of ln Ca where dL/d ln Ca ≈ 0.17ℓ), which the
-regression of ln G_s on a signature reads as a trend. Without it one of the blind study's four null
-batches (capsules at 49 meridian nodes, the charts at 33) named prestress α = 0.0045 from the population
-alone (±0.0014; the contours said 0.002 ± 0.008); docs/mismatch.md has the calibration."""
+the charts' resolution error moves a capsule's fitted Ca by per cents, smoothly over (a/ℓ, Ca), which
+the regression of ln G_s on a signature reads as a trend (an error of 0.0093ℓ in L/ℓ, docs/charts.md, is
+1.4–7 % of Ca where dL/d ln Ca is 0.13–0.65ℓ, as it is over most of the shipped NH tube and square charts,
+and more at small Ca where L hardly depends on Ca). The value is a choice, checked on the blind study's
+nulls: without it one of the four (capsules at 49 meridian nodes, the charts at 33) named prestress
+α = 0.0045 from the population alone (±0.0014; the contours said 0.002 ± 0.008); with it 0 of 4, and 0 of
+40 batches resampled from them, alarmed (docs/mismatch.md)."""
 
 
 @dataclass
@@ -141,48 +143,61 @@ def overdispersion(chi2: float, capsules: int) -> float:
     return max(1.0, chi2 / max(capsules - 1, 1))
 
 
+def refit_chi2(refits: dict[float, PopulationFit]) -> tuple[Array, Array, int] | None:
+    """A hypothesis's refits at several values of its parameter: the values sorted, each refit's shared-G_s
+    χ² over the capsules every refit fitted (:func:`~capsulekit.inverse.population.compare_laws`), and
+    how many those are; None with fewer than :data:`MIN_CAPSULES` such capsules or one value."""
+    comparison = compare_laws({repr(v): refits[v] for v in refits}) if len(refits) > 1 else None
+    if comparison is None or comparison.capsules < MIN_CAPSULES:
+        return None
+    values = np.array(sorted(refits))
+    return values, np.array([comparison.chi2[repr(float(v))] for v in values]), comparison.capsules
+
+
 def scan_alternative(refits: dict[float, PopulationFit]) -> tuple[float, float, float, str]:
     """The best of an alternative's refits at several values (:attr:`Hypothesis.values`): the value whose
-    shared-G_s χ² over the capsules every refit fitted is least, and the 95 % interval of the values
-    within 3.84 of it (in units of :func:`overdispersion`; the scan's resolution, not interpolated),
-    with a note; one refit is its own estimate."""
-    values = sorted(refits)
-    if len(values) == 1:
-        return values[0], values[0], values[0], ""
-    comparison = compare_laws({repr(v): refits[v] for v in values})
-    if comparison is None or comparison.capsules < MIN_CAPSULES:
-        return values[0], math.nan, math.nan, "too few capsules fitted at every value to scan"
-    chi2 = np.array([comparison.chi2[repr(v)] for v in values])
+    shared-G_s χ² over the capsules every refit fitted is least (:func:`refit_chi2`), and the 95 %
+    interval of the values within 3.84 of it (in units of :func:`overdispersion`; the scan's
+    resolution, not interpolated), with a note; one refit is its own estimate."""
+    if len(refits) == 1:
+        value = next(iter(refits))
+        return value, value, value, ""
+    scanned = refit_chi2(refits)
+    if scanned is None:
+        return min(refits), math.nan, math.nan, "too few capsules fitted at every value to scan"
+    values, chi2, capsules = scanned
     best = int(np.argmin(chi2))
-    inside = [v for v, c in zip(values, chi2, strict=True)
-              if (c - chi2[best]) / overdispersion(chi2[best], comparison.capsules) <= stats.chi2.ppf(0.95, 1)]
-    note = f"scanned {values[0]:g} to {values[-1]:g} over {comparison.capsules} capsules"
+    inside = values[(chi2 - chi2[best]) / overdispersion(chi2[best], capsules) <= stats.chi2.ppf(0.95, 1)]
+    note = f"scanned {values[0]:g} to {values[-1]:g} over {capsules} capsules"
     if best in (0, len(values) - 1):
         note += f"; the best fit is at the scan's edge ({values[best]:g}: the charts reach no further)"
-    return values[best], min(inside), max(inside), note
+    return float(values[best]), float(inside.min()), float(inside.max()), note
 
 
-def vuong(base: PopulationFit, alternative: PopulationFit, parameters: int = 0) -> tuple[float, float, int]:
+def add_note(score: HypothesisScore, text: str) -> None:
+    """Append ``text`` to ``score``'s note, once (the verdict may be decided again after a refinement)."""
+    if text not in score.note:
+        score.note = f"{score.note}; {text}" if score.note else text
+
+
+def vuong(base: PopulationFit, alternative: PopulationFit, parameters: int = 0) -> tuple[float, float, int, float]:
     """Vuong's (1989) test of two non-nested models on a batch: each capsule's χ² at its model's shared
     G_s, d_i the base's minus the alternative's (positive where the alternative fits better), and
     z = (Σ d_i − 2 k) / (√N sd(d)) standard normal when both fit equally well, k the alternative's
     extra shared parameters (its AIC penalty). The capsules' own spread of d_i is the error, whatever the
-    contours' overdispersion. Returns z, its one-sided p-value (the alternative better) and N."""
-    per = []
-    for population in (base, alternative):
-        assert population.profiles is not None
-        per.append(population.profiles)
-    common = set(per[0].capsules) & set(per[1].capsules)
+    contours' overdispersion. Returns z, its one-sided p-value (the alternative better), N and Σ d_i
+    (the shared-G_s Δχ² of :func:`~capsulekit.inverse.population.compare_laws`)."""
+    assert base.profiles is not None and alternative.profiles is not None
+    common = set(base.profiles.capsules) & set(alternative.profiles.capsules)
     at = []
-    for profiles in per:
-        sub = profiles.subset(common)
-        k = int(np.argmin(sub.fine.sum(axis=0)))
-        at.append(dict(zip(sub.capsules, sub.fine[:, k], strict=True)))
+    for profiles in (base.profiles.subset(common), alternative.profiles.subset(common)):
+        k = int(np.argmin(profiles.fine.sum(axis=0)))
+        at.append(dict(zip(profiles.capsules, profiles.fine[:, k], strict=True)))
     d = np.array([at[0][c] - at[1][c] for c in sorted(common)])
     if len(d) < MIN_CAPSULES or not d.std(ddof=1) > 0:
-        return math.nan, 1.0, len(d)
+        return math.nan, 1.0, len(d), float(d.sum())
     z = float((d.sum() - 2 * parameters) / (math.sqrt(len(d)) * d.std(ddof=1)))
-    return z, float(stats.norm.sf(z)), len(d)
+    return z, float(stats.norm.sf(z)), len(d), float(d.sum())
 
 
 def score_alternative(score: HypothesisScore, base: PopulationFit, alternative: PopulationFit,
@@ -198,13 +213,11 @@ def score_alternative(score: HypothesisScore, base: PopulationFit, alternative: 
     if base.profiles is None or alternative.profiles is None:
         score.note = "no likelihood populations to compare"
         return
-    z, p, capsules = vuong(base, alternative, parameters)
+    z, p, capsules, improvement = vuong(base, alternative, parameters)
     drift, drift_after = _lambda_drift(base), _lambda_drift(alternative)
     if capsules < MIN_CAPSULES or not math.isfinite(z):
         score.note = f"{capsules} capsules fitted under both"
         return
-    comparison = compare_laws({base.law: base, alternative.law: alternative})
-    improvement = math.nan if comparison is None else comparison.chi2[base.law] - comparison.chi2[alternative.law]
     better = z > 0 and not drift_after > drift
     score.status = "tested"
     score.capsules = capsules
@@ -354,7 +367,7 @@ def _jointly(evidence: list[Evidence], top: HypothesisScore, others: list[Hypoth
         if other.conditional_p < SIGNIFICANCE / tested:
             names.append(other.name)
         else:
-            other.note = (other.note + "; " if other.note else "") + f"explained by {top.name} (jointly p = {other.conditional_p:.2g})"
+            add_note(other, f"explained by {top.name} (jointly p = {other.conditional_p:.2g})")
     return names
 
 
@@ -374,9 +387,8 @@ def decide(evidence: list[Evidence], scores: list[HypothesisScore], signatures: 
         top, runner = significant[0], significant[1]
         margin = ((refits.chi2.get(runner.name, math.inf) - refits.chi2[top.name])
                   / overdispersion(refits.chi2[top.name], refits.capsules))
-        top.note = (top.note + "; " if top.note else "") + (
-            f"its refit fits best of the significant ones (next {runner.name}, Δχ² {margin:.3g} in units of the "
-            f"batch's overdispersion)")
+        add_note(top, f"its refit fits best of the significant ones (next {runner.name}, Δχ² {margin:.3g} in units "
+                      "of the batch's overdispersion)")
         if margin < PREFERENCE[0][0]:
             return Verdict("not-identifiable",
                            f"{top.name} and {runner.name}, refitted, explain these capsules equally well; record "

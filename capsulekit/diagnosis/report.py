@@ -123,7 +123,7 @@ def residual_figure(diagnosis: Diagnosis, path: Path) -> None:
             drawn = shapes.scatter(points[:, 0], points[:, 1], c=offsets, cmap="coolwarm", vmin=-limit, vmax=limit, s=4)
         fig.colorbar(drawn, ax=shapes, label="offset [µm] (recorded outside: red)")
         shapes.set(aspect="equal", xlabel="z [µm]", ylabel="y [µm]", title="every capsule's fitted profile")
-    fig.suptitle(textwrap.fill(f"{diagnosis.verdict.code}: {diagnosis.verdict.words}", 160), fontsize=8)
+    fig.suptitle(textwrap.fill(diagnosis.verdict.words, 160), fontsize=8)
     fig.tight_layout()
     save_figure(fig, path)
 
