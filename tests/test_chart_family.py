@@ -201,3 +201,37 @@ def test_a_member_seeded_by_the_papers_chart_lands_on_the_member_built_along_its
     result = CliRunner().invoke(app, [*ARGS[:-1], "0.02", "--nodes", "17", "--seed", str(source), "--seed-key",
                                       paper.key, "--out", str(tmp_path / "y.h5")], env={"COLUMNS": "200"})
     assert result.exit_code == 2 and "another mesh" in result.output and not (tmp_path / "y.h5").exists()
+
+
+def test_a_square_charts_shapes_seed_a_rectangular_chart_stretched_across_the_section():
+    """``chart build --geometry rectangular --seed SQUARE.h5``: the square chart's steady shapes carried
+    into the W × h section of the same ℓ — depth x scaled by the ratio of the half-depths, width y by the
+    half-widths' ratio — keep their volume and map the one section onto the other."""
+    import math
+
+    import capsulekit as ck
+    from capsulekit.charts import ChartSpec, find_chart, shipped_charts
+    from capsulekit.charts.sweep import seed_shapes, stretched_to_section
+
+    ratio = 57.5 / 52
+    sphere = ck.icosphere(3).points * 0.9
+    moved = stretched_to_section(sphere, 1.0, ratio)
+    assert np.ptp(moved[:, 0]) / np.ptp(sphere[:, 0]) == pytest.approx(1 / math.sqrt(ratio))  # half-depth 1/√r
+    assert np.ptp(moved[:, 1]) / np.ptp(sphere[:, 1]) == pytest.approx(math.sqrt(ratio))  # half-width √r
+    mesh = ck.icosphere(3)
+    assert mesh.with_points(moved).volume == pytest.approx(mesh.with_points(sphere).volume, rel=1e-12)
+    np.testing.assert_allclose(stretched_to_section(moved, ratio, 1.0), sphere, atol=1e-14)  # and back
+    square = find_chart(shipped_charts(), law="nh", geometry="square", prestress=0.0)
+    spec = ChartSpec(law="nh", geometry="rectangular", width_over_depth=ratio, size_ratios=(1.0,),
+                     capillary_numbers=(0.03, 0.5))
+    shapes = seed_shapes(spec, square)
+    assert list(shapes) == [(0, 0)]  # Ca 0.5 is not on the square chart's grid
+    i, j = np.argmin(np.abs(square.size_ratios - 1.0)), np.argmin(np.abs(square.capillary_numbers - 0.03))
+    stored = np.asarray(square.data["shape"][i, j], dtype=float)
+    np.testing.assert_allclose(shapes[0, 0], stretched_to_section(stored, 1.0, ratio))
+    # in the rectangular channel the stretched capsule clears the nearer walls (x = ±h/2) as the square one did
+    half_depth = 1 / math.sqrt(ratio)
+    gap_square = 1 - np.abs(stored[:, 0]).max()
+    assert half_depth - np.abs(shapes[0, 0][:, 0]).max() == pytest.approx(gap_square * half_depth, rel=1e-9)
+    with pytest.raises(ParameterError, match="another mesh"):
+        seed_shapes(ChartSpec(law="nh", geometry="circular", size_ratios=(1.0,), capillary_numbers=(0.03,)), square)

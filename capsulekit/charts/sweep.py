@@ -14,7 +14,9 @@ point where the seed has a steady state starts from the seed's shape there — t
 members of a family (a prestress α, a K_s/G_s) from the paper's chart, each case a small step in the
 extra parameter — and all of them run side by side; the points where the seed has none are recorded
 as ``skipped``, so a seeded chart covers its seed's steady domain (a family's interpolation needs
-every member steady at a point anyway, :mod:`capsulekit.charts.family`).
+every member steady at a point anyway, :mod:`capsulekit.charts.family`). A square chart seeds a
+rectangular one of the same ℓ (and back, or another W/h): its shapes are stretched across the section
+into the other channel (:func:`stretched_to_section`).
 
 Each finished case is written to the journal at once (atomically), and the chart file is rewritten
 (atomically) after it: a sweep killed at any moment and run again recomputes nothing finished. A
@@ -27,6 +29,7 @@ on from rest.
 from __future__ import annotations
 
 import logging
+import math
 import multiprocessing
 import shutil
 import threading
@@ -145,7 +148,7 @@ def seed_shapes(spec: ChartSpec, seed: Chart) -> dict[tuple[int, int], Array]:
     ParameterError
         A seed on another mesh or channel, or one with no steady state on this grid.
     """
-    if not _on_mesh_of(seed, spec):
+    if not _on_mesh_of(seed, spec, across_sections=True):
         theirs = {k: seed.attrs.get(k) for k in _mesh(spec)}
         raise ParameterError(f"the seed chart {seed.key} is on another mesh or channel ({theirs}) than "
                              f"{spec.key} ({_mesh(spec)})")
@@ -157,7 +160,9 @@ def seed_shapes(spec: ChartSpec, seed: Chart) -> dict[tuple[int, int], Array]:
         for j, ca in enumerate(spec.capillary_numbers):
             jj = np.flatnonzero(np.abs(seed.capillary_numbers - ca) < 1e-9)
             if ii.size and jj.size and seed.steady[ii[0], jj[0]]:
-                shapes[i, j] = np.asarray(seed.data["shape"][ii[0], jj[0]], dtype=float)
+                shape = np.asarray(seed.data["shape"][ii[0], jj[0]], dtype=float)
+                shapes[i, j] = stretched_to_section(shape, _width_over_depth(seed.attrs), spec.width_over_depth) \
+                    if spec.geometry in SECTIONS else shape
     if not shapes:
         raise ParameterError(f"the seed chart {seed.key} has no steady state on this chart's grid")
     return shapes
@@ -166,7 +171,8 @@ def seed_shapes(spec: ChartSpec, seed: Chart) -> dict[tuple[int, int], Array]:
 def find_seed(path: str | Path, spec: ChartSpec, key: str | None = None) -> Chart:
     """The chart of file ``path`` to seed ``spec``'s sweep with, checked (:func:`seed_shapes`): the one
     named ``key``, or else the only chart there on ``spec``'s mesh and channel (same geometry, solver,
-    resolution and W/h).
+    resolution and W/h) or, when there is none, the only one on its mesh in another square or
+    rectangular section (:data:`SECTIONS`).
 
     Raises
     ------
@@ -182,7 +188,7 @@ def find_seed(path: str | Path, spec: ChartSpec, key: str | None = None) -> Char
             raise ChartFileError(f"no chart {key!r} in {path}; there is: {', '.join(c.key for c in charts) or 'none'}")
         seed_shapes(spec, named[0])
         return named[0]
-    found = [c for c in charts if _on_mesh_of(c, spec)]
+    found = [c for c in charts if _on_mesh_of(c, spec)] or [c for c in charts if _on_mesh_of(c, spec, True)]
     if not found:
         raise ChartFileError(f"no chart in {path} is on the mesh of {spec.key} ({_mesh(spec)}); there is: "
                              f"{', '.join(c.key for c in charts) or 'none'}")
@@ -193,19 +199,43 @@ def find_seed(path: str | Path, spec: ChartSpec, key: str | None = None) -> Char
     return found[0]
 
 
+SECTIONS = ("square", "rectangular")
+"""Channels whose charts seed each other, the shapes stretched across the section."""
+
+
+def stretched_to_section(shape: Array, from_ratio: float, to_ratio: float) -> Array:
+    """A capsule's nodes ``(n, 3)`` in a rectangular channel of W/h ``from_ratio`` (1: square) carried into
+    one of W/h ``to_ratio`` with the same ℓ = √(Wh)/2: depth x and width y scaled by the ratio of the
+    channels' half-depths √(from/to) and half-widths √(to/from), which keeps the volume and maps the one
+    section onto the other (a start for a seeded sweep, not a steady state)."""
+    scale = math.sqrt(to_ratio / from_ratio)
+    out = np.array(shape, dtype=float)
+    out[:, 0] /= scale
+    out[:, 1] *= scale
+    return out
+
+
+def _width_over_depth(attrs: dict) -> float:
+    return float(attrs.get("width_over_depth") or 1.0) if attrs.get("geometry") == "rectangular" else 1.0
+
+
 def _mesh(spec: ChartSpec) -> dict:
     """What makes two charts' shapes node arrays of the same mesh in the same channel."""
     return {"geometry": spec.geometry, "solver": spec.solver, "nodes": spec.nodes,
             "width_over_depth": spec.width_over_depth}
 
 
-def _on_mesh_of(chart: Chart, spec: ChartSpec) -> bool:
+def _on_mesh_of(chart: Chart, spec: ChartSpec, across_sections: bool = False) -> bool:
+    """Whether ``chart``'s shapes are on ``spec``'s mesh in its channel (``across_sections``: or in a
+    square or rectangular channel of another W/h when ``spec``'s is one, :data:`SECTIONS`)."""
     def same(a, b) -> bool:
         if isinstance(a, (int, float)) and isinstance(b, (int, float, np.number)):
             return abs(float(a) - float(b)) < 1e-9
         return a == b
 
-    return all(same(v, chart.attrs.get(k)) for k, v in _mesh(spec).items())
+    skip = ("geometry", "width_over_depth") if across_sections and spec.geometry in SECTIONS \
+        and chart.attrs.get("geometry") in SECTIONS else ()
+    return all(same(v, chart.attrs.get(k)) for k, v in _mesh(spec).items() if k not in skip)
 
 
 def build_chart(spec: ChartSpec, path: str | Path, *, executor: Executor | None = None, workers: int = 2,
