@@ -143,6 +143,31 @@ def batch(chart, seed, *, edge_um=0.0, count=20, noise_um=0.3, focus=0.0):
     return Measurements(capsules)
 
 
+def test_the_aspect_ratio_refit_keeps_the_declared_width_and_every_recorded_length(tube):
+    """``aspect-ratio`` at W/h = 1.21: the square channel declared 42 µm wide becomes 42 × 34.7 µm, ℓ shrinks
+    by √1.21 = 1.1, and each length over ℓ grows by it, so that none changes in µm; v_o/V stays."""
+    from capsulekit.diagnosis.refit import aspect_ratio
+
+    t = np.linspace(0, 2 * np.pi, 64, endpoint=False)
+    contour = np.column_stack([1.1 * np.cos(t), np.sin(t)])
+    square = Capsule("c", 1, "square", 21.0, 42.0, 42.0, {"L": 2.2, "Lp": 0.1, "a_app": 1.0, "vo_over_V": 1.2},
+                     {"L": 0.04, "Lp": 0.02, "a_app": 0.01, "vo_over_V": 0.01}, 1e-3, 0.05, math.nan, {}, contour=contour)
+    (moved,), law, physics = aspect_ratio([square], "nh", 1.21)
+    assert law == "nh" and physics == {}
+    assert moved.channel == "rectangular" and moved.width_um == 42.0 and moved.depth_um == pytest.approx(42 / 1.21)
+    assert moved.ell_um == pytest.approx(math.sqrt(moved.width_um * moved.depth_um) / 2) == pytest.approx(21 / 1.1)
+    for name in ("L", "Lp", "a_app"):
+        assert moved.observed[name] * moved.ell_um == pytest.approx(square.observed[name] * square.ell_um)
+        assert moved.error[name] * moved.ell_um == pytest.approx(square.error[name] * square.ell_um)
+    assert moved.observed["vo_over_V"] == 1.2 and moved.vo_m_s == square.vo_m_s
+    np.testing.assert_allclose(moved.contour * moved.ell_um, contour * square.ell_um)
+    charts, nh, _ = tube
+    assert "declared square" in hypotheses()["aspect-ratio"].missing(Setting(nh, tuple(charts)))
+    squares = [c for c in shipped_charts() if c.geometry == "square"]
+    without = Setting(squares[0], tuple(squares))
+    assert "--geometry rectangular" in hypotheses()["aspect-ratio"].missing(without)
+
+
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")
 def test_a_null_batch_is_consistent_and_sk_capsules_analysed_as_nh_name_the_law_family(tube):
     charts, nh, sk = tube

@@ -13,7 +13,11 @@ taken at θ = ``step``. The built-ins (physics.md §7):
   sight) and the mid-plane section (f = 0), which differ at a parachute's dimple; ``pixel-size``: a
   calibration error ε scales every recorded length and v_o by 1 + ε;
 - experiment — ``viscosity``: a wrong μ scales G_s and nothing recorded (never identifiable from the
-  recording: measure μ);
+  recording: measure μ); ``aspect-ratio``: the channel declared square is W × h, as wide as declared
+  but shallower (W/h > 1), an alternative scored by refitting the batch on the base law's rectangular
+  charts (``values``: the W/h of those at hand) — a capsule squeezed in depth spreads across the image
+  and its parachute is shallower, a change neither small nor linear in W/h over 1 to 1.1
+  (docs/physics-effects.md: G_s +11 to +40 % at W/h 1.106);
 - membrane — ``prestress`` (α), ``bending`` (k_b/(G_s ℓ²)): the base chart's family in that parameter
   (:mod:`capsulekit.charts.family`); ``area-dilatation``: Evans–Skalak with K_s/G_s = 3 + Δ (3: NH's
   and SK C = 1's small-strain value) in place of the base law; ``law-family``: the other family's law
@@ -251,6 +255,41 @@ def _area_missing(setting: Setting) -> str | None:
     return "Evans-Skalak charts at K_s/G_s = 3 and another value: chart build --law es --law-param dilatation_ratio=3,10 ..."
 
 
+def _rectangular_charts(setting: Setting) -> list[Chart]:
+    """The base law's rectangular charts at hand on the square base chart's mesh, of its law parameters and
+    physics (:func:`~capsulekit.charts.family.select_chart` per W/h), with W/h > 1."""
+    chart = setting.chart
+    if chart.geometry != "square":
+        return []
+    parameters = {k: v for k, v in dict(chart.attrs.get("law_parameters") or {}).items() if k != "shear_modulus"}
+    law = chart.law + (":" + ",".join(f"{k}={v:g}" for k, v in parameters.items()) if parameters else "")
+    physics = {k: float(chart.attrs.get(k) or 0.0) for k in ("prestress", "bending_modulus")}
+    ratios = sorted({float(c.attrs.get("width_over_depth") or 1.0) for c in setting.charts
+                     if c.geometry == "rectangular" and c.law == chart.law})
+    nodes = chart.attrs.get("nodes")
+    found = []
+    for ratio in ratios:
+        match = select_chart(list(setting.charts), law, "rectangular", lambda c, r=ratio: c.attrs.get("nodes") == nodes
+                             and abs(float(c.attrs.get("width_over_depth") or 1.0) - r) < 1e-9, **physics)
+        if match is not None and ratio > 1.0:
+            found.append(match)
+    return found
+
+
+def _aspect_values(setting: Setting) -> tuple[float, ...]:
+    """The W/h of the rectangular charts ``aspect-ratio``'s refit reads (:func:`_rectangular_charts`)."""
+    return tuple(float(c.attrs["width_over_depth"]) for c in _rectangular_charts(setting))
+
+
+def _aspect_missing(setting: Setting) -> str | None:
+    if setting.chart.geometry != "square":
+        return f"a channel declared square (this batch's is {setting.chart.geometry})"
+    if _rectangular_charts(setting):
+        return None
+    return (f"a rectangular {setting.chart.law} chart on the square chart's mesh and grid: chart build --law "
+            f"{setting.chart.law} --geometry rectangular --width-over-depth 1.106 --seed CHARTS.h5 ...")
+
+
 OTHER_FAMILY = {"nh": ("sk", {"area_ratio": 1.0}), "sk": ("nh", {})}
 """The law family ``law-family`` moves toward, by base law."""
 
@@ -283,6 +322,9 @@ BUILTIN_HYPOTHESES: dict[str, Hypothesis] = {h.name: h for h in (
                "a calibration grid or the channel width in the image", refit=refit.pixel_size),
     Hypothesis("viscosity", "experiment", "relative error of μ", 0.1, _viscosity,
                "the carrier's viscosity, measured at the experiment's temperature and shear rate"),
+    Hypothesis("aspect-ratio", "experiment", "W/h", 1.0, None,
+               "the channel's depth (a side view, or the focus travel between its floor and ceiling)",
+               _aspect_missing, refit.aspect_ratio, alternative=True, values=_aspect_values),
     Hypothesis("prestress", "membrane", "α", 0.02, _family_member("prestress"),
                "the flow rate (v_o/V) or capsules at a second flow rate",
                _family_missing("prestress", "--prestress", "0.02,0.05"), refit.family_parameter("prestress")),

@@ -8,6 +8,10 @@ instrument effect. A corrected contour's profile observables (L, L_p, a_app, P) 
 - ``prestress``, ``bending``: the chart of the family at the value (``physics``);
 - ``area-dilatation``: Evans–Skalak at K_s/G_s = 3 + Δ (the ES chart family), in place of the base law;
 - ``law-family``: the other family's law (NH ↔ SK C = 1);
+- ``aspect-ratio``: the square channel declared taken for a rectangular one of the same width W (what
+  the image shows between the walls) and depth W/(W/h): ℓ = √(W h)/2 shrinks by √(W/h), so every
+  length over ℓ (contour, L, L_p, a_app, P and their errors) grows by it; v_o/V stays (V = Q/(W h) is
+  whatever the flow rate gives);
 - ``edge-offset``: every contour moved inward by δ along its normal;
 - ``pixel-size``: every contour and v_o divided by 1 + ε;
 - ``blur``: every contour moved outward by σ²κ/2 (the first-order inverse of the blur's shift).
@@ -15,6 +19,7 @@ instrument effect. A corrected contour's profile observables (L, L_p, a_app, P) 
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -81,6 +86,22 @@ def area_dilatation(base_ratio: float):
         return capsules, f"es:dilatation_ratio={base_ratio + change:g}", {}
 
     return refit
+
+
+def aspect_ratio(capsules: list[Capsule], law: str, width_over_depth: float) -> tuple[list[Capsule], str, dict]:
+    out = []
+    for c in capsules:
+        width = c.width_um if math.isfinite(c.width_um) else 2.0 * c.ell_um
+        depth = width / width_over_depth
+        ell = math.sqrt(width * depth) / 2.0
+        scale = c.ell_um / ell
+        observed = {k: v * (1.0 if k == "vo_over_V" else scale) for k, v in c.observed.items()}
+        error = {k: v * (1.0 if k == "vo_over_V" else scale) for k, v in c.error.items()}
+        note = f"refitted as a rectangular channel {width:.4g} × {depth:.4g} µm (W/h {width_over_depth:.4g})"
+        out.append(replace(c, channel="rectangular", ell_um=ell, width_um=width, depth_um=depth, observed=observed,
+                           error=error, contour=None if c.contour is None else c.contour * scale,
+                           notes=(*c.notes, note)))
+    return out, law, {}
 
 
 def law_family(others: dict[str, tuple[str, dict[str, float]]]):
