@@ -230,6 +230,7 @@ def test_a_concealed_area_dilatation_is_named_by_its_refits_and_the_refit_correc
     result = diagnose(batch(stiff, 3), "nh", charts=charts, measured={"pixel-size": (0.0, 0.003)})
     assert result.verdict.code == "missing-physics" and result.verdict.hypothesis == "area-dilatation", result.verdict.words
     assert result.named.low <= 7 <= result.named.high
+    assert result.named.edge == "high" and "≥ 7, the end of the charts' range" in result.verdict.words  # may be beyond
     assert result.population("before").Gs_N_m > 1.8 * GS_N_M
     assert result.population("after").Gs_N_m == pytest.approx(GS_N_M, rel=0.06)  # measured +4.8 %
     assert {s.name: s.significant for s in result.scores}["edge-offset"]  # significant alone, beaten by the refit

@@ -186,10 +186,10 @@ def diagnose(measurements: Measurements, law: str = "nh", *, charts: list[Chart]
             tried = {v: r for v in (h.values(setting) if h.values else (1.0,))
                      if (r := _analysed(measurements, h, law, v, charts, contour_error_um, resolution, notes)) is not None}
             if tried:
-                value, low, high, scan = scan_alternative({v: _population(r) for v, r in tried.items()})
+                value, low, high, scan, edge = scan_alternative({v: _population(r) for v, r in tried.items()})
                 refits[h.name] = tried[value]
                 score_alternative(score, base, _population(tried[value]), value, low, high, scan,
-                                  parameters=int(len(tried) > 1))
+                                  parameters=int(len(tried) > 1), edge=edge)
     scores = rank(scores)
     compared = _compare_refits(measurements, scores, candidates, refits, law, charts, contour_error_um, resolution, notes)
     verdict, regions_before, regions_after = decide(evidence, scores, signatures, candidates, compared)

@@ -77,7 +77,9 @@ class HypothesisScore:
     ``untested`` (``note`` says what to build), ``not identifiable`` (a/ℓ, Ca and the shared G_s absorb
     its signature, or it has none). ``contour_*`` and ``population_*`` are the two channels' estimates
     and standard deviations, ``effect_um`` the RMS contour offset its fitted value makes [µm],
-    ``conditional_p`` its contour p-value jointly with the named hypothesis (:func:`decide`)."""
+    ``conditional_p`` its contour p-value jointly with the named hypothesis (:func:`decide`), ``edge``
+    ``low`` or ``high`` when an alternative's best refit is at that end of its scan (the charts reach
+    no further: the value may lie beyond)."""
 
     name: str
     group: str
@@ -98,6 +100,7 @@ class HypothesisScore:
     effect_um: float = math.nan
     conditional_p: float = math.nan
     note: str = ""
+    edge: str = ""
 
 
 def _stack(evidence: list[Evidence], columns: list[Array]) -> tuple[Array, Array, Array, Array]:
@@ -154,24 +157,26 @@ def refit_chi2(refits: dict[float, PopulationFit]) -> tuple[Array, Array, int] |
     return values, np.array([comparison.chi2[repr(float(v))] for v in values]), comparison.capsules
 
 
-def scan_alternative(refits: dict[float, PopulationFit]) -> tuple[float, float, float, str]:
+def scan_alternative(refits: dict[float, PopulationFit]) -> tuple[float, float, float, str, str]:
     """The best of an alternative's refits at several values (:attr:`Hypothesis.values`): the value whose
     shared-G_s χ² over the capsules every refit fitted is least (:func:`refit_chi2`), and the 95 %
     interval of the values within 3.84 of it (in units of :func:`overdispersion`; the scan's
-    resolution, not interpolated), with a note; one refit is its own estimate."""
+    resolution, not interpolated), with a note, and ``low``/``high`` when the best is at that end of the
+    scan (else ""); one refit is its own estimate."""
     if len(refits) == 1:
         value = next(iter(refits))
-        return value, value, value, ""
+        return value, value, value, "", ""
     scanned = refit_chi2(refits)
     if scanned is None:
-        return min(refits), math.nan, math.nan, "too few capsules fitted at every value to scan"
+        return min(refits), math.nan, math.nan, "too few capsules fitted at every value to scan", ""
     values, chi2, capsules = scanned
     best = int(np.argmin(chi2))
     inside = values[(chi2 - chi2[best]) / overdispersion(chi2[best], capsules) <= stats.chi2.ppf(0.95, 1)]
     note = f"scanned {values[0]:g} to {values[-1]:g} over {capsules} capsules"
-    if best in (0, len(values) - 1):
+    edge = "low" if best == 0 else "high" if best == len(values) - 1 else ""
+    if edge:
         note += f"; the best fit is at the scan's edge ({values[best]:g}: the charts reach no further)"
-    return float(values[best]), float(inside.min()), float(inside.max()), note
+    return float(values[best]), float(inside.min()), float(inside.max()), note, edge
 
 
 def add_note(score: HypothesisScore, text: str) -> None:
@@ -202,7 +207,7 @@ def vuong(base: PopulationFit, alternative: PopulationFit, parameters: int = 0) 
 
 def score_alternative(score: HypothesisScore, base: PopulationFit, alternative: PopulationFit,
                       value: float = 1.0, low: float = math.nan, high: float = math.nan, note: str = "",
-                      parameters: int = 0) -> None:
+                      parameters: int = 0, edge: str = "") -> None:
     """Score an alternative refitted at ``value`` (the best of a scan over ``parameters`` shared
     parameters, interval ``low`` to ``high``: :func:`scan_alternative`) by two statistics, Bonferroni
     over the two: :func:`vuong`'s test against the base model (the whole fit), and the base model's G_s
@@ -221,7 +226,7 @@ def score_alternative(score: HypothesisScore, base: PopulationFit, alternative: 
     better = z > 0 and not drift_after > drift
     score.status = "tested"
     score.capsules = capsules
-    score.value, score.low, score.high = value, low, high
+    score.value, score.low, score.high, score.edge = value, low, high, edge
     p_drift = float(stats.chi2.sf(drift, 1)) if math.isfinite(drift) else 1.0
     score.p_value = min(1.0, 2 * min(p, p_drift)) if better else 1.0
     score.t = float(stats.norm.isf(score.p_value / 2)) if better else 0.0
@@ -411,6 +416,11 @@ def decide(evidence: list[Evidence], scores: list[HypothesisScore], signatures: 
     if top.name in signatures:
         words = (f"missing physics: {top.name} ({top.parameter} ≈ {top.value:.3g}, 95 % interval "
                  f"{top.low:.3g} to {top.high:.3g}; it removes {100 * top.explained:.0f} % of the contour residual)")
+    elif top.edge:  # the scan's best at its end: the value may lie beyond the charts
+        bound = "≥" if top.edge == "high" else "≤"
+        inside = f"from {top.low:.3g}" if top.edge == "high" else f"to {top.high:.3g}"
+        words = (f"missing physics: {top.name} ({top.parameter} {bound} {top.value:.3g}, the end of the charts' range; "
+                 f"95 % interval {inside} and beyond; the capsules prefer it, p = {top.p_value:.2g})")
     elif math.isfinite(top.low) and hypotheses[top.name].values is not None:
         words = (f"missing physics: {top.name} ({top.parameter} ≈ {top.value:.3g}, 95 % interval {top.low:.3g} to "
                  f"{top.high:.3g} over the values refitted; the capsules prefer it, p = {top.p_value:.2g})")

@@ -3,7 +3,8 @@
 - ``diagnosis.json``, for scripts: ``verdict`` (``consistent``, ``missing-physics``, ``unexplained``,
   ``not-identifiable``), ``words``, ``hypotheses`` ranked (each ``name``, ``group``, ``status``,
   ``score`` — its t —, ``p_value``, ``significant``, ``parameter``, ``value``, ``low``, ``high`` — the
-  95 % interval —, the channels' estimates, ``note``), ``Gs_before`` and ``Gs_after`` (the batch's shared
+  95 % interval —, the channels' estimates, ``edge`` — ``high``/``low`` when an alternative's best
+  refit is at that end of the charts' range —, ``note``), ``Gs_before`` and ``Gs_after`` (the batch's shared
   G_s [N/m] with its 68 % interval and its drift with Λ), the regions before and after, and per capsule
   its fit and its offsets by region [µm];
 - ``report.txt``: the verdict in words and the hypothesis table;
@@ -25,7 +26,7 @@ from capsulekit.output._atomic import save_figure, write_json, write_text
 
 HYPOTHESIS_KEYS = ("name", "group", "status", "t", "p_value", "significant", "parameter", "value", "low", "high",
                    "explained", "capsules", "contour_value", "contour_std", "population_value", "population_std",
-                   "effect_um", "conditional_p", "note")
+                   "effect_um", "conditional_p", "edge", "note")
 """The keys of each entry of ``hypotheses`` in ``diagnosis.json`` (``t`` written as ``score``)."""
 
 
