@@ -336,6 +336,34 @@ def test_a_strongly_stretched_tip_is_checked_one_resolution_finer(monkeypatch, t
     assert "unresolved at Ca = 0.03" in results[0, 1].reason
 
 
+def test_a_wall_contact_ends_a_row_after_a_steady_case_but_not_at_the_rows_first_cases(monkeypatch, tmp_path):
+    """NH above Ca_max reaches the wall once its steady branch ends: the larger Ca are skipped. A capsule
+    too large for the channel at the smallest Ca (ES at a large K_s/G_s) presses on the wall where a
+    larger Ca stretches it away: the row goes on until LEADING_CONTACTS cases have crossed."""
+    from capsulekit.charts import cases
+    from capsulekit.charts.sweep import LEADING_CONTACTS
+
+    outcomes = {0: ["wall-crossed", "steady", "wall-crossed", "steady", "steady"],  # ends at its second contact
+                1: ["wall-crossed"] * 5}
+    ran = []
+
+    def fake_run(spec, index, start_shape, start, threads):
+        ran.append(index)
+        nan = np.full((cases.PROFILE_POINTS, 2), np.nan)
+        return CaseResult(index, outcomes[index[0]][index[1]], "fake", {**dict.fromkeys(OBSERVABLES, 1.0), "tip_stretch": 1.0},
+                          nan, nan, np.zeros((spec.nodes, 2)), wall_time_s=1.0)
+
+    monkeypatch.setattr(cases, "_run", fake_run)
+    spec = ChartSpec(**{**TINY, "capillary_numbers": (0.01, 0.02, 0.03, 0.04, 0.05)})
+    with ThreadPoolExecutor(1) as pool:
+        results = build_chart(spec, tmp_path / "walls.h5", executor=pool)
+    assert [results[0, j].outcome for j in range(5)] == ["wall-crossed", "steady", "wall-crossed", "skipped", "skipped"]
+    assert LEADING_CONTACTS == 3
+    assert [results[1, j].outcome for j in range(5)] == ["wall-crossed"] * 3 + ["skipped"] * 2
+    assert "wall-crossed at Ca = 0.03" in results[1, 3].reason
+    assert sorted(ran) == [(0, 0), (0, 1), (0, 2), (1, 0), (1, 1), (1, 2)]
+
+
 def test_the_shipped_tube_charts_answer_queries_with_no_file_and_agree_with_the_physics():
     """NH and SK (C = 1) agree at small strain (the same small-deformation limit, physics.md §2); the
     NH domain ends below the tube's resolved Ca_max brackets (docs/validation.md: 0.9 [0.120, 0.1233],

@@ -22,7 +22,8 @@ Each finished case is written to the journal at once (atomically), and the chart
 (atomically) after it: a sweep killed at any moment and run again recomputes nothing finished. A
 case with no steady state is stored with its outcome and last shape; the larger Ca of its row are
 then recorded as ``skipped`` (:data:`STOPS_A_ROW`: NH above Ca_max) rather than run for minutes
-each; a case that raises is stored as ``error`` with its text and its row goes
+each — unless the row has had no steady case yet and only a few wall contacts
+(:data:`LEADING_CONTACTS`); a case that raises is stored as ``error`` with its text and its row goes
 on from rest.
 """
 
@@ -64,7 +65,13 @@ log = logging.getLogger(__name__)
 STOPS_A_ROW = ("no-steady-state", "wall-crossed", "unresolved")
 """Outcomes after which the larger Ca of the same row are not run (recorded as ``skipped``): no steady
 state, a capsule that reached the wall (the film closes: in the tube, how NH fails above Ca_max), or a
-steady state held by the mesh (:func:`~capsulekit.charts.cases.run_case`)."""
+steady state held by the mesh (:func:`~capsulekit.charts.cases.run_case`) — but see
+:data:`LEADING_CONTACTS`."""
+
+LEADING_CONTACTS = 3
+"""A row whose first cases reach the wall before any is steady goes on to larger Ca until this many have:
+a capsule too large for the channel at the smallest Ca (one that cannot add area, e.g. Evans–Skalak at
+K_s/G_s 20, a/ℓ 1.1, Ca 0.005) presses on the wall where a larger Ca would stretch it away from it."""
 
 
 ROW_CHAIN = 4
@@ -321,7 +328,7 @@ def _drive(spec, path, journal, results, executor, options, starts, provenance, 
                     results[i, j] = _not_run((i, j), f"the seed chart {provenance['seed']} has no steady state here")
                     write_journal_entry(journal, spec, results[i, j])
                 continue
-            if previous is not None and previous.outcome in ("skipped", *STOPS_A_ROW):
+            if previous is not None and _ends_row(results, i, j):
                 blocker = previous if previous.outcome != "skipped" else _blocker(results, i, j)
                 results[i, j] = _skipped((i, j), blocker, spec)
                 write_journal_entry(journal, spec, results[i, j])
@@ -376,6 +383,20 @@ def _drive(spec, path, journal, results, executor, options, starts, provenance, 
     if journal.parent.is_dir() and not any(journal.parent.iterdir()):
         journal.parent.rmdir()
     return results
+
+
+def _ends_row(results: dict[tuple[int, int], CaseResult], i: int, j: int) -> bool:
+    """Whether case (i, j − 1), finished, keeps row i's larger Ca from running (:data:`STOPS_A_ROW`,
+    :data:`LEADING_CONTACTS`)."""
+    previous = results[i, j - 1]
+    if previous.outcome == "skipped":
+        return True
+    if previous.outcome not in STOPS_A_ROW:
+        return False
+    if previous.outcome != "wall-crossed":
+        return True
+    before = [results[i, k] for k in range(j)]
+    return any(r.steady for r in before) or sum(r.outcome == "wall-crossed" for r in before) >= LEADING_CONTACTS
 
 
 def _blocker(results: dict[tuple[int, int], CaseResult], i: int, j: int) -> CaseResult:
