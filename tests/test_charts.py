@@ -414,6 +414,36 @@ def test_the_shipped_square_nh_prestress_family_shrinks_the_parachute_and_is_rea
     assert json.loads(result.output)["Lp"] == pytest.approx(depth, rel=1e-9)
 
 
+def test_the_shipped_57_5_by_52_chart_lands_on_the_runs_from_rest_and_spreads_the_capsule_across_the_width():
+    """The paper's channel (docs/charts.md): its cases were seeded by the square chart's shapes stretched
+    into the section; at the three points run from rest with the chart's criteria (docs/physics-effects.md,
+    "The paper's channel") it agrees within the charts issue's continuation tolerances (L 2e-3 and v_o/V
+    1e-3 relative, L_p 0.003ℓ; a_app 2e-3); and at every point steady in both, the capsule squeezed in
+    depth spreads across the image (a_app larger), its parachute no deeper, its speed within 1 %."""
+    from capsulekit.charts import find_chart, shipped_charts
+
+    charts = shipped_charts()
+    rect = find_chart(charts, law="nh", geometry="rectangular")
+    square = find_chart(charts, law="nh", geometry="square")
+    assert rect.attrs["width_over_depth"] == pytest.approx(57.5 / 52, rel=1e-5) and rect.attrs["nodes"] == 2562
+    assert rect.attrs["seed"] == square.key
+    from_rest = {(0.9, 0.05): (1.7392, 0.1683, 1.0537, 1.3123), (1.0, 0.03): (1.9967, 0.1162, 1.1361, 1.2275),
+                 (1.1, 0.05): (2.5590, 0.2287, 1.2324, 1.2005)}  # L, L_p, a_app over ℓ, v_o/V
+    for (a, ca), (length, depth, radius, speed) in from_rest.items():
+        assert rect.interpolate("L", a, ca) == pytest.approx(length, rel=2e-3)
+        assert rect.interpolate("Lp", a, ca) == pytest.approx(depth, abs=0.003)
+        assert rect.interpolate("a_app", a, ca) == pytest.approx(radius, rel=2e-3)
+        assert rect.interpolate("vo_over_V", a, ca) == pytest.approx(speed, rel=1e-3)
+    both = rect.steady & square.steady
+    assert both.sum() >= 70
+    assert np.all(rect.observables["a_app"][both] > square.observables["a_app"][both])
+    # no deeper within the charts' L_p tolerance 0.003ℓ: at the parachute's onset (1.0, 0.01) the stop
+    # criterion sets L_p (docs/charts.md), there 0.002ℓ against the square's 0; elsewhere as deep (both convex)
+    # or up to 0.040ℓ shallower
+    assert np.all(rect.observables["Lp"][both] <= square.observables["Lp"][both] + 0.003)
+    assert np.abs(rect.observables["vo_over_V"][both] / square.observables["vo_over_V"][both] - 1).max() < 0.01  # 0.52 %
+
+
 def test_the_shipped_square_nh_chart_covers_the_paper_domain_inside_ca_max_and_agrees_with_r1():
     """The 2562-node square NH chart (docs/charts.md): its domain ends inside the square Ca_max brackets
     of docs/validation.md (≥ 0.13, 0.10, 0.07, 0.055 at a/ℓ 0.9, 1.0, 1.1, 1.2), v_o/V lies between the
