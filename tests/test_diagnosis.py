@@ -237,6 +237,35 @@ def test_a_concealed_area_dilatation_is_named_by_its_refits_and_the_refit_correc
     assert result.scores[0].name == "area-dilatation"  # ranked first in the report and diagnosis.json
 
 
+def declared_square(measurements, width_over_depth):
+    """The capsules of a W × h channel (ℓ = √(Wh)/2 = ``ELL_UM``) as recorded by someone who takes it for a
+    square channel of the width W its walls show: ℓ = W/2, every length over ℓ smaller by √(W/h)."""
+    scale = 1 / math.sqrt(width_over_depth)
+    ell = ELL_UM / scale
+    return Measurements([replace(c, channel="square", ell_um=ell, width_um=2 * ell, depth_um=2 * ell,
+                                 observed={k: v * scale for k, v in c.observed.items()},
+                                 error={k: v * scale for k, v in c.error.items()}, contour=c.contour * scale)
+                         for c in measurements.capsules])
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")
+def test_capsules_of_the_papers_channel_declared_square_name_the_aspect_ratio_and_its_refit_corrects_gs():
+    """Capsules of the shipped 57.5 × 52 NH chart declared square (as wide as their walls, the walls
+    pinning the pixel size): G_s is over-estimated (docs/physics-effects.md: +11 to +40 %) and the
+    refit on the rectangular chart, chosen over every square-channel hypothesis, corrects it."""
+    charts = shipped_charts()
+    rect = find_chart(charts, law="nh", geometry="rectangular")
+    ratio = float(rect.attrs["width_over_depth"])
+    result = diagnose(declared_square(batch(rect, 5), ratio), "nh", charts=charts,
+                      measured={"pixel-size": (0.0, 0.003)})
+    assert result.verdict.code == "missing-physics" and result.verdict.hypothesis == "aspect-ratio", result.verdict.words
+    assert result.named.value == pytest.approx(ratio) and result.refit_law == "nh"
+    assert f"W/h {ratio:.4g}, the one value the charts at hand refit" in result.verdict.words
+    assert result.population("before").Gs_N_m > 1.1 * GS_N_M
+    assert result.population("after").Gs_N_m == pytest.approx(GS_N_M, rel=0.05)  # measured +17.7 % → −0.4 %
+    assert next(iter(result.after.used.values())).geometry == "rectangular"
+
+
 def write_batch(measurements, folder):
     """A batch as ``capsulekit measure`` writes one: measurements.csv, contours/ (µm) and summary.json."""
     rows = []

@@ -421,6 +421,9 @@ def decide(evidence: list[Evidence], scores: list[HypothesisScore], signatures: 
         inside = f"from {top.low:.3g}" if top.edge == "high" else f"to {top.high:.3g}"
         words = (f"missing physics: {top.name} ({top.parameter} {bound} {top.value:.3g}, the end of the charts' range; "
                  f"95 % interval {inside} and beyond; the capsules prefer it, p = {top.p_value:.2g})")
+    elif hypotheses[top.name].values is not None and top.low == top.high:  # one chart at hand: no scan
+        words = (f"missing physics: {top.name} ({top.parameter} {top.value:.4g}, the one value the charts at hand "
+                 f"refit; the capsules prefer it, p = {top.p_value:.2g})")
     elif math.isfinite(top.low) and hypotheses[top.name].values is not None:
         words = (f"missing physics: {top.name} ({top.parameter} ≈ {top.value:.3g}, 95 % interval {top.low:.3g} to "
                  f"{top.high:.3g} over the values refitted; the capsules prefer it, p = {top.p_value:.2g})")
