@@ -5,7 +5,12 @@ Each batch of :data:`SPEC` is ``capsules`` capsules of one G_s at (a/ℓ, Ca) dr
 shipped tube NH chart's domain (Ca between 0.01 and 0.9 Ca_max(a/ℓ)), each
 
 1. **simulated** by the axisymmetric solver from rest at :data:`NODES` meridian nodes (the charts have
-   33: no inverse crime) with the batch's physics (the law, prestress, K_s/G_s);
+   33: no inverse crime) with the batch's physics (the law, prestress, K_s/G_s); the ``rectangular``
+   batch (15 capsules inside the shipped square NH chart's domain) by the 3D solver in the paper's
+   57.5 × 52 channel, each started from the square chart's interpolated shape stretched into that
+   section, on the charts' mesh (2562 nodes) to a tighter steady criterion (:data:`AREA_TOLERANCE_3D`),
+   and declared **square** of the width its walls show (:func:`declared`); ``null-square`` the same in
+   the square channel, nothing concealed (the 3D chain's own false alarms);
 2. **rendered** as a recording of 40 frames with the default microscope (0.425 µm/px, 1 µm dark
    membrane band, Gaussian PSF of 1 px, camera noise of 3 grey levels, the tube's walls in view) and a
    flow rate unknown to the analysis, and **measured** by ``capsulekit measure``'s pipeline
@@ -21,14 +26,16 @@ its estimate, the corrected batch G_s against the truth. Every stage is cached u
 (rerun the same command to resume); the batches are regenerated from the seeds, never stored.
 
 The membrane batches' hypotheses read the shipped tube families (NH prestress α 0, 0.02, 0.05;
-Evans–Skalak K_s/G_s 3 and 10); ``--chart`` adds others. A batch whose hypothesis has no chart is
+Evans–Skalak K_s/G_s 3 and 10), the rectangular one the shipped square and 57.5 × 52 NH charts;
+``--chart`` adds others. A batch whose hypothesis has no chart is
 diagnosed all the same (its hypothesis is "untested").
 
-How long: about 15 s a capsule to simulate and 6 s to render and measure, 20–45 s a batch to diagnose:
-some 45 minutes on the 2-core machine for the default SPEC (8 batches of 20; docs/mismatch.md has the
-run), 3 minutes to re-diagnose the cached batches, and ``--calibrate 40`` another 20–25 minutes.
+How long: about 15 s a tube capsule to simulate (a 3D one: minutes) and 6 s to render and measure,
+20–45 s a batch to diagnose: some 45 minutes on the 2-core machine for the tube batches of the default
+SPEC (8 of 20; docs/mismatch.md has the runs), the rectangular batch about as long again with
+``--workers 2``, 3 minutes to re-diagnose the cached batches, and ``--calibrate 40`` another 20–25 minutes.
 
-    python benchmarks/mismatch_study.py --work study --json mismatch.json [--calibrate 40]
+    python benchmarks/mismatch_study.py --work study --json mismatch.json [--workers 2] [--calibrate 40]
 
 ``--calibrate K`` then diagnoses K batches resampled from the null batches' capsules (:func:`calibrate`):
 the false-alarm rate of the whole chain (simulation finer than the charts, rendering, measurement).
@@ -39,6 +46,8 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import multiprocessing
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import replace
 from pathlib import Path
 
@@ -47,8 +56,10 @@ from scipy.stats import beta
 
 from capsulekit.charts import ChartSpec, find_chart, shipped_charts
 from capsulekit.charts.cases import run_case
+from capsulekit.charts.sweep import stretched_to_section
 from capsulekit.diagnosis import diagnose
 from capsulekit.diagnosis.inputs import read_batch
+from capsulekit.geometry.shapes import icosphere, icosphere_level
 from capsulekit.inverse import load_charts
 from capsulekit.inverse.measurements import Measurements
 from capsulekit.recordings import (
@@ -65,9 +76,16 @@ from capsulekit.recordings.writer import write_tables
 NODES = 49
 """Meridian nodes of the simulated capsules (the shipped tube charts have 33)."""
 
+AREA_TOLERANCE_3D = 3e-5
+"""Steady criterion of the 3D capsules (the charts': 1e-4); their mesh is the charts' (2562 nodes: the
+next icosphere costs some 20 times a run here), so only the start, the criterion and the off-grid points
+keep them from being the charts' own states."""
+
 ELL_UM = 20.0
 GS_N_M = 0.036
 MU_PA_S = 0.05
+PAPER_ASPECT = 57.5 / 52
+"""W/h of the paper's channel: the ``rectangular`` batch's, declared square of the same width."""
 
 SPEC = [
     {"batch": "null-1", "seed": 11}, {"batch": "null-2", "seed": 12}, {"batch": "null-3", "seed": 13},
@@ -77,7 +95,15 @@ SPEC = [
     {"batch": "area", "seed": 41, "law": "es", "law_parameters": {"dilatation_ratio": 10.0},
      "answer": "area-dilatation", "value": 7.0},
     {"batch": "edge", "seed": 51, "edge": "outer", "answer": "edge-offset"},
+    {"batch": "rectangular", "seed": 61, "width_over_depth": PAPER_ASPECT, "answer": "aspect-ratio",
+     "value": PAPER_ASPECT, "capsules": 15},
+    {"batch": "null-square", "seed": 71, "geometry": "square", "capsules": 15},
 ]
+
+
+def geometry(batch: dict) -> str:
+    """The channel a batch's capsules flow in: a tube unless it names a square or rectangular one."""
+    return "rectangular" if "width_over_depth" in batch else batch.get("geometry", "circular")
 """The batches: a seed, the capsules' physics, the measurement's edge, and the answer (kept apart)."""
 
 
@@ -92,20 +118,29 @@ def draw(chart, seed: int, count: int) -> list[tuple[float, float]]:
 
 
 def simulate(batch: dict, a: float, ca: float, cache: Path) -> dict | None:
-    """One capsule's steady profile and v_o/V (cached as JSON)."""
+    """One capsule's steady profile and v_o/V (cached as JSON), and its nodes in 3D."""
     if cache.exists():
         return json.loads(cache.read_text()) or None
-    spec = ChartSpec(law=batch.get("law", "nh"), size_ratios=(a,), capillary_numbers=(ca,), geometry="circular",
-                     law_parameters=batch.get("law_parameters", {}), nodes=NODES, prestress=batch.get("prestress", 0.0))
-    result = run_case(spec, (0, 0))
+    if geometry(batch) != "circular":  # 3D, started from the square chart's shape carried into the section
+        ratio = batch.get("width_over_depth", 1.0)
+        spec = ChartSpec(law="nh", size_ratios=(a,), capillary_numbers=(ca,), geometry=geometry(batch),
+                         width_over_depth=ratio, area_tolerance=AREA_TOLERANCE_3D)
+        start = stretched_to_section(find_chart(shipped_charts(), law="nh", geometry="square").shape(a, ca), 1.0, ratio)
+        result = run_case(spec, (0, 0), start)
+    else:
+        spec = ChartSpec(law=batch.get("law", "nh"), size_ratios=(a,), capillary_numbers=(ca,), geometry="circular",
+                         law_parameters=batch.get("law_parameters", {}), nodes=NODES, prestress=batch.get("prestress", 0.0))
+        result = run_case(spec, (0, 0))
     out = {"profile": result.profile.tolist(), "vo_over_V": result.observables["vo_over_V"],
-           "outcome": result.outcome} if result.steady else {}
+           "outcome": result.outcome, "wall_time_s": result.wall_time_s} if result.steady else {}
+    if out and spec.solver == "3d":
+        out["nodes"] = np.asarray(result.shape).tolist()
     cache.parent.mkdir(parents=True, exist_ok=True)
     cache.write_text(json.dumps(out))
     return out or None
 
 
-def measured_batch(batch: dict, points: list, work: Path) -> tuple[Path, list[dict]]:
+def measured_batch(batch: dict, points: list, work: Path, workers: int = 1) -> tuple[Path, list[dict]]:
     """Simulate, render and measure every capsule of ``batch`` into ``work/<batch>/measured``."""
     folder = work / batch["batch"]
     stamp = folder / "spec.json"  # the cached runs and measurement are this batch's only
@@ -116,19 +151,23 @@ def measured_batch(batch: dict, points: list, work: Path) -> tuple[Path, list[di
     done = folder / "truths.json"
     if done.exists() and len(json.loads(done.read_text())["points"]) == len(points):
         return folder / "measured", json.loads(done.read_text())["truths"]
+    runs = [folder / "runs" / f"{k:02d}.json" for k in range(len(points))]
+    if workers > 1:  # the runs side by side first (each one thread); rendering and measuring follow in order
+        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+            list(pool.map(simulate, [batch] * len(points), *zip(*points, strict=True), runs))
     truths = []
     rows, contours, summaries = [], {}, []
     options = MeasureOptions(edge=batch.get("edge", "membrane"))
     for k, (a, ca) in enumerate(points):
-        state = simulate(batch, a, ca, folder / "runs" / f"{k:02d}.json")
+        state = simulate(batch, a, ca, runs[k])
         if state is None:
             continue
-        capsule = SteadyCapsule(np.array(state["profile"]), state["vo_over_V"], "circular")
+        capsule = steady_capsule(batch, state)
         velocity = GS_N_M * ca / MU_PA_S * 1e3  # V [mm/s] making G_s = μ V / Ca the batch's
         frames, truth = render(capsule, ell_um=ELL_UM, mean_velocity_mm_s=velocity, viscosity_Pa_s=MU_PA_S,
                                seed=1000 * batch["seed"] + k)
         m = measure_recording(Recording(frames=frames, source=Path(f"{batch['batch']}-{k}"), file_metadata={}),
-                              resolve_metadata({}, sidecar(truth)), options=options)
+                              resolve_metadata({}, declared(truth)), options=options)
         if not m.capsules:
             continue
         row = dict(m.capsules[0])
@@ -143,6 +182,26 @@ def measured_batch(batch: dict, points: list, work: Path) -> tuple[Path, list[di
     return folder / "measured", truths
 
 
+def steady_capsule(batch: dict, state: dict) -> SteadyCapsule:
+    """What the renderer draws: the tube's meridian, or the 3D capsule (sections off the mid-plane
+    through the depth of field from its mesh)."""
+    if "nodes" not in state:
+        return SteadyCapsule(np.array(state["profile"]), state["vo_over_V"], "circular")
+    nodes = np.array(state["nodes"])
+    mesh = icosphere(icosphere_level(len(nodes))).with_points(nodes)
+    return SteadyCapsule(np.array(state["profile"]), state["vo_over_V"], geometry(batch), batch.get("width_over_depth", 1.0),
+                         mesh=mesh)
+
+
+def declared(truth: dict) -> dict:
+    """The recording's metadata as the experimenter gives it: a rectangular channel is declared square, of
+    the width its walls show (the depth is taken to be the width)."""
+    meta = sidecar(truth)
+    if meta["channel"] == "rectangular":
+        meta.update(channel="square", channel_depth_um=meta["channel_width_um"])
+    return meta
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--work", type=Path, default=Path("mismatch-study"))
@@ -150,16 +209,20 @@ def main() -> None:
     parser.add_argument("--capsules", type=int, default=20)
     parser.add_argument("--only", action="append", default=[], help="run only these batches")
     parser.add_argument("--json", type=Path, default=None)
+    parser.add_argument("--workers", type=int, default=1, help="processes simulating a batch's capsules")
     parser.add_argument("--calibrate", type=int, default=0, metavar="K",
                         help="then diagnose K batches resampled from the null batches' capsules (false alarms)")
     args = parser.parse_args()
     nh = find_chart(shipped_charts(), law="nh", geometry="circular")
+    square = find_chart(shipped_charts(), law="nh", geometry="square")
     charts = load_charts(args.chart)
     answers, verdicts = {}, {}
     for batch in SPEC:
         if args.only and batch["batch"] not in args.only:
             continue
-        folder, truths = measured_batch(batch, draw(nh, batch["seed"], args.capsules), args.work)
+        chart = nh if geometry(batch) == "circular" else square
+        folder, truths = measured_batch(batch, draw(chart, batch["seed"], batch.get("capsules", args.capsules)), args.work,
+                                        args.workers)
         answers[batch["batch"]] = {"answer": batch.get("answer"), "value": batch.get("value"), "truth": truths}
         table, known, _ = read_batch(folder)
         result = diagnose(table, "nh", charts=charts, measured=known)
@@ -175,7 +238,8 @@ def main() -> None:
     (args.work / "answers.json").write_text(json.dumps(answers, indent=1))
     report = score(answers, verdicts)
     if args.calibrate:
-        nulls = [args.work / b["batch"] / "measured" for b in SPEC if not b.get("answer") and b["batch"] in answers]
+        nulls = [args.work / b["batch"] / "measured" for b in SPEC
+                 if not b.get("answer") and b["batch"] in answers and geometry(b) == "circular"]  # one channel
         report["calibration"] = calibrate(nulls, charts, args.calibrate, args.capsules)
     print(json.dumps(report, indent=1))
     if args.json:

@@ -13,6 +13,11 @@ What it measures
 How long: three runs from rest at 2562 nodes, 5–15 minutes each here.
 
     python benchmarks/rectangular_vs_square.py --square-chart nh-square.h5 --json rect.json
+
+With ``--rect-chart`` (the 57.5 × 52 chart, e.g. the shipped one) the capsules are instead every steady
+grid point of that chart (no run: a minute), and the bias is summarised row by row over the domain.
+
+    python benchmarks/rectangular_vs_square.py --square-chart shipped.h5 --rect-chart shipped.h5 --json bias.json
 """
 
 from __future__ import annotations
@@ -47,9 +52,12 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--square-chart", type=Path, required=True)
     parser.add_argument("--nodes", type=int, default=2562)
+    parser.add_argument("--rect-chart", type=Path, default=None)
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
     square = find_chart(read_charts(args.square_chart), law="nh", geometry="square")
+    if args.rect_chart is not None:
+        return chart_bias(square, find_chart(read_charts(args.rect_chart), law="nh", geometry="rectangular"), args.json)
     cache = args.json.with_suffix(".runs.json") if args.json else None
     runs = json.loads(cache.read_text()) if cache and cache.exists() else {}
     for a, ca in POINTS:
@@ -97,6 +105,44 @@ def main() -> None:
                                          "square_chart_steady_cases": int(np.sum(square.steady)),
                                          "comparison": comparison, "bias": bias, "runs": runs},
                                         indent=1, default=float))
+
+
+def chart_bias(square, rect, out: Path | None) -> None:
+    """Every steady point of the rectangular chart measured exactly and inverted with the square chart:
+    the bias of a/ℓ, Ca and G_s per point, summarised per a/ℓ row (median and range)."""
+    points = [(float(rect.size_ratios[i]), float(rect.capillary_numbers[j])) for i, j in np.argwhere(rect.steady)]
+    rows = []
+    for a, ca in points:
+        i, j = int(np.argmin(abs(rect.size_ratios - a))), int(np.argmin(abs(rect.capillary_numbers - ca)))
+        rows.append(measured(f"{a:g},{ca:g}", {k: float(rect.observables[k][i, j]) for k in KEYS}, ca))
+    result = infer(read_measurements({k: [r[k] for r in rows] for k in rows[0]}), ["nh"], charts=[square],
+                   resolution=False)
+    truth = dict(zip((r["capsule"] for r in rows), points, strict=True))
+    bias: dict[str, list] = {"paper": [], "likelihood": []}
+    for fit in result.fits:
+        a, ca = truth[fit.capsule]
+        entry = {"a": a, "ca": ca, "status": fit.status}
+        if fit.fitted:
+            entry.update(a_bias=fit.size_ratio / a - 1, ca_bias=fit.ca / ca - 1, Gs_bias=fit.Gs_N_m / GS - 1)
+        bias[fit.method].append(entry)
+    summary = []
+    for method, entries in bias.items():
+        for a in sorted({e["a"] for e in entries}):
+            row = [e for e in entries if e["a"] == a]
+            fitted = [e for e in row if "Gs_bias" in e]
+            line = {"method": method, "a": a, "points": len(row), "fitted": len(fitted)}
+            for key in ("a_bias", "ca_bias", "Gs_bias"):
+                values = np.array([e[key] for e in fitted])
+                line[key] = [float(values.min()), float(np.median(values)), float(values.max())] if len(values) else None
+            summary.append(line)
+            if fitted:
+                print(f"{method:10s} a/ℓ {a:.2f}: {len(fitted)}/{len(row)} fitted, Ca {min(e['ca'] for e in row):g}–"
+                      f"{max(e['ca'] for e in row):g}; G_s bias median {line['Gs_bias'][1]:+.1%} "
+                      f"[{line['Gs_bias'][0]:+.1%}, {line['Gs_bias'][2]:+.1%}], a/ℓ {line['a_bias'][1]:+.2%}, "
+                      f"Ca {line['ca_bias'][1]:+.1%}", flush=True)
+    if out:
+        out.write_text(json.dumps({"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "square": square.key,
+                                   "rectangular": rect.key, "summary": summary, "points": bias}, indent=1, default=float))
 
 
 if __name__ == "__main__":
