@@ -57,7 +57,9 @@ def main() -> None:
     args = parser.parse_args()
     square = find_chart(read_charts(args.square_chart), law="nh", geometry="square")
     if args.rect_chart is not None:
-        return chart_bias(square, find_chart(read_charts(args.rect_chart), law="nh", geometry="rectangular"), args.json)
+        rect = min((c for c in read_charts(args.rect_chart) if c.law == "nh" and c.geometry == "rectangular"),
+                   key=lambda c: abs(c.attrs["width_over_depth"] / (WIDTH / DEPTH) - 1))  # the paper's channel's
+        return chart_bias(square, rect, args.json)
     cache = args.json.with_suffix(".runs.json") if args.json else None
     runs = json.loads(cache.read_text()) if cache and cache.exists() else {}
     for a, ca in POINTS:

@@ -235,3 +235,35 @@ def test_a_square_charts_shapes_seed_a_rectangular_chart_stretched_across_the_se
     assert half_depth - np.abs(shapes[0, 0][:, 0]).max() == pytest.approx(gap_square * half_depth, rel=1e-9)
     with pytest.raises(ParameterError, match="another mesh"):
         seed_shapes(ChartSpec(law="nh", geometry="circular", size_ratios=(1.0,), capillary_numbers=(0.03,)), square)
+
+
+def test_the_square_and_rectangular_charts_are_one_family_in_w_over_h_and_the_inverse_reads_between_them():
+    """The square chart is the W/h = 1 member of the rectangular charts' family: a channel of W/h between
+    the shipped square (1) and 57.5 × 52 (1.106) charts gets the chart interpolated in W/h — linear with
+    two members, each grid field the weighted sum — while a W/h within 2 % of a chart gets that chart and
+    one beyond every chart is refused."""
+    from capsulekit.charts import find_chart, shipped_charts
+    from capsulekit.charts.family import section_chart
+
+    charts = [c for c in shipped_charts() if c.geometry in ("square", "rectangular")]
+    square = find_chart(charts, law="nh", geometry="square")
+    rect = next(c for c in charts if c.geometry == "rectangular" and abs(c.attrs["width_over_depth"] - 57.5 / 52) < 1e-4)
+    ratio = float(rect.attrs["width_over_depth"])
+    assert chart_parameter(square, "width_over_depth") == 1.0 and chart_parameter(rect, "width_over_depth") == ratio
+    assert [v for v, _ in family(charts, "width_over_depth", square)][:2] == [1.0, ratio]
+    between = section_chart([square, rect], "nh", 1.05)
+    assert between.geometry == "rectangular" and between.attrs["width_over_depth"] == 1.05
+    w = (1.05 - 1.0) / (ratio - 1.0)
+    both = square.steady & rect.steady
+    np.testing.assert_array_equal(between.steady, both)
+    for name in ("L", "Lp", "a_app", "vo_over_V"):
+        np.testing.assert_allclose(between.observables[name][both],
+                                   (1 - w) * square.observables[name][both] + w * rect.observables[name][both], rtol=1e-12)
+    assert section_chart([square, rect], "nh", ratio) is rect and section_chart([square, rect], "nh", 1.0) is square
+    assert section_chart([square, rect], "nh", 1.3) is None and section_chart([rect], "nh", 1.05) is None
+    assert choose_chart([square, rect], "nh", "rectangular", 1.05).key == between.key
+    assert choose_chart([square, rect], "nh", "rectangular", 1.1).key == rect.key  # within 2 % of 1.106
+    with pytest.raises(MissingChartError, match="W/h 1.3"):
+        choose_chart([square, rect], "nh", "rectangular", 1.3)
+    with pytest.raises(ParameterError, match="circular channel has no width_over_depth"):
+        chart_parameter(find_chart(shipped_charts(), law="nh", geometry="circular"), "width_over_depth")

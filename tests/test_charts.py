@@ -423,7 +423,7 @@ def test_the_shipped_57_5_by_52_chart_lands_on_the_runs_from_rest_and_spreads_th
     from capsulekit.charts import find_chart, shipped_charts
 
     charts = shipped_charts()
-    rect = find_chart(charts, law="nh", geometry="rectangular")
+    rect = find_chart(charts, law="nh", geometry="rectangular", width_over_depth=1.10577)
     square = find_chart(charts, law="nh", geometry="square")
     assert rect.attrs["width_over_depth"] == pytest.approx(57.5 / 52, rel=1e-5) and rect.attrs["nodes"] == 2562
     assert rect.attrs["seed"] == square.key

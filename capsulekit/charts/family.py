@@ -2,8 +2,9 @@
 in between.
 
 ``capsulekit chart build`` given a list for a physics parameter — the prestress α, the bending modulus
-k_b/(G_s ℓ²) or a law parameter (Evans–Skalak's K_s/G_s, Mooney–Rivlin's ψ, SK's C) — builds one
-chart per value on the same (a/ℓ, Ca) grid. :func:`chart_at` turns such a family into the chart at any
+k_b/(G_s ℓ²), a law parameter (Evans–Skalak's K_s/G_s, Mooney–Rivlin's ψ, SK's C) or a rectangular
+channel's W/h (``width_over_depth``, the square channel its member at 1) — builds one chart per value on
+the same (a/ℓ, Ca) grid. :func:`chart_at` turns such a family into the chart at any
 value inside it: each grid field (observables and steady profiles) is interpolated in the parameter by
 the Lagrange polynomial through the nearest members (up to three: quadratic; two: linear), and a grid
 point is steady only where every member used is steady there. The result is an ordinary
@@ -26,6 +27,9 @@ from capsulekit.laws.registry import get_law
 PHYSICS_PARAMETERS = ("prestress", "bending_modulus")
 """The physics parameters of a chart besides the law's own (whose names are the law's fields)."""
 
+SECTION_PARAMETER = "width_over_depth"
+"""The channel parameter a family may run over: W/h of the square (1) and rectangular charts."""
+
 FAMILY_POINTS = 3
 """Members the interpolation in the parameter uses at most (the nearest ones): quadratic."""
 
@@ -35,6 +39,10 @@ def chart_parameter(chart: Chart, name: str) -> float:
     not stored: the paper's model), or one of its law's parameters (e.g. ``area_ratio``)."""
     if name in PHYSICS_PARAMETERS:
         return float(chart.attrs.get(name, 0.0) or 0.0)
+    if name == SECTION_PARAMETER:
+        if chart.geometry not in ("square", "rectangular"):
+            raise ParameterError(f"a {chart.geometry} channel has no {name}")
+        return float(chart.attrs.get(name) or 1.0) if chart.geometry == "rectangular" else 1.0
     stored = dict(chart.attrs.get("law_parameters") or {})
     defaults = get_law(chart.law).parameters()
     if name not in defaults:
@@ -49,6 +57,8 @@ def _identity(chart: Chart, name: str) -> str:
     if isinstance(physics, str):
         physics = json.loads(physics)
     physics.pop(name, None)
+    if name == SECTION_PARAMETER and physics.get("geometry") in ("square", "rectangular"):
+        physics.pop("geometry")  # the square channel is the family's member at W/h = 1
     law_parameters = dict(physics.pop("law_parameters", {}) or {})
     law_parameters.pop(name, None)
     defaults = get_law(chart.law).parameters()
@@ -118,6 +128,10 @@ def _blended_parameter(chart: Chart, name: str, value: float) -> dict:
     """The attributes that say the blended chart's value of ``name``."""
     if name in PHYSICS_PARAMETERS:
         return {name: value}
+    if name == SECTION_PARAMETER:
+        physics = dict(chart.attrs.get("physics") or {})
+        physics.update(geometry="rectangular", width_over_depth=value)
+        return {"geometry": "rectangular", name: value, "physics": physics}
     law_parameters = dict(chart.attrs.get("law_parameters") or {})
     law_parameters[name] = value
     return {"law_parameters": law_parameters}
@@ -144,6 +158,28 @@ def parse_law(text: str) -> tuple[str, dict[str, float]]:
             raise ParameterError(f"expected NAME:PARAM=VALUE[,PARAM=VALUE] (e.g. sk:C=2), got {text!r}")
     law = get_law(name.strip(), **params)  # checks the name and the parameters
     return name.strip().lower(), {law.aliases.get(k, k): v for k, v in params.items()}
+
+
+def section_chart(charts: list[Chart], law: str, width_over_depth: float, accept=lambda chart: True,
+                  **physics: float) -> Chart | None:
+    """The chart of ``law`` in a rectangular channel of this W/h, interpolated in W/h (:func:`chart_at`)
+    between the square and rectangular charts among ``charts`` that ``accept``, of that law and physics
+    (:func:`select_chart`) on one mesh and grid; None where they do not bracket it."""
+    ratios = sorted({chart_parameter(c, SECTION_PARAMETER) for c in charts if c.geometry in ("square", "rectangular")})
+    members = []
+    for ratio in ratios:
+        def near(chart: Chart, ratio: float = ratio) -> bool:
+            return accept(chart) and math.isclose(chart_parameter(chart, SECTION_PARAMETER), ratio, rel_tol=1e-9)
+
+        found = select_chart(charts, law, "square" if ratio == 1.0 else "rectangular", near, **physics)
+        if found is not None:
+            members.append(found)
+    for like in members:
+        family_ = family(members, SECTION_PARAMETER, like)
+        values = [v for v, _ in family_]
+        if len(family_) >= 2 and min(values) <= width_over_depth <= max(values):
+            return chart_at(family_, SECTION_PARAMETER, width_over_depth)
+    return None
 
 
 def select_chart(charts: list[Chart], law: str, geometry: str, accept=lambda chart: True, **physics: float) -> Chart | None:

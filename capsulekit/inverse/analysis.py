@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from capsulekit.charts import Chart, read_charts, shipped_charts, shipped_path
-from capsulekit.charts.family import parse_law, select_chart
+from capsulekit.charts.family import parse_law, section_chart, select_chart
 from capsulekit.errors import CapsulekitError
 from capsulekit.inverse.fit import CapsuleFit
 from capsulekit.inverse.likelihood import CONTOUR_ERROR_UM, likelihood_fit
@@ -48,7 +48,9 @@ def choose_chart(charts: list[Chart], law: str, geometry: str, width_over_depth:
     in ``geometry`` (for a rectangular channel, of this W/h) with these physics parameters (``prestress``,
     ``bending_modulus``; unnamed: the paper's 0): the first listed (the user's files come before the
     shipped ones), or the chart interpolated between charts that bracket a parameter's value
-    (:func:`~capsulekit.charts.family.select_chart`).
+    (:func:`~capsulekit.charts.family.select_chart`) — for a rectangular channel with no chart within
+    :data:`ASPECT_TOLERANCE` of its W/h, between the square and rectangular charts that bracket it
+    (:func:`~capsulekit.charts.family.section_chart`).
 
     Raises
     ------
@@ -65,6 +67,8 @@ def choose_chart(charts: list[Chart], law: str, geometry: str, width_over_depth:
             float(chart.attrs.get("width_over_depth", 1.0)) / width_over_depth - 1) <= ASPECT_TOLERANCE
 
     chart = select_chart(charts, law, geometry, aspect, **physics)
+    if chart is None and geometry == "rectangular":
+        chart = section_chart(charts, law, width_over_depth, **physics)
     if chart is not None:
         return chart
     have = "; ".join(c.describe() for c in charts) or "none"
