@@ -223,16 +223,16 @@ def test_a_concealed_prestress_is_named_with_its_value_and_the_refit_corrects_gs
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")
 def test_a_concealed_area_dilatation_is_named_by_its_refits_and_the_refit_corrects_gs(tube):
     """Capsules of the shipped Evans–Skalak K_s/G_s = 10 tube chart analysed as NH (walls pinning the
-    pixel size): G_s is twice the truth and drifts with Λ; the refits over Δ(K_s/G_s) 0–7 fit best at
-    7 (the family's edge) and better than the edge offset the contours alone point to."""
+    pixel size): G_s is twice the truth and drifts with Λ; the refits over Δ(K_s/G_s) 0–17 (the shipped
+    ES family 3, 10, 20) fit best near 7, inside the scan, and better than the edge offset the contours
+    alone point to."""
     charts, _, _ = tube
     stiff = next(c for c in charts if c.law == "es" and c.attrs["law_parameters"]["dilatation_ratio"] == 10)
     result = diagnose(batch(stiff, 3), "nh", charts=charts, measured={"pixel-size": (0.0, 0.003)})
     assert result.verdict.code == "missing-physics" and result.verdict.hypothesis == "area-dilatation", result.verdict.words
-    assert result.named.low <= 7 <= result.named.high
-    assert result.named.edge == "high" and "≥ 7, the end of the charts' range" in result.verdict.words  # may be beyond
+    assert result.named.low <= 7 <= result.named.high and result.named.edge == ""  # measured 6 [4, 9]
     assert result.population("before").Gs_N_m > 1.8 * GS_N_M
-    assert result.population("after").Gs_N_m == pytest.approx(GS_N_M, rel=0.06)  # measured +4.8 %
+    assert result.population("after").Gs_N_m == pytest.approx(GS_N_M, rel=0.06)  # measured +4.5 %
     assert {s.name: s.significant for s in result.scores}["edge-offset"]  # significant alone, beaten by the refit
     assert result.scores[0].name == "area-dilatation"  # ranked first in the report and diagnosis.json
 
@@ -254,7 +254,7 @@ def test_capsules_of_the_papers_channel_declared_square_name_the_aspect_ratio_an
     pinning the pixel size): G_s is over-estimated (docs/physics-effects.md: +11 to +40 %) and the
     refit on the rectangular chart, chosen over every square-channel hypothesis, corrects it."""
     charts = shipped_charts()
-    rect = find_chart(charts, law="nh", geometry="rectangular")
+    rect = find_chart(charts, law="nh", geometry="rectangular", width_over_depth=1.10577)
     ratio = float(rect.attrs["width_over_depth"])
     result = diagnose(declared_square(batch(rect, 5), ratio), "nh", charts=charts,
                       measured={"pixel-size": (0.0, 0.003)})
@@ -264,6 +264,20 @@ def test_capsules_of_the_papers_channel_declared_square_name_the_aspect_ratio_an
     assert result.population("before").Gs_N_m > 1.1 * GS_N_M
     assert result.population("after").Gs_N_m == pytest.approx(GS_N_M, rel=0.05)  # measured +17.7 % → −0.4 %
     assert next(iter(result.after.used.values())).geometry == "rectangular"
+
+
+def test_a_best_refit_at_the_end_of_its_scan_reads_as_a_bound_in_the_verdict():
+    """An alternative's best refit at the end of the charts' range: the value may lie beyond, so the
+    verdict says ≥ (or ≤) and the interval runs past the charts (not 'interval 7 to 7')."""
+    from capsulekit.diagnosis.ranking import HypothesisScore, decide
+
+    cases = (("high", 7.0, 5.0, 7.0, "Δ(K_s/G_s) ≥ 7, the end of the charts' range; 95 % interval from 5 to beyond it"),
+             ("low", 0.0, 0.0, 2.0, "Δ(K_s/G_s) ≤ 0, the end of the charts' range; 95 % interval from below it to 2"))
+    for edge, value, low, high, words in cases:
+        score = HypothesisScore("area-dilatation", "membrane", "Δ(K_s/G_s)", "tested", value=value, low=low, high=high,
+                                p_value=1e-3, significant=True, edge=edge)
+        verdict, _, _ = decide([], [score], {}, hypotheses())
+        assert verdict.code == "missing-physics" and words in verdict.words, verdict.words
 
 
 def write_batch(measurements, folder):

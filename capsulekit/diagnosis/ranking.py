@@ -417,10 +417,10 @@ def decide(evidence: list[Evidence], scores: list[HypothesisScore], signatures: 
         words = (f"missing physics: {top.name} ({top.parameter} ≈ {top.value:.3g}, 95 % interval "
                  f"{top.low:.3g} to {top.high:.3g}; it removes {100 * top.explained:.0f} % of the contour residual)")
     elif top.edge:  # the scan's best at its end: the value may lie beyond the charts
-        bound = "≥" if top.edge == "high" else "≤"
-        inside = f"from {top.low:.3g}" if top.edge == "high" else f"to {top.high:.3g}"
+        bound, inside = (("≥", f"from {top.low:.3g} to beyond it") if top.edge == "high" else
+                         ("≤", f"from below it to {top.high:.3g}"))
         words = (f"missing physics: {top.name} ({top.parameter} {bound} {top.value:.3g}, the end of the charts' range; "
-                 f"95 % interval {inside} and beyond; the capsules prefer it, p = {top.p_value:.2g})")
+                 f"95 % interval {inside}; the capsules prefer it, p = {top.p_value:.2g})")
     elif hypotheses[top.name].values is not None and top.low == top.high:  # one chart at hand: no scan
         words = (f"missing physics: {top.name} ({top.parameter} {top.value:.4g}, the one value the charts at hand "
                  f"refit; the capsules prefer it, p = {top.p_value:.2g})")
