@@ -5,10 +5,11 @@ of 0.3 µm, ℓ = 20 µm, no flow rate). An inverse crime: these measure the mac
 ``benchmarks/mismatch_study.py``'s.
 
     python benchmarks/mismatch_chart_batches.py            # about 4 minutes here
-    python benchmarks/mismatch_chart_batches.py --square   # the square channel's focus rows
+    python benchmarks/mismatch_chart_batches.py --square   # the square channel's rows
 
 In the square channel the contours are the shipped square NH chart's profiles moved a fraction of the
-way to the outline of its mesh (``batch(..., focus=)``).
+way to the outline of its mesh (``batch(..., focus=)``), or the shipped 57.5 × 52 chart's declared
+square of the same width (``declared_square``: the aspect-ratio rows).
 """
 
 from __future__ import annotations
@@ -19,10 +20,13 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 
-from test_diagnosis import GS_N_M, batch  # the tests' batch recipe: one source
+from test_diagnosis import GS_N_M, batch, declared_square  # the tests' batch recipe: one source
 
 from capsulekit.charts import find_chart, shipped_charts
 from capsulekit.diagnosis import diagnose, hypotheses
+
+PAPER_ASPECT = 1.10577
+"""W/h of the shipped chart of the paper's 57.5 × 52 µm channel."""
 
 WALLS = {"pixel-size": (0.0, 0.003)}
 """The walls in the image pinning the pixel size (as ``capsulekit measure`` finds them)."""
@@ -30,10 +34,14 @@ WALLS = {"pixel-size": (0.0, 0.003)}
 
 def main() -> None:
     if "--square" in sys.argv:
-        charts = [c for c in shipped_charts() if c.geometry == "square"]
+        charts = [c for c in shipped_charts() if c.geometry in ("square", "rectangular")]
         square = find_chart(charts, law="nh", geometry="square", prestress=0.0)
+        paper = find_chart(charts, law="nh", geometry="rectangular", width_over_depth=PAPER_ASPECT)
         report([(f"square, outline fraction {f:g}, walls", batch(square, 3, focus=f), WALLS, None)
-                for f in (0.0, 0.2, 0.5)], charts)
+                for f in (0.0, 0.2, 0.5)]
+               + [(f"57.5 × 52 capsules declared square (seed {k}), walls",
+                   declared_square(batch(paper, k), PAPER_ASPECT), WALLS, None) for k in (5, 6)]
+               + [("square null (seed 5), walls", batch(square, 5), WALLS, None)], charts)
         return
     charts = [c for c in shipped_charts() if c.geometry == "circular"]
     nh = find_chart(charts, law="nh", geometry="circular")

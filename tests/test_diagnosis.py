@@ -251,16 +251,16 @@ def declared_square(measurements, width_over_depth):
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")
 def test_capsules_of_the_papers_channel_declared_square_name_the_aspect_ratio_and_its_refit_corrects_gs():
     """Capsules of the shipped 57.5 × 52 NH chart declared square (as wide as their walls, the walls
-    pinning the pixel size): G_s is over-estimated (docs/physics-effects.md: +11 to +40 %) and the
-    refit on the rectangular chart, chosen over every square-channel hypothesis, corrects it."""
+    pinning the pixel size): G_s is over-estimated (docs/physics-effects.md: 8–27 % over the domain) and
+    the refits over W/h, chosen over every square-channel hypothesis, find W/h and correct G_s."""
     charts = shipped_charts()
     rect = find_chart(charts, law="nh", geometry="rectangular", width_over_depth=1.10577)
     ratio = float(rect.attrs["width_over_depth"])
     result = diagnose(declared_square(batch(rect, 5), ratio), "nh", charts=charts,
                       measured={"pixel-size": (0.0, 0.003)})
     assert result.verdict.code == "missing-physics" and result.verdict.hypothesis == "aspect-ratio", result.verdict.words
-    assert result.named.value == pytest.approx(ratio) and result.refit_law == "nh"
-    assert f"W/h {ratio:.4g}, the one value the charts at hand refit" in result.verdict.words
+    named = result.named  # scanned over W/h 1–1.2 (the shipped square, 57.5 × 52 and W/h 1.2 charts)
+    assert named.low <= ratio <= named.high and named.edge == "" and result.refit_law == "nh"
     assert result.population("before").Gs_N_m > 1.1 * GS_N_M
     assert result.population("after").Gs_N_m == pytest.approx(GS_N_M, rel=0.05)  # measured +17.7 % → −0.4 %
     assert next(iter(result.after.used.values())).geometry == "rectangular"

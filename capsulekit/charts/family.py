@@ -30,6 +30,9 @@ PHYSICS_PARAMETERS = ("prestress", "bending_modulus")
 SECTION_PARAMETER = "width_over_depth"
 """The channel parameter a family may run over: W/h of the square (1) and rectangular charts."""
 
+SECTIONS = ("square", "rectangular")
+"""The channels of one family in W/h."""
+
 FAMILY_POINTS = 3
 """Members the interpolation in the parameter uses at most (the nearest ones): quadratic."""
 
@@ -40,7 +43,7 @@ def chart_parameter(chart: Chart, name: str) -> float:
     if name in PHYSICS_PARAMETERS:
         return float(chart.attrs.get(name, 0.0) or 0.0)
     if name == SECTION_PARAMETER:
-        if chart.geometry not in ("square", "rectangular"):
+        if chart.geometry not in SECTIONS:
             raise ParameterError(f"a {chart.geometry} channel has no {name}")
         return float(chart.attrs.get(name) or 1.0) if chart.geometry == "rectangular" else 1.0
     stored = dict(chart.attrs.get("law_parameters") or {})
@@ -57,7 +60,7 @@ def _identity(chart: Chart, name: str) -> str:
     if isinstance(physics, str):
         physics = json.loads(physics)
     physics.pop(name, None)
-    if name == SECTION_PARAMETER and physics.get("geometry") in ("square", "rectangular"):
+    if name == SECTION_PARAMETER and physics.get("geometry") in SECTIONS:
         physics.pop("geometry")  # the square channel is the family's member at W/h = 1
     law_parameters = dict(physics.pop("law_parameters", {}) or {})
     law_parameters.pop(name, None)
@@ -160,12 +163,10 @@ def parse_law(text: str) -> tuple[str, dict[str, float]]:
     return name.strip().lower(), {law.aliases.get(k, k): v for k, v in params.items()}
 
 
-def section_chart(charts: list[Chart], law: str, width_over_depth: float, accept=lambda chart: True,
-                  **physics: float) -> Chart | None:
-    """The chart of ``law`` in a rectangular channel of this W/h, interpolated in W/h (:func:`chart_at`)
-    between the square and rectangular charts among ``charts`` that ``accept``, of that law and physics
-    (:func:`select_chart`) on one mesh and grid; None where they do not bracket it."""
-    ratios = sorted({chart_parameter(c, SECTION_PARAMETER) for c in charts if c.geometry in ("square", "rectangular")})
+def section_members(charts: list[Chart], law: str, accept=lambda chart: True, **physics: float) -> list[Chart]:
+    """One chart of ``law`` with these physics parameters (:func:`select_chart`) per W/h among the square
+    and rectangular ``charts`` that ``accept``, by increasing W/h."""
+    ratios = sorted({chart_parameter(c, SECTION_PARAMETER) for c in charts if c.geometry in SECTIONS})
     members = []
     for ratio in ratios:
         def near(chart: Chart, ratio: float = ratio) -> bool:
@@ -174,6 +175,15 @@ def section_chart(charts: list[Chart], law: str, width_over_depth: float, accept
         found = select_chart(charts, law, "square" if ratio == 1.0 else "rectangular", near, **physics)
         if found is not None:
             members.append(found)
+    return members
+
+
+def section_chart(charts: list[Chart], law: str, width_over_depth: float, accept=lambda chart: True,
+                  **physics: float) -> Chart | None:
+    """The chart of ``law`` in a rectangular channel of this W/h, interpolated in W/h (:func:`chart_at`)
+    between the square and rectangular charts among ``charts`` that ``accept``, of that law and physics
+    (:func:`section_members`) on one mesh and grid; None where they do not bracket it."""
+    members = section_members(charts, law, accept, **physics)
     for like in members:
         family_ = family(members, SECTION_PARAMETER, like)
         values = [v for v, _ in family_]

@@ -47,6 +47,7 @@ import numpy as np
 from capsulekit._typing import Array
 from capsulekit.charts.cases import OBSERVABLES, PROFILE_POINTS, CaseResult, run_case, tip_check_mode
 from capsulekit.charts.chart import Chart, read_charts
+from capsulekit.charts.family import SECTION_PARAMETER, SECTIONS, chart_parameter
 from capsulekit.charts.spec import ChartSpec
 from capsulekit.charts.store import (
     ChartFileError,
@@ -168,7 +169,7 @@ def seed_shapes(spec: ChartSpec, seed: Chart) -> dict[tuple[int, int], Array]:
             jj = np.flatnonzero(np.abs(seed.capillary_numbers - ca) < 1e-9)
             if ii.size and jj.size and seed.steady[ii[0], jj[0]]:
                 shape = np.asarray(seed.data["shape"][ii[0], jj[0]], dtype=float)
-                shapes[i, j] = stretched_to_section(shape, _width_over_depth(seed.attrs), spec.width_over_depth) \
+                shapes[i, j] = stretched_to_section(shape, chart_parameter(seed, SECTION_PARAMETER), spec.width_over_depth) \
                     if spec.geometry in SECTIONS else shape
     if not shapes:
         raise ParameterError(f"the seed chart {seed.key} has no steady state on this chart's grid")
@@ -206,10 +207,6 @@ def find_seed(path: str | Path, spec: ChartSpec, key: str | None = None) -> Char
     return found[0]
 
 
-SECTIONS = ("square", "rectangular")
-"""Channels whose charts seed each other, the shapes stretched across the section."""
-
-
 def stretched_to_section(shape: Array, from_ratio: float, to_ratio: float) -> Array:
     """A capsule's nodes ``(n, 3)`` in a rectangular channel of W/h ``from_ratio`` (1: square) carried into
     one of W/h ``to_ratio`` with the same ℓ = √(Wh)/2: depth x and width y scaled by the ratio of the
@@ -220,10 +217,6 @@ def stretched_to_section(shape: Array, from_ratio: float, to_ratio: float) -> Ar
     out[:, 0] /= scale
     out[:, 1] *= scale
     return out
-
-
-def _width_over_depth(attrs: dict) -> float:
-    return float(attrs.get("width_over_depth") or 1.0) if attrs.get("geometry") == "rectangular" else 1.0
 
 
 def _mesh(spec: ChartSpec) -> dict:

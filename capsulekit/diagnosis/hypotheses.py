@@ -15,9 +15,10 @@ taken at θ = ``step``. The built-ins (physics.md §7):
 - experiment — ``viscosity``: a wrong μ scales G_s and nothing recorded (never identifiable from the
   recording: measure μ); ``aspect-ratio``: the channel declared square is W × h, as wide as declared
   but shallower (W/h > 1), an alternative scored by refitting the batch on the base law's rectangular
-  charts (``values``: the W/h of those at hand) — a capsule squeezed in depth spreads across the image
+  charts (``values``: W/h from 1 to the largest of those at hand, the charts between them interpolated
+  in W/h) — a capsule squeezed in depth spreads across the image
   and its parachute is shallower, a change neither small nor linear in W/h over 1 to 1.1
-  (docs/physics-effects.md: G_s +11 to +40 % at W/h 1.106);
+  (docs/physics-effects.md: square charts put G_s 8–27 % high at W/h 1.106, the median by a/ℓ);
 - membrane — ``prestress`` (α), ``bending`` (k_b/(G_s ℓ²)): the base chart's family in that parameter
   (:mod:`capsulekit.charts.family`); ``area-dilatation``: Evans–Skalak with K_s/G_s = 3 + Δ (3: NH's
   and SK C = 1's small-strain value) in place of the base law; ``law-family``: the other family's law
@@ -41,7 +42,7 @@ import numpy as np
 
 from capsulekit._typing import Array
 from capsulekit.charts.chart import SHAPE, Chart, OutsideChartError, area_centroid_z
-from capsulekit.charts.family import chart_at, family, select_chart
+from capsulekit.charts.family import chart_at, family, section_members, select_chart
 from capsulekit.diagnosis import refit
 from capsulekit.diagnosis.residuals import centred, curvature, normal_offsets, outward_normals, stations
 from capsulekit.geometry.shapes import icosphere, icosphere_level
@@ -257,28 +258,31 @@ def _area_missing(setting: Setting) -> str | None:
 
 def _rectangular_charts(setting: Setting) -> list[Chart]:
     """The base law's rectangular charts at hand on the square base chart's mesh, of its law parameters and
-    physics (:func:`~capsulekit.charts.family.select_chart` per W/h), with W/h > 1."""
+    physics, one per W/h (:func:`~capsulekit.charts.family.section_members`)."""
     chart = setting.chart
     if chart.geometry != "square":
         return []
     parameters = {k: v for k, v in dict(chart.attrs.get("law_parameters") or {}).items() if k != "shear_modulus"}
     law = chart.law + (":" + ",".join(f"{k}={v:g}" for k, v in parameters.items()) if parameters else "")
     physics = {k: float(chart.attrs.get(k) or 0.0) for k in ("prestress", "bending_modulus")}
-    ratios = sorted({float(c.attrs.get("width_over_depth") or 1.0) for c in setting.charts
-                     if c.geometry == "rectangular" and c.law == chart.law})
     nodes = chart.attrs.get("nodes")
-    found = []
-    for ratio in ratios:
-        match = select_chart(list(setting.charts), law, "rectangular", lambda c, r=ratio: c.attrs.get("nodes") == nodes
-                             and abs(float(c.attrs.get("width_over_depth") or 1.0) - r) < 1e-9, **physics)
-        if match is not None and ratio > 1.0:
-            found.append(match)
-    return found
+    return [c for c in section_members(list(setting.charts), law, lambda c: c.attrs.get("nodes") == nodes, **physics)
+            if c.geometry == "rectangular"]
+
+
+ASPECT_STEP = 0.02
+"""Spacing of the W/h values ``aspect-ratio``'s refit scans between the charts at hand."""
 
 
 def _aspect_values(setting: Setting) -> tuple[float, ...]:
-    """The W/h of the rectangular charts ``aspect-ratio``'s refit reads (:func:`_rectangular_charts`)."""
-    return tuple(float(c.attrs["width_over_depth"]) for c in _rectangular_charts(setting))
+    """W/h from 1 (the square base chart) to the largest rectangular chart at hand (:func:`_rectangular_charts`)
+    every :data:`ASPECT_STEP`, and each chart's own: the refit reads the charts in between interpolated in
+    W/h (:func:`~capsulekit.charts.family.section_chart`)."""
+    members = [float(c.attrs["width_over_depth"]) for c in _rectangular_charts(setting)]
+    if not members:
+        return ()
+    grid = np.arange(1.0, max(members) + 1e-9, ASPECT_STEP)
+    return tuple(sorted({round(float(v), 10) for v in grid} | set(members)))
 
 
 def _aspect_missing(setting: Setting) -> str | None:
