@@ -183,8 +183,8 @@ def diagnose(measurements: Measurements, law: str = "nh", *, charts: list[Chart]
     for score in scores:
         h = candidates[score.name]
         if h.alternative and not score.note and h.refit is not None:
-            tried = {v: r for v in (h.values(setting) if h.values else (1.0,))
-                     if (r := _analysed(measurements, h, law, v, charts, contour_error_um, resolution, notes)) is not None}
+            tried = _scanned(measurements, h, law, h.values(setting) if h.values else (1.0,), charts, contour_error_um,
+                             resolution, notes)
             if tried:
                 value, low, high, scan, edge = scan_alternative({v: _population(r) for v, r in tried.items()})
                 refits[h.name] = tried[value]
@@ -324,6 +324,27 @@ def _least(score: HypothesisScore, value: float, tried: dict[float, InverseResul
                     f"χ² of {len(tried)} refits, {value:.3g} ({why})")
     score.value, score.low, score.high = value, min(score.low, value), max(score.high, value)
     return tried[value]
+
+
+def _scanned(measurements: Measurements, hypothesis: Hypothesis, law: str, values: tuple[float, ...],
+             charts: list[Chart], contour_error_um: float, resolution: bool, notes: list[str]) -> dict[float, InverseResult]:
+    """An alternative's refits over ``values``, coarse to fine: every other value and the last, then the
+    neighbours of the best fitting one (:func:`~capsulekit.diagnosis.ranking.scan_alternative`), so that
+    its estimate has the scan's full resolution at some half the refits; the values far from it are
+    sampled every other one (an interval wider than a step is resolved to two)."""
+    def analyse(chosen) -> None:
+        for v in chosen:
+            if v not in tried and (r := _analysed(measurements, hypothesis, law, v, charts, contour_error_um, resolution,
+                                                  notes)) is not None:
+                tried[v] = r
+
+    tried: dict[float, InverseResult] = {}
+    analyse(sorted(set(values[::2]) | set(values[-1:])))
+    if len(tried) > 1:
+        best = scan_alternative({v: _population(r) for v, r in tried.items()})[0]
+        k = values.index(best)
+        analyse(values[max(k - 1, 0): k + 2])
+    return tried
 
 
 def _analysed(measurements: Measurements, hypothesis: Hypothesis, law: str, value: float, charts: list[Chart],
