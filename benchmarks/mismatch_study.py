@@ -44,6 +44,7 @@ the false-alarm rate of the whole chain (simulation finer than the charts, rende
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import math
 import multiprocessing
@@ -117,6 +118,12 @@ def draw(chart, seed: int, count: int) -> list[tuple[float, float]]:
     return points
 
 
+@functools.cache
+def square_chart():
+    """The shipped square NH chart, read once per process (the 3D capsules start from its shapes)."""
+    return find_chart(shipped_charts(), law="nh", geometry="square")
+
+
 def simulate(batch: dict, a: float, ca: float, cache: Path) -> dict | None:
     """One capsule's steady profile and v_o/V (cached as JSON), and its nodes in 3D."""
     if cache.exists():
@@ -125,7 +132,7 @@ def simulate(batch: dict, a: float, ca: float, cache: Path) -> dict | None:
         ratio = batch.get("width_over_depth", 1.0)
         spec = ChartSpec(law="nh", size_ratios=(a,), capillary_numbers=(ca,), geometry=geometry(batch),
                          width_over_depth=ratio, area_tolerance=AREA_TOLERANCE_3D)
-        start = stretched_to_section(find_chart(shipped_charts(), law="nh", geometry="square").shape(a, ca), 1.0, ratio)
+        start = stretched_to_section(square_chart().shape(a, ca), 1.0, ratio)
         result = run_case(spec, (0, 0), start)
     else:
         spec = ChartSpec(law=batch.get("law", "nh"), size_ratios=(a,), capillary_numbers=(ca,), geometry="circular",
