@@ -411,8 +411,10 @@ def chart_build(
     out: Path = typer.Option(Path("charts.h5"), help="Chart file (created or extended; other charts kept)."),
     seed: Path = typer.Option(None, help="Start every case from the steady shape of this file's chart on the same "
                                          "mesh at the same grid point (e.g. a prestress family from the paper's "
-                                         "chart); points where it has none are skipped."),
+                                         "chart); points where it has none are skipped (see --seed-up-to)."),
     seed_key: str = typer.Option(None, help="The seed chart's key, when --seed's file has several on this mesh."),
+    seed_up_to: float = typer.Option(None, help="Seed only the cases of Ca up to this and continue each row beyond "
+                                                "from its last case (e.g. a Skalak chart from the neo-Hookean one)."),
 ) -> None:
     """Sweep a chart's grid into an HDF5 chart file; run the same command again to resume."""
     from capsulekit.charts import ChartFileError, ChartSpec, find_seed
@@ -430,6 +432,8 @@ def chart_build(
         for spec in specs:
             tip_check_mode(spec, check_tips)
         seeds = [None if seed is None else find_seed(seed, spec, seed_key) for spec in specs]
+        if seed_up_to is not None and (seed is None or not seed_up_to > 0):
+            raise ValueError("--seed-up-to needs --seed and a positive Ca")
     except (ValueError, ChartFileError) as err:
         console.print(f"[red]error:[/red] {err}")
         raise typer.Exit(USAGE_EXIT_CODE) from None
@@ -439,7 +443,8 @@ def chart_build(
     if len(specs) > 1:
         console.print(f"{len(specs)} charts, one after the other (one per value of the listed parameters)")
     for spec, seed_chart in zip(specs, seeds, strict=True):
-        _build_one_chart(spec, out, workers, scheduler, threads_per_worker, continuation, check_tips, seed_chart)
+        _build_one_chart(spec, out, workers, scheduler, threads_per_worker, continuation, check_tips, seed_chart,
+                         seed_up_to)
 
 
 def _law_parameter_lists(items: list[str]) -> list[dict[str, float]]:
@@ -455,13 +460,14 @@ def _law_parameter_lists(items: list[str]) -> list[dict[str, float]]:
 
 
 def _build_one_chart(spec, out: Path, workers: int, scheduler: str | None, threads_per_worker: int,
-                     continuation: bool, check_tips: str, seed=None) -> None:
+                     continuation: bool, check_tips: str, seed=None, seed_up_to: float | None = None) -> None:
     """Sweep one :class:`~capsulekit.charts.ChartSpec` into ``out`` with a progress bar (one line per
     case instead when the output is not a terminal, e.g. a log file)."""
     from capsulekit.charts import SweepProgress, build_chart, executor_for
 
     total = spec.shape[0] * spec.shape[1]
-    console.print(f"chart {spec.key}: {total} cases into {out}" + (f", seeded by {seed.key}" if seed is not None else ""))
+    console.print(f"chart {spec.key}: {total} cases into {out}" + (f", seeded by {seed.key}" if seed is not None else "")
+                  + (f" up to Ca {seed_up_to:g}, continued beyond" if seed_up_to is not None else ""))
     with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
                   TimeElapsedColumn(), console=console) as bar:
         task = bar.add_task("starting", total=total)
@@ -478,7 +484,7 @@ def _build_one_chart(spec, out: Path, workers: int, scheduler: str | None, threa
             with _interrupts_end_the_run_cleanly(raise_at_once=False) as stop, executor_for(workers, scheduler) as executor:
                 results = build_chart(spec, out, executor=executor, threads=threads_per_worker,
                                       continuation=continuation, check_tips=check_tips, progress=show,
-                                      stop=stop, seed=seed)
+                                      stop=stop, seed=seed, seed_up_to=seed_up_to)
         except KeyboardInterrupt:
             console.print(f"[yellow]interrupted[/yellow]: the finished cases are in {out} (and {out}.parts/); "
                           "run the same command again to resume")

@@ -267,3 +267,32 @@ def test_the_square_and_rectangular_charts_are_one_family_in_w_over_h_and_the_in
         choose_chart([square, rect], "nh", "rectangular", 1.3)
     with pytest.raises(ParameterError, match="circular channel has no width_over_depth"):
         chart_parameter(find_chart(shipped_charts(), law="nh", geometry="circular"), "width_over_depth")
+
+
+def test_a_skalak_chart_seeded_by_the_neo_hookean_one_up_to_a_ca_continues_its_rows_beyond(charts, tmp_path):
+    """``chart build --law sk --seed FILE --seed-up-to CA``: the cases of Ca ≤ CA start from the NH chart's
+    shapes (the laws agree to first order in the strain), each row's larger Ca are a chain from its last
+    case, and the chart lands on the one built along its rows from rest (the continuation tolerances)."""
+    from capsulekit.charts import ChartSpec, build_chart
+
+    paper = next(c for c in charts if chart_parameter(c, "prestress") == 0.0)
+    spec = ChartSpec(law="sk", law_parameters={"shear_modulus": 1.0, "area_ratio": 1.0}, geometry="circular",
+                     nodes=13, size_ratios=(0.8, 0.9), capillary_numbers=(0.03, 0.06, 0.09))
+    seeded = build_chart(spec, tmp_path / "seeded.h5", workers=2, seed=paper, seed_up_to=0.03)
+    chained = build_chart(spec, tmp_path / "chained.h5", workers=2)
+    assert all(r.steady for r in seeded.values()) and all(r.steady for r in chained.values())
+    for i in range(2):
+        assert seeded[i, 0].start == (i, 0)  # from the NH chart's shape at its own point
+        assert seeded[i, 1].start == (i, 0) and seeded[i, 2].start == (i, 1)  # then the row's chain
+        assert chained[i, 0].start != (i, 0)
+    for name, tol in {"L": 2e-3, "vo_over_V": 1e-3}.items():
+        for ij, r in seeded.items():
+            assert r.observables[name] == pytest.approx(chained[ij].observables[name], rel=tol), (name, ij)
+    (chart,) = read_charts(tmp_path / "seeded.h5")
+    assert chart.attrs["seed"] == paper.key and chart.attrs["seed_up_to"] == 0.03
+    with pytest.raises(ParameterError, match="positive Ca"):
+        build_chart(spec, tmp_path / "x.h5", workers=1, seed=paper, seed_up_to=0.0)
+    result = CliRunner().invoke(app, ["chart", "build", "--law", "sk", "--geometry", "circular", "--nodes", "13",
+                                      "--size-ratios", "0.8", "--ca", "0.03", "--seed-up-to", "0.03",
+                                      "--out", str(tmp_path / "y.h5")], env={"COLUMNS": "200"})
+    assert result.exit_code == 2 and "--seed-up-to needs --seed" in result.output

@@ -14,7 +14,11 @@ point where the seed has a steady state starts from the seed's shape there — t
 members of a family (a prestress α, a K_s/G_s) from the paper's chart, each case a small step in the
 extra parameter — and all of them run side by side; the points where the seed has none are recorded
 as ``skipped``, so a seeded chart covers its seed's steady domain (a family's interpolation needs
-every member steady at a point anyway, :mod:`capsulekit.charts.family`). A square chart seeds a
+every member steady at a point anyway, :mod:`capsulekit.charts.family`) — unless the seed is used
+only up to a Ca (``seed_up_to``): then each row goes on beyond it as a chain from its last seeded
+case, the way to start a chart of another law from one whose small-Ca shapes are alike (the
+Skalak chart from the neo-Hookean one: the two laws agree to first order in the strain, and NH has
+no steady state above its Ca_max). A square chart seeds a
 rectangular one of the same ℓ (and back, or another W/h): its shapes are stretched across the section
 into the other channel (:func:`stretched_to_section`).
 
@@ -241,7 +245,8 @@ def _on_mesh_of(chart: Chart, spec: ChartSpec, across_sections: bool = False) ->
 def build_chart(spec: ChartSpec, path: str | Path, *, executor: Executor | None = None, workers: int = 2,
                 threads: int = 1, continuation: bool = True, check_tips: str | bool = "auto",
                 progress: Callable[[SweepProgress], None] | None = None,
-                stop: threading.Event | None = None, seed: Chart | None = None) -> dict[tuple[int, int], CaseResult]:
+                stop: threading.Event | None = None, seed: Chart | None = None,
+                seed_up_to: float | None = None) -> dict[tuple[int, int], CaseResult]:
     """Run every grid point of ``spec`` not yet finished and store the chart in the HDF5 file ``path``.
 
     Parameters
@@ -268,6 +273,10 @@ def build_chart(spec: ChartSpec, path: str | Path, *, executor: Executor | None 
     seed
         Start every case from this chart's steady shape at the same grid point (:func:`seed_shapes`;
         the module docstring), instead of the row's chain; resuming needs the same seed.
+    seed_up_to
+        Seed only the cases of Ca ≤ this, and run each row's larger Ca (and any point the seed has no
+        steady state at) as a chain from its previous case (None: seed every point the seed covers and
+        skip the others).
 
     Returns
     -------
@@ -283,12 +292,18 @@ def build_chart(spec: ChartSpec, path: str | Path, *, executor: Executor | None 
         except Exception as err:  # noqa: BLE001 -- a missing chart or another file: its cases run
             log.info("no finished cases of %s in %s (%s)", spec.key, path, err)
     seeds = None if seed is None else seed_shapes(spec, seed)
+    if seeds is not None and seed_up_to is not None:
+        if not seed_up_to > 0:
+            raise ParameterError(f"seed_up_to must be a positive Ca, got {seed_up_to}")
+        seeds = {ij: s for ij, s in seeds.items() if spec.capillary_numbers[ij[1]] <= seed_up_to * (1 + 1e-9)}
     results.update(read_journal(journal, spec))
     started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
     provenance = {"criteria": asdict(cast(StopCriteria, spec.simulation(spec.size_ratios[0], spec.capillary_numbers[0]).criteria)),
                   "continuation": continuation, "check_tips": check_tips, "sweep_started": started}
     if seed is not None:
         provenance["seed"] = seed.key
+        if seed_up_to is not None:
+            provenance["seed_up_to"] = seed_up_to
     if executor is None:
         with executor_for(workers) as pool:
             return _drive(spec, path, journal, results, pool, (threads, check_tips), (continuation, seeds),
@@ -313,14 +328,17 @@ def _drive(spec, path, journal, results, executor, options, starts, provenance, 
             previous = results.get((i, j - 1)) if j > 0 else None
             if (i, j) in results:
                 continue
-            if seeds is not None:  # every seeded case of the row at once, the others not run
-                if (i, j) in seeds:
-                    future = executor.submit(run_case, spec, (i, j), seeds[i, j], (i, j), *options)
-                    running[future] = (i, j)
-                else:
-                    results[i, j] = _not_run((i, j), f"the seed chart {provenance['seed']} has no steady state here")
-                    write_journal_entry(journal, spec, results[i, j])
+            if seeds is not None and (i, j) in seeds:  # every seeded case of the row at once
+                future = executor.submit(run_case, spec, (i, j), seeds[i, j], (i, j), *options)
+                running[future] = (i, j)
                 continue
+            if seeds is not None and "seed_up_to" not in provenance:  # the others not run
+                results[i, j] = _not_run((i, j), f"the seed chart {provenance['seed']} has no steady state here")
+                write_journal_entry(journal, spec, results[i, j])
+                continue
+            if seeds is not None and j > 0 and previous is None:  # beyond the seeded cases: wait for the chain
+                cursor[i] = j
+                return
             if previous is not None and _ends_row(results, i, j):
                 blocker = previous if previous.outcome != "skipped" else _blocker(results, i, j)
                 results[i, j] = _skipped((i, j), blocker, spec)
