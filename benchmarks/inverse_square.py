@@ -1,7 +1,21 @@
-"""The inverse's law discrimination in the square channel, on coarse charts built here (642 nodes).
+"""The inverse's law discrimination in the square channel: on the default-resolution charts (``--shipped``),
+or on coarse charts built here (642 nodes).
 
-What it measures
-    No square chart is shipped yet (the charts issue), so this builds two small ones at 642 capsule
+What it measures, ``--shipped`` (the inverse issue's twins and discrimination "in the square channel")
+    The shipped square NH chart and a square SK chart (shipped, or given by ``--chart FILE``), both
+    2562 nodes over a/ℓ 0.85–1.2. Two populations of 18 capsules (NH, SK C = 1) with one G_s, a/ℓ evenly
+    over 0.88–1.17 and Ca log-uniform inside each chart's steady domain (off its grid), each simulated by
+    the 3D solver at the charts' mesh, started from its own law's chart shape interpolated at its point
+    and run to a tighter steady criterion (area tolerance 3e-5, as the blind study's 3D capsules);
+    ``--draws`` noise draws of the example's measurement errors, each population inverted with NH and
+    with SK (flow rate known, ``resolution=False``: the twins share the charts' mesh): per-capsule
+    errors and coverage under the true law, the share of draws whose G_s(Λ) is called drifting under
+    each law and whose law comparison prefers the true law; and the paper's cross-law pairs (its Fig. 9,
+    this channel): NH runs at (0.90, 0.08) and (1.10, 0.03), noise-free, inverted with SK.
+    How long: 38 runs of 30–150 s on two processes (about 25 minutes), then seconds a draw.
+
+What it measures, by default (2026-12-17, before the square charts were shipped)
+    This builds two small charts at 642 capsule
     nodes — below the default 2562, to fit a session — over a/ℓ 0.9, 1.0, 1.1: NH at Ca 0.01–0.08, SK at
     Ca 0.02–0.18, on two local processes (tip checks off: a coarse demonstration); then simulates 8 NH
     and 8 SK capsules from rest at points off the grid, at the same resolution, measures them with the
@@ -12,7 +26,8 @@ What it measures
 How long: about 25 minutes here (75 chart cases and 16 runs from rest of 25–50 s).
 
 How to run
-    python benchmarks/inverse_square.py --out square-inverse      # charts in square-inverse/charts.h5
+    python benchmarks/inverse_square.py --shipped [--chart sk-square.h5] --draws 50 --out square-shipped
+    python benchmarks/inverse_square.py --out square-inverse      # coarse charts in square-inverse/charts.h5
 """
 
 from __future__ import annotations
@@ -20,12 +35,13 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import multiprocessing
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
-from capsulekit.charts import ChartSpec, build_chart, find_chart, read_charts, run_case
+from capsulekit.charts import Chart, ChartSpec, build_chart, find_chart, read_charts, run_case, shipped_charts
 from capsulekit.inverse import infer, read_measurements
 
 NODES = 642
@@ -47,7 +63,108 @@ def twin(args: tuple[str, float, float]) -> dict:
     return {"law": law, "a": a, "ca": ca, "outcome": r.outcome, "observables": r.observables}
 
 
-def rows_for(twins: list[dict], seed: int) -> list[dict]:
+SHIPPED_CAPSULES = 18
+SHIPPED_SEED = {"nh": 20261222, "sk": 20261223}
+AREA_TOLERANCE = 3e-5
+"""The twins' steady criterion: tighter than the charts' 1e-4, as the blind study's 3D capsules."""
+PAIRS = ((0.90, 0.08), (1.10, 0.03))
+
+
+def population(chart: Chart, law: str) -> list[tuple[float, float]]:
+    """(a/ℓ, Ca) of each capsule: a/ℓ evenly over 0.88–1.17 (off the chart rows), Ca log-uniform from 0.01
+    to 0.85 of the chart's largest steady Ca at that a/ℓ (off its columns with probability one)."""
+    rng = np.random.default_rng(SHIPPED_SEED[law])
+    points = []
+    for a in np.linspace(0.88, 1.17, SHIPPED_CAPSULES):
+        low, high = chart.ca_bounds(float(a))
+        ca = math.exp(rng.uniform(math.log(max(low, 0.01)), math.log(0.85 * high)))
+        points.append((round(float(a), 4), round(ca, 5)))
+    return points
+
+
+def seeded_twin(args: tuple[str, float, float, Chart]) -> dict:
+    """One 3D capsule at the charts' mesh, started from its law's chart shape at its point."""
+    law, a, ca, chart = args
+    spec = ChartSpec(law=law, geometry="square", size_ratios=(a,), capillary_numbers=(ca,),
+                     law_parameters=PARAMETERS[law], area_tolerance=AREA_TOLERANCE)
+    r = run_case(spec, (0, 0), chart.shape(a, ca))
+    print(f"{law} a/ℓ {a} Ca {ca}: {r.outcome} in {r.wall_time_s:.0f} s", flush=True)
+    return {"law": law, "a": a, "ca": ca, "outcome": r.outcome, "observables": r.observables,
+            "wall_time_s": r.wall_time_s}
+
+
+def shipped(args) -> None:
+    """The ``--shipped`` study (module docstring)."""
+    charts = shipped_charts() + ([] if args.chart is None else read_charts(args.chart))
+    own = {"nh": find_chart(charts, law="nh", geometry="square"),
+           "sk": find_chart(charts, law="sk", geometry="square", area_ratio=1.0)}
+    cache = args.out / "twins-shipped.json"
+    twins = json.loads(cache.read_text()) if cache.exists() else []
+    if not twins:
+        jobs = [(law, a, ca, own[law]) for law in ("nh", "sk") for a, ca in population(own[law], law)]
+        jobs += [("nh", a, ca, own["nh"]) for a, ca in PAIRS]
+        with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
+            twins = list(pool.map(seeded_twin, jobs))
+        for t in twins[-len(PAIRS):]:
+            t["law"] = "pair"
+        cache.write_text(json.dumps(twins, indent=1))
+    report: dict = {"charts": [own[law].key for law in own], "draws": args.draws}
+    for law in ("nh", "sk"):
+        batch = [t for t in twins if t["law"] == law]
+        truth = {f"{law}-{k + 1}": t for k, t in enumerate(batch)}
+        per: dict = {m: [] for m in ("paper", "likelihood")}
+        drifts = {other: 0 for other in ("nh", "sk")}
+        prefers, shared = 0, []
+        for draw in range(args.draws):
+            rows = rows_for(batch, seed=1000 * draw + (7 if law == "nh" else 8))
+            keys = list(dict.fromkeys(k for r in rows for k in r))
+            result = infer(read_measurements({k: [r[k] for r in rows] for k in keys}), ["nh", "sk"],
+                           charts=[own["nh"], own["sk"]], resolution=False)
+            for fit in result.fits:
+                if fit.law == law and fit.fitted:
+                    t = truth[fit.capsule]
+                    per[fit.method].append({"a_err": fit.size_ratio / t["a"] - 1, "ca_err": fit.ca / t["ca"] - 1,
+                                            "Gs_err": fit.Gs_N_m / GS - 1,
+                                            "covered": bool(fit.ca_low <= t["ca"] <= fit.ca_high)})
+            for other in drifts:
+                drifts[other] += result.population(other, "likelihood").trends[0].drifts
+            shared.append(result.population(law, "likelihood").Gs_N_m / GS - 1)
+            if result.comparison is not None and result.comparison.preferred == law:
+                prefers += 1
+            if draw == 0:
+                print(f"\n{law.upper()} population ({len(rows)} capsules), draw 0:\n{result.verdict()}", flush=True)
+        summary = {"capsules": len(batch), "drifting_under": {k: v / args.draws for k, v in drifts.items()},
+                   "prefers_true_law": prefers / args.draws,
+                   "shared_Gs_error": {"median": float(np.median(np.abs(shared))), "max": float(np.max(np.abs(shared)))}}
+        for method, e in per.items():
+            if e:
+                summary[method] = {
+                    "fits": len(e), "a_within_2pc": float(np.mean([abs(x["a_err"]) <= 0.02 for x in e])),
+                    "ca_within_10pc": float(np.mean([abs(x["ca_err"]) <= 0.10 for x in e])),
+                    "Gs_within_10pc": float(np.mean([abs(x["Gs_err"]) <= 0.10 for x in e])),
+                    "ca_median_err": float(np.median([abs(x["ca_err"]) for x in e])),
+                    "Gs_median_err": float(np.median([abs(x["Gs_err"]) for x in e])),
+                    "ca_coverage_68": float(np.mean([x["covered"] for x in e])) if method == "likelihood" else None}
+        report[law] = summary
+        print(json.dumps({law: summary}, indent=1), flush=True)
+    pairs = [t for t in twins if t["law"] == "pair"]
+    rows = rows_for([dict(t, law="nh") for t in pairs], seed=0, noise=False)
+    keys = list(dict.fromkeys(k for r in rows for k in r))
+    result = infer(read_measurements({k: [r[k] for r in rows] for k in keys}), ["nh", "sk"],
+                   charts=[own["nh"], own["sk"]], resolution=False)
+    report["pairs"] = [{"truth_nh": [t["a"], t["ca"]], "law": f.law, "method": f.method,
+                        "size_ratio": f.size_ratio, "ca": f.ca} for t, fits in zip(pairs, _by_capsule(result, rows))
+                       for f in fits]
+    for p in report["pairs"]:
+        print(f"pair NH {p['truth_nh']}: {p['law']} {p['method']} → ({p['size_ratio']:.3f}, {p['ca']:.4f})")
+    (args.out / "report-shipped.json").write_text(json.dumps(report, indent=1, default=float))
+
+
+def _by_capsule(result, rows: list[dict]) -> list[list]:
+    return [[f for f in result.fits if f.capsule == r["capsule"] and f.fitted] for r in rows]
+
+
+def rows_for(twins: list[dict], seed: int, noise: bool = True) -> list[dict]:
     rng = np.random.default_rng(seed)
     rows = []
     for k, t in enumerate(twins):
@@ -60,7 +177,7 @@ def rows_for(twins: list[dict], seed: int) -> list[dict]:
         row = {"capsule": f"{t['law']}-{k + 1}", "channel": "square", "ell_um": ELL, "mu_Pa_s": MU}
         for key, value in exact.items():
             sigma = {"perimeter_um": 0.01 * value, "vo_mm_s": 0.01 * value, "flow_rate_ul_min": 0.02 * value}.get(key, 0.3)
-            row[key], row[f"{key}_err"] = value + rng.normal(0, sigma), sigma
+            row[key], row[f"{key}_err"] = value + (rng.normal(0, sigma) if noise else 0.0), sigma
         row["Lp_um"] = max(row["Lp_um"], 0.0)
         rows.append(row)
     return rows
@@ -69,8 +186,14 @@ def rows_for(twins: list[dict], seed: int) -> list[dict]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", type=Path, default=Path("square-inverse"))
+    parser.add_argument("--shipped", action="store_true", help="The default-resolution charts' study.")
+    parser.add_argument("--chart", type=Path, default=None, help="A chart file beside the shipped ones (--shipped).")
+    parser.add_argument("--draws", type=int, default=20, help="Noise draws (--shipped).")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
+    if args.shipped:
+        shipped(args)
+        return
     path = args.out / "charts.h5"
     for law in ("nh", "sk"):
         spec = ChartSpec(law=law, geometry="square", nodes=NODES, size_ratios=ROWS, capillary_numbers=CA[law],

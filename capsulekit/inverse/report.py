@@ -94,7 +94,8 @@ def fig10(result: InverseResult, path: Path) -> None:
         ax.set_xlabel("Λ = P / (2π a)")
         ax.set_title(f"{method}")
         ax.grid(alpha=0.3)
-        ax.legend()
+        if ax.get_legend_handles_labels()[0]:  # nothing fitted: no legend (and no matplotlib warning)
+            ax.legend()
     axes[0].set_ylabel("G_s [N/m]")
     fig.suptitle("Shear modulus against mean elongation (paper Fig. 10)")
     fig.tight_layout()
@@ -131,7 +132,8 @@ def profile_overlays(result: InverseResult, folder: Path) -> None:
         ax.set_xlabel("z / ℓ")
         ax.set_ylabel("y / ℓ")
         ax.set_title(f"capsule {capsule.capsule}")
-        ax.legend(fontsize=7, loc="lower left")
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=7, loc="lower left")
         fig.tight_layout()
         save_figure(fig, folder / f"{_safe(capsule.capsule)}.png")
 
