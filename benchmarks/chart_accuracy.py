@@ -8,7 +8,8 @@ For every chart in FILE:
 3. at the same cases, one resolution finer (2n − 1 meridian nodes, or the next icosphere), from rest:
    the chart's resolution error per observable (largest |Δ|), stored with ``--store`` in the chart's
    attribute ``resolution_error`` (JSON: observable → largest absolute error, and the finer nodes),
-   which the inverse can carry.
+   which the inverse can carry. ``--no-finer`` skips it (a 3D chart's finer mesh, 10 242 nodes, costs
+   some 20× a run here).
 
 How long: the tube charts at 33 nodes, 6 samples: about 3 minutes (the 65-node runs dominate).
 
@@ -54,26 +55,29 @@ def spread_sample(chart: Chart, count: int) -> list[tuple[int, int]]:
     return [cases[k] for k in picks]
 
 
-def compare(chart: Chart, samples: int) -> dict:
+def compare(chart: Chart, samples: int, finer_runs: bool = True) -> dict:
     spec = spec_of(chart)
     finer = replace(spec, nodes=2 * spec.nodes - 1 if spec.solver == "axisymmetric" else 4 * spec.nodes - 6)
     rows, resolution = [], dict.fromkeys(COMPARED, 0.0)
     for i, j in spread_sample(chart, samples):
         t0 = time.perf_counter()
         rest = run_case(spec, (i, j))
-        fine = run_case(finer, (i, j))
+        fine = run_case(finer, (i, j)) if finer_runs else None
         row = {"size_ratio": float(chart.size_ratios[i]), "ca": float(chart.capillary_numbers[j]),
                "rest_outcome": rest.outcome, "continued_evaluations": int(chart.data["evaluations"][i, j]),
                "continued_s": float(chart.data["wall_time_s"][i, j]), "rest_evaluations": rest.evaluations,
-               "rest_s": rest.wall_time_s, "finer_outcome": fine.outcome, "seconds": time.perf_counter() - t0}
+               "rest_s": rest.wall_time_s, "finer_outcome": fine.outcome if fine else None,
+               "seconds": time.perf_counter() - t0}
         for name in COMPARED:
             stored = float(chart.observables[name][i, j])
             row[f"d_{name}"] = stored - rest.observables[name]
-            row[f"res_{name}"] = stored - fine.observables[name]
+            row[f"res_{name}"] = stored - fine.observables[name] if fine else float("nan")
             row[f"rel_{name}"] = row[f"d_{name}"] / rest.observables[name] if name != "Lp" else row["d_Lp"]
-            if fine.steady:
+            if fine is not None and fine.steady:
                 resolution[name] = max(resolution[name], abs(row[f"res_{name}"]))
         rows.append(row)
+    if not finer_runs:
+        return {"continuation": rows}
     return {"continuation": rows, "resolution_error": {**resolution, "finer_nodes": finer.nodes}}
 
 
@@ -93,12 +97,16 @@ def main() -> None:
     parser.add_argument("--json", type=Path, default=None)
     parser.add_argument("--store", action="store_true", help="store the resolution error in the file")
     parser.add_argument("--chart", default=None, help="only this chart (its key; default: every chart)")
+    parser.add_argument("--no-finer", action="store_true", help="skip the runs one resolution finer")
     args = parser.parse_args()
+    if args.store and args.no_finer:
+        parser.error("--store needs the finer runs")
     report = {}
     for chart in read_charts(args.file):
         if args.chart is not None and chart.key != args.chart:
             continue
-        entry = {"describe": chart.describe(), "leave_one_out": error_table(chart), **compare(chart, args.samples)}
+        entry = {"describe": chart.describe(), "leave_one_out": error_table(chart),
+                 **compare(chart, args.samples, not args.no_finer)}
         report[chart.key] = entry
         print(f"## {chart.key}: {entry['describe']}")
         for name, row in entry["leave_one_out"].items():
@@ -108,8 +116,10 @@ def main() -> None:
             print(f"  a/ℓ {r['size_ratio']:g} Ca {r['ca']:g}: continued − rest dL/L {r['rel_L']:+.2e} "
                   f"dLp {r['d_Lp']:+.4f} dvo/vo {r['rel_vo_over_V']:+.2e}; evaluations {r['continued_evaluations']} "
                   f"vs {r['rest_evaluations']} from rest ({r['continued_s']:.1f} s vs {r['rest_s']:.1f} s); "
-                  f"vs finer: dL {r['res_L']:+.4f} dLp {r['res_Lp']:+.4f} dvo {r['res_vo_over_V']:+.4f}")
-        print(f"  resolution error (largest |chart − finer|): {entry['resolution_error']}")
+                  + (f"vs finer: dL {r['res_L']:+.4f} dLp {r['res_Lp']:+.4f} dvo {r['res_vo_over_V']:+.4f}"
+                     if r["finer_outcome"] else ""))
+        if "resolution_error" in entry:
+            print(f"  resolution error (largest |chart − finer|): {entry['resolution_error']}")
         if args.store:
             store_resolution_error(args.file, chart.key, entry["resolution_error"])
     if args.json:

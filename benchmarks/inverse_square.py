@@ -97,7 +97,7 @@ def shipped(args) -> None:
     """The ``--shipped`` study (module docstring)."""
     charts = shipped_charts() + ([] if args.chart is None else read_charts(args.chart))
     own = {"nh": find_chart(charts, law="nh", geometry="square"),
-           "sk": find_chart(charts, law="sk", geometry="square", area_ratio=1.0)}
+           "sk": find_chart(charts, law="sk", geometry="square")}
     cache = args.out / "twins-shipped.json"
     twins = json.loads(cache.read_text()) if cache.exists() else []
     if not twins:
