@@ -138,6 +138,8 @@ def simulate(
     offset: str = typer.Option("0,0", help="Start X,Y off the channel axis (over ℓ; x along the depth, the line of sight)."),
     settling: str = typer.Option("0,0", help="Stokes settling velocity UX,UY of the capsule across the channel, over V "
                                             "(sedimentation; gravity along x or y)."),
+    hold_offset: bool = typer.Option(False, help="Hold the capsule at its start offset across the channel: its shape "
+                                                 "passing there, and migration_x/y the lateral velocity it has there."),
     viscosity_ratio: float = typer.Option(1.0, help="λ, inner over outer viscosity (1: the paper's)."),
     save_interval: float = typer.Option(0.25, help="Time between saved snapshots (ℓ/V; 1/γ̇ in shear)."),
     vtk: bool = typer.Option(True, help="Write the ParaView series DIR/vtk/capsule.pvd."),
@@ -175,7 +177,7 @@ def simulate(
                          capillary_number=ca, nodes=nodes, wall_element_size=wall_element_size,
                          bending_modulus=bending_modulus, prestress=prestress, bending_reference=bending_reference,
                          offset=_pair(offset, "--offset"), settling=_pair(settling, "--settling"),
-                         viscosity_ratio=viscosity_ratio, solver=AxisymmetricSolver() if solver == "axisymmetric" else None)
+                         hold_offset=hold_offset, viscosity_ratio=viscosity_ratio, solver=AxisymmetricSolver() if solver == "axisymmetric" else None)
         sim = replace(sim, criteria=replace(cast(StopCriteria, sim.criteria), max_time=max_time,
                                             max_length=max_length))
     except ValueError as err:

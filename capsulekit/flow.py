@@ -107,6 +107,9 @@ class CapsuleFlow:
         bending-free membrane of the paper.
     comoving
         Subtract the centroid velocity along z (the capsule frame of paper §III C).
+    held
+        Subtract the centroid's lateral (x, y) velocity too: the capsule is held where it is across the
+        channel (:class:`~capsulekit.simulation.Simulation`'s ``hold_offset``).
     symmetry
         How the channel's two mirrors permute the capsule's nodes (:mod:`capsulekit.bem.mirror`),
         required when ``wall`` is reduced to them.
@@ -131,6 +134,7 @@ class CapsuleFlow:
     wall: WallSolver | None = None
     bending_modulus: float = 0.0
     comoving: bool = True
+    held: bool = False
     volume_correction: bool = True
     symmetry: MirrorSymmetry | None = None
     body_force: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -250,8 +254,12 @@ class CapsuleFlow:
         u = u.copy()
         if self.volume_correction:
             u += self.volume_flux_correction(mesh, u) * mesh.vertex_normals
-        if self.comoving:
-            u[:, 2] -= centroid_velocity(mesh, u)[2]
+        if self.comoving or self.held:
+            v = centroid_velocity(mesh, u)
+            if self.held:
+                u[:, :2] -= v[:2]
+            if self.comoving:
+                u[:, 2] -= v[2]
         return u
 
     def __call__(self, points: Array) -> Array:

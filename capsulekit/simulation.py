@@ -123,6 +123,13 @@ class Simulation:
         U_s in unbounded fluid), added to the load (:func:`capsulekit.flow.sedimentation_load`).
         Channels only, with the full wall. An off-centre capsule tank-treads in the local shear, so its
         default criteria drop the node-speed condition (the shape's settling decides, as in shear).
+    hold_offset
+        Hold the capsule's centroid where it started across the channel (at ``offset``): its lateral
+        velocity is subtracted from every node's, as the axial one is. The run then gives the shape of a
+        capsule passing that position while it migrates — quasi-steady when the migration is slow next to
+        the shape's relaxation (docs/physics-effects.md measures 0.02 V at 0.3ℓ off the axis) — and the
+        summary's ``migration_x``, ``migration_y`` are the lateral velocity it has there [V] (with
+        ``settling``, the weight's share included: zero at an equilibrium). Needs an offset or settling.
     viscosity_ratio
         λ ≥ 0, the inner fluid's viscosity over the carrier's (1, default: the paper's; 0: an inviscid
         interior). λ ≠ 1 adds the capsule's double layer (:mod:`capsulekit.flow`, "Viscosity ratio";
@@ -152,6 +159,7 @@ class Simulation:
     bending_reference: str = "flat"
     offset: tuple[float, float] = (0.0, 0.0)
     settling: tuple[float, float] = (0.0, 0.0)
+    hold_offset: bool = False
     viscosity_ratio: float = 1.0
     mirror_wall: bool = True
 
@@ -176,6 +184,8 @@ class Simulation:
             object.__setattr__(self, name, pair)
         if self.lateral and not self.bounded:
             raise ParameterError("offset and settling are for channels (a capsule off the axis, settling across it)")
+        if self.hold_offset and not self.lateral:
+            raise ParameterError("hold_offset holds a capsule off the axis: give an offset (or settling)")
         if isinstance(self.flow, SimpleShear) and self.size_ratio != 1.0:
             raise ParameterError("in simple shear lengths are over a: size_ratio must be 1")
         if not isinstance(self.flow, SimpleShear) and self.size_ratio >= 1.6:
@@ -298,7 +308,8 @@ class Simulation:
             symmetry = None
         return CapsuleFlow(law=self.law, reference=reference_configuration(mesh), triangles=mesh.triangles,
                            undisturbed=unit, capillary_number=self.capillary_number, wall=wall,
-                           bending_modulus=self.bending_modulus, comoving=self.bounded, symmetry=symmetry,
+                           bending_modulus=self.bending_modulus, comoving=self.bounded, held=self.hold_offset,
+                           symmetry=symmetry,
                            body_force=self.body_force, viscosity_ratio=self.viscosity_ratio,
                            spontaneous_curvature=spontaneous_curvature(self.bending_reference,
                                                                        self.size_ratio / (1.0 + self.prestress)))
@@ -379,6 +390,8 @@ class Simulation:
             out["start_offset"] = list(self.offset)
         if any(self.settling):
             out["settling"] = list(self.settling)
+        if self.hold_offset:
+            out["hold_offset"] = True
         if self.viscosity_ratio != 1.0:
             out["viscosity_ratio"] = self.viscosity_ratio
         if isinstance(self.flow, RectangularChannel):
@@ -455,6 +468,11 @@ class SimulationResult:
             out["delta_p"] = self.pressure_drop()
             out["tip_stretch"] = tip_stretch(mesh, sim.reference_mesh())
             out.update(lateral_position(self.run.history))
+            if sim.hold_offset:  # held in place: the lateral velocity it has there, not its (nil) drift —
+                # of the volume-conserving field, as the run moves it (the lab field's small discrete volume
+                # flux would add flux × (its centroid's offset)/V)
+                lateral = centroid_velocity(mesh, u + self.flow.volume_flux_correction(mesh, u) * mesh.vertex_normals)
+                out["migration_x"], out["migration_y"] = float(lateral[0]), float(lateral[1])
         else:
             out.update(taylor_deformation(mesh))
         return out

@@ -98,3 +98,31 @@ def test_offsets_need_a_channel_and_the_3d_solver():
     with pytest.raises(ParameterError, match="3D solver"):
         ck.Simulation(law=ck.get_law("nh"), flow=ck.CircularChannel(), size_ratio=0.5, capillary_number=0.05,
                       offset=(0.1, 0.0), solver=AxisymmetricSolver())
+
+
+def test_a_held_capsule_stays_at_its_offset_and_reports_the_lateral_velocity_it_has_there(tmp_path):
+    """``hold_offset``: the centroid's lateral velocity is subtracted as its axial one is, so the capsule
+    stays where it started; its summary's migration is then the lateral velocity it has there, which a free
+    capsule (moving by a hundredth of ℓ over the same short run) shows as its drift."""
+    free = ck.Simulation(law=ck.get_law("nh"), flow=ck.SquareChannel(), size_ratio=0.5, capillary_number=0.2,
+                         nodes=162, offset=(0.0, 0.35), wall_element_size=0.4, wall_half_length=1.5,
+                         cache_dir=tmp_path, criteria=ck.StopCriteria(max_time=0.5, speed_tolerance=None))
+    held = replace(free, hold_offset=True)
+    run = held.run()
+    loose = free.run()
+    s, f = run.summary(), loose.summary()
+    path = np.column_stack([run.run.history.centroid_x, run.run.history.centroid_y])
+    # held to the step's second-order error (the centroid is not linear in the nodes): 1.6e-6ℓ here
+    assert np.abs(path - [0.0, 0.35]).max() < 1e-4 and s["hold_offset"] is True
+    assert f["offset_y"] < 0.35 - 0.003  # the free one migrates toward the axis
+    # held at 0.35ℓ and free at 0.342ℓ after the same 0.5 ℓ/V, the same deformation: the same lateral velocity
+    # (measured 2026-12-22: −0.02858 and −0.02836 V; it grows as the start sphere deforms, so the free one's
+    # mean drift over the run is about half of it)
+    mesh, u = loose.mesh, loose.flow.lab_velocity(loose.mesh.points)
+    drift = centroid_velocity(mesh, u + loose.flow.volume_flux_correction(mesh, u) * mesh.vertex_normals)[1]
+    assert s["migration_y"] < 0 and s["migration_y"] == pytest.approx(drift, rel=0.03)
+    assert f["migration_y"] == pytest.approx(0.5 * drift, rel=0.3)
+    assert abs(s["migration_x"]) < 0.1 * abs(s["migration_y"])  # no drift across the depth from y alone
+    with pytest.raises(ParameterError, match="hold_offset"):
+        ck.Simulation(law=ck.get_law("nh"), flow=ck.SquareChannel(), size_ratio=0.5, capillary_number=0.2,
+                      hold_offset=True)
