@@ -1,16 +1,20 @@
-"""A settling capsule in the square channel: where the deformability-induced lift toward the axis balances
-its weight (channel-physics issue, "sedimentation"; docs/physics-effects.md).
+"""Where a settling capsule sits across the square channel: the lift toward the axis against its weight
+(channel-physics issue, "sedimentation"; docs/physics-effects.md).
 
-NH capsule a/ℓ = 0.5, Ca = 0.05, gravity along x (the depth h, the microscope's line of sight) with the
-Stokes settling velocity U_s = 0.01 V, started on the axis and, for the bracket, at x = 0.35ℓ; full 0.1ℓ
-wall (no symmetry), 642 nodes, run to t = 12 ℓ/V (no steady stop: the position, not the shape, is the
-question). The centroid's x(t) is fitted with x_eq + (x_0 − x_eq) e^{−t/τ} over t ≥ 2; two starts on
-either side of the equilibrium, if it exists, bracket it.
+A capsule held at a depth x off the axis (``Simulation(hold_offset=True)``: its lateral velocity
+subtracted, so its shape settles to that of a capsule passing x while it migrates) reports the lateral
+velocity it has there. Without weight that is the deformability-induced lift u_lift(x) (toward the axis:
+negative for x > 0); with a Stokes settling velocity U_s along +x it is u_lift(x) + u_weight(x), and the
+capsule's steady position across the channel is the x where the sum vanishes — stable if it falls
+through zero as x grows. The held runs replace a free run's slow approach (about 12 ℓ/V per start, the
+first version of this script) by a few runs to a settled shape, and give the lift curve too.
 
-    python benchmarks/sedimentation_position.py --json sedimentation.json
+NH capsule a/ℓ = 0.5, gravity along x (the depth h, the microscope's line of sight), full 0.1ℓ wall (no
+symmetry), 642 nodes; held at ``--positions`` x/ℓ with and without the weight ``--settling`` U_s/V; each
+run to the off-centre steady criterion (area within 1e-4 over 1 ℓ/V, no node-speed condition) or
+``--time`` ℓ/V. The equilibrium is the root of the linear interpolant of the weighted curve.
 
-Not run yet (2026-12-17): from off_centre.py's 266 s for 4 ℓ/V at these settings, expect roughly 15
-minutes a start on idle cores.
+    python benchmarks/sedimentation_position.py --json sedimentation.json     # 8 runs, ~30 min here
 """
 
 from __future__ import annotations
@@ -18,54 +22,60 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
-from scipy.optimize import curve_fit
 
 import capsulekit as ck
-from capsulekit.dynamics import StopCriteria
 
 
-def approach(t0: float, x0: float):
-    """x(t) = x_eq + (x0 − x_eq) e^{−(t − t0)/τ}, as a function of (t, x_eq, τ)."""
-    return lambda t, x_eq, tau: x_eq + (x0 - x_eq) * np.exp(-(t - t0) / tau)
+def held(args: tuple[float, float, float, int, float]) -> dict:
+    """One capsule held at depth x with settling velocity u_s: its lateral velocity there."""
+    x, u_s, ca, nodes, max_time = args
+    t0 = time.perf_counter()
+    sim = ck.Simulation(law=ck.get_law("nh"), flow=ck.SquareChannel(), size_ratio=0.5, capillary_number=ca,
+                        nodes=nodes, offset=(x, 0.0), settling=(u_s, 0.0), hold_offset=True,
+                        criteria=ck.StopCriteria(speed_tolerance=None, max_time=max_time))
+    s = sim.run().summary()
+    row = {"x": x, "settling": u_s, "ca": ca, "outcome": s["outcome"], "time": s["time"],
+           "lateral_x": s["migration_x"], "lateral_y": s["migration_y"], "vo_over_V": s["vo_over_V"],
+           "L": s["L"], "a_app": s["a_app"], "seconds": time.perf_counter() - t0}
+    print(json.dumps(row), flush=True)
+    return row
+
+
+def equilibrium(xs: list[float], u: list[float]) -> dict:
+    """The root of the piecewise-linear u(x), and its stability (du/dx < 0), or None where u keeps a sign."""
+    for k in range(len(xs) - 1):
+        if u[k] == 0 or u[k] * u[k + 1] < 0:
+            x_eq = xs[k] - u[k] * (xs[k + 1] - xs[k]) / (u[k + 1] - u[k])
+            return {"x_eq": float(x_eq), "stable": bool(u[k + 1] < u[k]), "bracket": [xs[k], xs[k + 1]]}
+    return {"x_eq": None, "sign": float(np.sign(u[0]))}
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--starts", default="0,0.35", help="Start offsets x/ℓ, comma-separated.")
+    parser.add_argument("--positions", default="0.1,0.2,0.3,0.4", help="Held depths x/ℓ, comma-separated.")
     parser.add_argument("--settling", type=float, default=0.01)
     parser.add_argument("--ca", type=float, default=0.05)
-    parser.add_argument("--time", type=float, default=12.0)
+    parser.add_argument("--time", type=float, default=8.0)
     parser.add_argument("--nodes", type=int, default=642)
+    parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--json", type=Path, default=None)
     args = parser.parse_args()
-    rows = []
-    for x0 in (float(v) for v in args.starts.split(",")):
-        sim = ck.Simulation(law=ck.get_law("nh"), flow=ck.SquareChannel(), size_ratio=0.5, capillary_number=args.ca,
-                            nodes=args.nodes, offset=(x0, 0.0), settling=(args.settling, 0.0),
-                            criteria=StopCriteria(speed_tolerance=None, min_time=args.time, max_time=args.time))
-        t0 = time.perf_counter()
-        result = sim.run()
-        s = result.summary()
-        h = result.run.history
-        t, x = np.asarray(h.time), np.asarray(h.centroid_x)
-        late = t >= 2.0
-        try:
-            (x_eq, tau), _ = curve_fit(approach(t[late][0], x[late][0]), t[late], x[late], p0=(x[-1], 3.0),
-                                       maxfev=5000)
-        except RuntimeError:
-            x_eq, tau = float("nan"), float("nan")
-        row = {"start_x": x0, "settling": args.settling, "ca": args.ca, "final_x": float(x[-1]),
-               "migration_x": s["migration_x"], "fitted_x_eq": float(x_eq), "fitted_tau": float(tau),
-               "vo_over_V": s["vo_over_V"], "seconds": time.perf_counter() - t0,
-               "x_at": {f"{tt:g}": float(np.interp(tt, t, x)) for tt in range(0, int(args.time) + 1, 2)}}
-        rows.append(row)
-        print(json.dumps(row), flush=True)
-        if args.json:
-            args.json.write_text(json.dumps({"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()),
-                                             "nodes": args.nodes, "rows": rows}, indent=1))
+    xs = [float(v) for v in args.positions.split(",")]
+    jobs = [(x, u_s, args.ca, args.nodes, args.time) for u_s in (0.0, args.settling) for x in xs]
+    with ProcessPoolExecutor(args.workers) as pool:
+        rows = list(pool.map(held, jobs))
+    lift = [r["lateral_x"] for r in rows if r["settling"] == 0.0]
+    weighted = [r["lateral_x"] for r in rows if r["settling"] != 0.0]
+    report = {"date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime()), "nodes": args.nodes, "ca": args.ca,
+              "settling": args.settling, "rows": rows, "lift_equilibrium": equilibrium(xs, lift),
+              "equilibrium": equilibrium(xs, weighted)}
+    print(json.dumps({k: report[k] for k in ("lift_equilibrium", "equilibrium")}, indent=1))
+    if args.json:
+        args.json.write_text(json.dumps(report, indent=1))
 
 
 if __name__ == "__main__":
