@@ -82,32 +82,36 @@ def population(chart: Chart, law: str) -> list[tuple[float, float]]:
     return points
 
 
-def seeded_twin(args: tuple[str, float, float, Chart]) -> dict:
-    """One 3D capsule at the charts' mesh, started from its law's chart shape at its point."""
-    law, a, ca, chart = args
+def seeded_twin(args: tuple[str, float, float, Chart, Path]) -> dict:
+    """One 3D capsule at the charts' mesh, started from its law's chart shape at its point (cached as JSON)."""
+    law, a, ca, chart, cache = args
+    if cache.exists():
+        return json.loads(cache.read_text())
     spec = ChartSpec(law=law, geometry="square", size_ratios=(a,), capillary_numbers=(ca,),
                      law_parameters=PARAMETERS[law], area_tolerance=AREA_TOLERANCE)
     r = run_case(spec, (0, 0), chart.shape(a, ca))
     print(f"{law} a/ℓ {a} Ca {ca}: {r.outcome} in {r.wall_time_s:.0f} s", flush=True)
-    return {"law": law, "a": a, "ca": ca, "outcome": r.outcome, "observables": r.observables,
-            "wall_time_s": r.wall_time_s}
+    out = {"law": law, "a": a, "ca": ca, "outcome": r.outcome, "observables": r.observables,
+           "wall_time_s": r.wall_time_s}
+    cache.parent.mkdir(parents=True, exist_ok=True)
+    cache.write_text(json.dumps(out))
+    return out
 
 
 def shipped(args) -> None:
     """The ``--shipped`` study (module docstring)."""
     charts = shipped_charts() + ([] if args.chart is None else read_charts(args.chart))
-    own = {"nh": find_chart(charts, law="nh", geometry="square"),
-           "sk": find_chart(charts, law="sk", geometry="square")}
-    cache = args.out / "twins-shipped.json"
-    twins = json.loads(cache.read_text()) if cache.exists() else []
-    if not twins:
-        jobs = [(law, a, ca, own[law]) for law in ("nh", "sk") for a, ca in population(own[law], law)]
-        jobs += [("nh", a, ca, own["nh"]) for a, ca in PAIRS]
-        with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
-            twins = list(pool.map(seeded_twin, jobs))
-        for t in twins[-len(PAIRS):]:
-            t["law"] = "pair"
-        cache.write_text(json.dumps(twins, indent=1))
+    own = {law: find_chart(charts, law=law, geometry="square") for law in args.laws}
+    folder = args.out / "twins"
+    jobs = [(law, a, ca, own[law], folder / f"{law}-{k + 1:02d}.json") for law in args.laws
+            for k, (a, ca) in enumerate(population(own[law], law))]
+    jobs += [("nh", a, ca, own["nh"], folder / f"pair-{k + 1}.json") for k, (a, ca) in enumerate(PAIRS)]
+    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
+        twins = list(pool.map(seeded_twin, jobs))
+    for t in twins[-len(PAIRS):]:
+        t["law"] = "pair"
+    if args.laws != ["nh", "sk"]:
+        return  # the runs only: the inversion needs both laws' charts
     report: dict = {"charts": [own[law].key for law in own], "draws": args.draws}
     for law in ("nh", "sk"):
         batch = [t for t in twins if t["law"] == law]
@@ -189,6 +193,8 @@ def main() -> None:
     parser.add_argument("--shipped", action="store_true", help="The default-resolution charts' study.")
     parser.add_argument("--chart", type=Path, default=None, help="A chart file beside the shipped ones (--shipped).")
     parser.add_argument("--draws", type=int, default=20, help="Noise draws (--shipped).")
+    parser.add_argument("--laws", nargs="+", default=["nh", "sk"], help="Populations to simulate (--shipped; "
+                                                                      "the inversion runs with both).")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     if args.shipped:
