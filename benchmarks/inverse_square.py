@@ -105,13 +105,14 @@ def shipped(args) -> None:
     folder = args.out / "twins"
     jobs = [(law, a, ca, own[law], folder / f"{law}-{k + 1:02d}.json") for law in args.laws
             for k, (a, ca) in enumerate(population(own[law], law))]
-    jobs += [("nh", a, ca, own["nh"], folder / f"pair-{k + 1}.json") for k, (a, ca) in enumerate(PAIRS)]
+    if "nh" in own:  # the paper's cross-law pairs: NH capsules
+        jobs += [("nh", a, ca, own["nh"], folder / f"pair-{k + 1}.json") for k, (a, ca) in enumerate(PAIRS)]
     with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
         twins = list(pool.map(seeded_twin, jobs))
+    if sorted(own) != ["nh", "sk"]:
+        return  # the runs only: the inversion needs both laws' charts
     for t in twins[-len(PAIRS):]:
         t["law"] = "pair"
-    if args.laws != ["nh", "sk"]:
-        return  # the runs only: the inversion needs both laws' charts
     report: dict = {"charts": [own[law].key for law in own], "draws": args.draws}
     for law in ("nh", "sk"):
         batch = [t for t in twins if t["law"] == law]
