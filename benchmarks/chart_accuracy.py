@@ -15,6 +15,7 @@ How long: the tube charts at 33 nodes, 6 samples: about 3 minutes (the 65-node r
 
     python benchmarks/chart_accuracy.py capsulekit/charts/data/shipped.h5 --json accuracy.json --store
     python benchmarks/chart_accuracy.py FILE --chart KEY --json one.json   # one chart (run two at once)
+    python benchmarks/chart_accuracy.py FILE --chart KEY --no-finer --points 0.95:0.15,1.05:0.4   # chosen points
 """
 
 from __future__ import annotations
@@ -55,11 +56,21 @@ def spread_sample(chart: Chart, count: int) -> list[tuple[int, int]]:
     return [cases[k] for k in picks]
 
 
-def compare(chart: Chart, samples: int, finer_runs: bool = True) -> dict:
+def grid_points(chart: Chart, text: str) -> list[tuple[int, int]]:
+    """The grid indices of ``A:CA,A:CA,...`` (grid values of the chart)."""
+    out = []
+    for item in text.split(","):
+        a, ca = (float(v) for v in item.split(":"))
+        out.append((int(np.flatnonzero(np.isclose(chart.size_ratios, a))[0]),
+                    int(np.flatnonzero(np.isclose(chart.capillary_numbers, ca))[0])))
+    return out
+
+
+def compare(chart: Chart, samples: int, finer_runs: bool = True, points: str | None = None) -> dict:
     spec = spec_of(chart)
     finer = replace(spec, nodes=2 * spec.nodes - 1 if spec.solver == "axisymmetric" else 4 * spec.nodes - 6)
     rows, resolution = [], dict.fromkeys(COMPARED, 0.0)
-    for i, j in spread_sample(chart, samples):
+    for i, j in (spread_sample(chart, samples) if points is None else grid_points(chart, points)):
         t0 = time.perf_counter()
         rest = run_case(spec, (i, j))
         fine = run_case(finer, (i, j)) if finer_runs else None
@@ -98,6 +109,7 @@ def main() -> None:
     parser.add_argument("--store", action="store_true", help="store the resolution error in the file")
     parser.add_argument("--chart", default=None, help="only this chart (its key; default: every chart)")
     parser.add_argument("--no-finer", action="store_true", help="skip the runs one resolution finer")
+    parser.add_argument("--points", default=None, help="these grid points A:CA,... instead of --samples spread ones")
     args = parser.parse_args()
     if args.store and args.no_finer:
         parser.error("--store needs the finer runs")
@@ -106,7 +118,7 @@ def main() -> None:
         if args.chart is not None and chart.key != args.chart:
             continue
         entry = {"describe": chart.describe(), "leave_one_out": error_table(chart),
-                 **compare(chart, args.samples, not args.no_finer)}
+                 **compare(chart, args.samples, not args.no_finer, args.points)}
         report[chart.key] = entry
         print(f"## {chart.key}: {entry['describe']}")
         for name, row in entry["leave_one_out"].items():

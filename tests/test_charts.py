@@ -460,3 +460,42 @@ def test_the_shipped_square_nh_chart_covers_the_paper_domain_inside_ca_max_and_a
     assert square.interpolate("L", 1.0, 0.05) == pytest.approx(2.126, rel=2e-3)
     assert square.interpolate("Lp", 1.0, 0.05) == pytest.approx(0.219, abs=3e-3)
     assert square.interpolate("vo_over_V", 1.0, 0.05) == pytest.approx(1.245, rel=1e-3)
+
+
+def test_the_shipped_square_sk_chart_lands_on_runs_from_rest_and_hardens_where_nh_softens():
+    """The 2562-node square SK chart (docs/charts.md), seeded by the NH chart up to Ca 0.05 and continued
+    along its rows beyond: at the three points run from rest with the chart's criteria
+    (``benchmarks/chart_accuracy.py --no-finer``) it agrees within the continuation tolerances (L 2e-3 and
+    v_o/V 1e-3 relative, L_p 0.003ℓ); at Ca 0.005 it is the NH chart within 1 % (the laws agree to first
+    order in the strain; the largest capsules are strained by the walls even there); from Ca 0.04 on it
+    is shorter than NH in every row (strain hardening); and above Ca 0.2 L and L_p grow almost linearly
+    with Ca while v_o/V hardly moves (paper §III E)."""
+    from capsulekit.charts import find_chart, shipped_charts
+
+    charts = shipped_charts()
+    sk, nh = find_chart(charts, law="sk", geometry="square"), find_chart(charts, law="nh", geometry="square")
+    assert sk.attrs["nodes"] == 2562 and sk.steady.all() and sk.attrs["seed"] == nh.key
+    assert sk.attrs["law_parameters"]["area_ratio"] == 1.0 and sk.capillary_numbers[-1] == 0.5
+    from_rest = {(1.0, 0.03): (1.99190, 0.10217, 1.12084, 1.22315), (0.95, 0.15): (2.09367, 0.29176, 1.08939, 1.30293),
+                 (1.05, 0.4): (2.82054, 0.63302, 1.18851, 1.26233)}  # L, L_p, a_app over ℓ, v_o/V (2026-12-22)
+    for (a, ca), (length, depth, radius, speed) in from_rest.items():
+        assert sk.interpolate("L", a, ca) == pytest.approx(length, rel=2e-3)
+        assert sk.interpolate("Lp", a, ca) == pytest.approx(depth, abs=0.003)
+        assert sk.interpolate("a_app", a, ca) == pytest.approx(radius, rel=2e-3)
+        assert sk.interpolate("vo_over_V", a, ca) == pytest.approx(speed, rel=1e-3)
+    first = sk.observables["L"][:, 0] / nh.observables["L"][:, 0] - 1
+    assert np.abs(first).max() < 0.01 and np.abs(first[:5]).max() < 0.003  # measured 0.70 % at a/ℓ 1.2, ≤ 0.18 % to 1.05
+    shared = [(j, int(np.flatnonzero(np.isclose(nh.capillary_numbers, ca))[0])) for j, ca in enumerate(sk.capillary_numbers)
+              if ca >= 0.04 and np.isclose(nh.capillary_numbers, ca).any()]  # Ca 0.04, 0.05, 0.06, 0.08, 0.1, 0.12, 0.15
+    pairs = [(sk.observables["L"][i, j], nh.observables["L"][i, k]) for j, k in shared for i in range(8) if nh.steady[i, k]]
+    assert len(pairs) >= 30 and all(s_ < n_ for s_, n_ in pairs)
+    high = [list(sk.capillary_numbers).index(c) for c in (0.2, 0.3, 0.4)]
+    # Ca 0.3 off the chord from 0.2 to 0.4 by a small part of the rise (measured ≤ 10 % on L, ≤ 6 % on L_p):
+    # no branch jump between neighbouring cases, as the 33-node SK tube chart has above Ca 0.22–0.34
+    for name in ("L", "Lp"):
+        values = sk.observables[name][:, high]
+        bend = np.abs(values[:, 1] - 0.5 * (values[:, 0] + values[:, 2])) / (values[:, 2] - values[:, 0])
+        assert bend.max() < 0.15, (name, bend)
+    speed = sk.observables["vo_over_V"]
+    late, early = np.abs(speed[:, -1] / speed[:, high[0]] - 1), np.abs(speed[:, high[0]] / speed[:, 0] - 1)
+    assert late.max() < 0.02 and np.all(late < early)  # Ca 0.2 → 0.5: ≤ 1.6 %; 0.005 → 0.2: 2–13 %
