@@ -14,7 +14,7 @@ symmetry), 642 nodes; held at ``--positions`` x/ℓ with and without the weight 
 run to the off-centre steady criterion (area within 1e-4 over 1 ℓ/V, no node-speed condition) or
 ``--time`` ℓ/V. The equilibrium is the root of the linear interpolant of the weighted curve.
 
-    python benchmarks/sedimentation_position.py --json sedimentation.json     # 8 runs, ~30 min here
+    python benchmarks/sedimentation_position.py --positions 0.1,0.2,0.3 --json sedimentation.json  # 13 min on 2 cores
 """
 
 from __future__ import annotations
