@@ -72,7 +72,9 @@ def volume_flux(mesh: SurfaceMesh, u: Array) -> float:
 
 
 def centroid_velocity(mesh: SurfaceMesh, u: Array) -> Array:
-    """d/dt of the volume centroid, (1/V) ∮ x (u·n) dS, exact for P1 fields on flat triangles.
+    """d/dt of the volume centroid x_c = (1/V) ∫ x dV, (1/V) [∮ x (u·n) dS − x_c ∮ u·n dS], exact for P1
+    fields on flat triangles (the second term vanishes for a volume-conserving field; without it a field
+    with a flux would move the centroid by x_c × flux / V too many).
 
     On a triangle with hats φ_k, ∫ φ_j φ_k dS = A (1 + δ_jk)/12, so
     ∫_T x (u·n) dS = (A/12) [Σ_k x_k (u_k·n) + (Σ_k x_k)(Σ_k u_k·n)].
@@ -81,7 +83,7 @@ def centroid_velocity(mesh: SurfaceMesh, u: Array) -> Array:
     un = np.einsum("mkc,mc->mk", u[mesh.triangles], mesh.triangle_normals)  # (m, 3)
     A = mesh.triangle_areas
     integral = (np.einsum("mkc,mk->mc", x, un) + x.sum(axis=1) * un.sum(axis=1)[:, None]) * (A / 12.0)[:, None]
-    return integral.sum(axis=0) / mesh.volume
+    return (integral.sum(axis=0) - mesh.centroid * volume_flux(mesh, u)) / mesh.volume
 
 
 @dataclass(frozen=True, eq=False)

@@ -468,11 +468,8 @@ class SimulationResult:
             out["delta_p"] = self.pressure_drop()
             out["tip_stretch"] = tip_stretch(mesh, sim.reference_mesh())
             out.update(lateral_position(self.run.history))
-            if sim.hold_offset:  # held in place: the lateral velocity it has there, not its (nil) drift —
-                # of the volume-conserving field, as the run moves it (the lab field's small discrete volume
-                # flux would add flux × (its centroid's offset)/V)
-                lateral = centroid_velocity(mesh, u + self.flow.volume_flux_correction(mesh, u) * mesh.vertex_normals)
-                out["migration_x"], out["migration_y"] = float(lateral[0]), float(lateral[1])
+            if sim.hold_offset:  # held in place: the lateral velocity it has there, not its (nil) drift
+                out["migration_x"], out["migration_y"] = float(v_o[0]), float(v_o[1])
         else:
             out.update(taylor_deformation(mesh))
         return out

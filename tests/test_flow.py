@@ -33,6 +33,17 @@ def test_centroid_velocity_of_linear_fields_is_exact(blob):
     assert np.allclose(centroid_velocity(blob, blob.points @ E.T), E @ blob.centroid, atol=EXACT)
 
 
+def test_centroid_velocity_is_the_rate_of_change_of_the_p1_centroid_for_a_field_with_a_flux(blob):
+    # a dilation about the origin moves the centroid at x_c (∮ x (x·n) dS / V alone gives 4 x_c), and any
+    # field's centroid velocity is the centroid's finite-difference rate (the discrete volume flux included)
+    assert np.allclose(centroid_velocity(blob, blob.points), blob.centroid, atol=EXACT)
+    u = np.sin(blob.points) + blob.points[:, [1]] ** 2
+    dt = 1e-6
+    fd = (blob.with_points(blob.points + dt * u).centroid - blob.with_points(blob.points - dt * u).centroid) / (2 * dt)
+    assert volume_flux(blob, u) != pytest.approx(0.0, abs=0.1)
+    np.testing.assert_allclose(centroid_velocity(blob, u), fd, rtol=1e-7, atol=1e-9)
+
+
 def test_volume_flux_is_the_exact_rate_of_change_of_the_p1_volume(blob):
     u = np.sin(blob.points) + blob.points[:, [1]] ** 2
     dt = 1e-6

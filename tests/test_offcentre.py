@@ -116,10 +116,9 @@ def test_a_held_capsule_stays_at_its_offset_and_reports_the_lateral_velocity_it_
     assert np.abs(path - [0.0, 0.35]).max() < 1e-4 and s["hold_offset"] is True
     assert f["offset_y"] < 0.35 - 0.003  # the free one migrates toward the axis
     # held at 0.35ℓ and free at 0.342ℓ after the same 0.5 ℓ/V, the same deformation: the same lateral velocity
-    # (measured 2026-12-22: −0.02858 and −0.02836 V; it grows as the start sphere deforms, so the free one's
+    # (measured 2026-12-22: −0.02862 and −0.02840 V; it grows as the start sphere deforms, so the free one's
     # mean drift over the run is about half of it)
-    mesh, u = loose.mesh, loose.flow.lab_velocity(loose.mesh.points)
-    drift = centroid_velocity(mesh, u + loose.flow.volume_flux_correction(mesh, u) * mesh.vertex_normals)[1]
+    drift = centroid_velocity(loose.mesh, loose.flow.lab_velocity(loose.mesh.points))[1]
     assert s["migration_y"] < 0 and s["migration_y"] == pytest.approx(drift, rel=0.03)
     assert f["migration_y"] == pytest.approx(0.5 * drift, rel=0.3)
     assert abs(s["migration_x"]) < 0.1 * abs(s["migration_y"])  # no drift across the depth from y alone
