@@ -61,8 +61,10 @@ def grid_points(chart: Chart, text: str) -> list[tuple[int, int]]:
     out = []
     for item in text.split(","):
         a, ca = (float(v) for v in item.split(":"))
-        out.append((int(np.flatnonzero(np.isclose(chart.size_ratios, a))[0]),
-                    int(np.flatnonzero(np.isclose(chart.capillary_numbers, ca))[0])))
+        i, j = np.flatnonzero(np.isclose(chart.size_ratios, a)), np.flatnonzero(np.isclose(chart.capillary_numbers, ca))
+        if not (i.size and j.size):
+            raise SystemExit(f"--points: ({a:g}, {ca:g}) is not a grid point of {chart.key}")
+        out.append((int(i[0]), int(j[0])))
     return out
 
 

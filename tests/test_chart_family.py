@@ -292,6 +292,8 @@ def test_a_skalak_chart_seeded_by_the_neo_hookean_one_up_to_a_ca_continues_its_r
     assert chart.attrs["seed"] == paper.key and chart.attrs["seed_up_to"] == 0.03
     with pytest.raises(ParameterError, match="positive Ca"):
         build_chart(spec, tmp_path / "x.h5", workers=1, seed=paper, seed_up_to=0.0)
+    with pytest.raises(ParameterError, match="needs a seed chart"):
+        build_chart(spec, tmp_path / "x.h5", workers=1, seed_up_to=0.03)
     result = CliRunner().invoke(app, ["chart", "build", "--law", "sk", "--geometry", "circular", "--nodes", "13",
                                       "--size-ratios", "0.8", "--ca", "0.03", "--seed-up-to", "0.03",
                                       "--out", str(tmp_path / "y.h5")], env={"COLUMNS": "200"})

@@ -291,10 +291,11 @@ def build_chart(spec: ChartSpec, path: str | Path, *, executor: Executor | None 
             results.update(results_from_group(read_group(path, spec.key), spec))
         except Exception as err:  # noqa: BLE001 -- a missing chart or another file: its cases run
             log.info("no finished cases of %s in %s (%s)", spec.key, path, err)
+    if seed_up_to is not None and (seed is None or not seed_up_to > 0):
+        raise ParameterError(f"seed_up_to needs a seed chart and a positive Ca (got {seed_up_to}"
+                             f"{'' if seed is not None else ' and no seed'})")
     seeds = None if seed is None else seed_shapes(spec, seed)
     if seeds is not None and seed_up_to is not None:
-        if not seed_up_to > 0:
-            raise ParameterError(f"seed_up_to must be a positive Ca, got {seed_up_to}")
         seeds = {ij: s for ij, s in seeds.items() if spec.capillary_numbers[ij[1]] <= seed_up_to * (1 + 1e-9)}
     results.update(read_journal(journal, spec))
     started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
@@ -306,14 +307,14 @@ def build_chart(spec: ChartSpec, path: str | Path, *, executor: Executor | None 
             provenance["seed_up_to"] = seed_up_to
     if executor is None:
         with executor_for(workers) as pool:
-            return _drive(spec, path, journal, results, pool, (threads, check_tips), (continuation, seeds),
-                          provenance, progress, stop)
-    return _drive(spec, path, journal, results, executor, (threads, check_tips), (continuation, seeds),
-                  provenance, progress, stop)
+            return _drive(spec, path, journal, results, pool, (threads, check_tips),
+                          (continuation, seeds, seed_up_to is not None), provenance, progress, stop)
+    return _drive(spec, path, journal, results, executor, (threads, check_tips),
+                  (continuation, seeds, seed_up_to is not None), provenance, progress, stop)
 
 
 def _drive(spec, path, journal, results, executor, options, starts, provenance, progress, stop):
-    continuation, seeds = starts
+    continuation, seeds, chains_beyond_seeds = starts
     n_a, n_ca = spec.shape
     cursor = [0] * n_a  # next Ca index of each row
     running: dict[Future, tuple[int, int]] = {}
@@ -332,7 +333,7 @@ def _drive(spec, path, journal, results, executor, options, starts, provenance, 
                 future = executor.submit(run_case, spec, (i, j), seeds[i, j], (i, j), *options)
                 running[future] = (i, j)
                 continue
-            if seeds is not None and "seed_up_to" not in provenance:  # the others not run
+            if seeds is not None and not chains_beyond_seeds:  # the others not run
                 results[i, j] = _not_run((i, j), f"the seed chart {provenance['seed']} has no steady state here")
                 write_journal_entry(journal, spec, results[i, j])
                 continue
