@@ -21,7 +21,7 @@ import numpy as np
 
 from capsulekit.errors import MeshError
 from capsulekit.geometry.mesh import Array, SurfaceMesh
-from capsulekit.geometry.sections import plane_section
+from capsulekit.geometry.sections import plane_section, surface_section
 
 
 @dataclass(frozen=True)
@@ -64,14 +64,16 @@ def axis_crossings(zy: Array, axis: float = 0.0) -> Array:
 
 
 def mid_plane_profile(mesh: SurfaceMesh) -> Array:
-    """The section of the capsule by the plane x = 0 as a closed polygon in (z, y), shape ``(k, 2)``.
+    """The section of the capsule by the plane x = 0 as a closed polygon in (z, y), shape ``(k, 2)``:
+    of the mesh where the plane passes through its nodes (a centred capsule), else of the smooth
+    surface through them (:func:`~capsulekit.geometry.sections.surface_section`).
 
     Raises
     ------
     MeshError
         When the plane misses the capsule.
     """
-    loops = plane_section(mesh, axis=0, offset=0.0)
+    loops = surface_section(mesh, axis=0, offset=0.0)
     if not loops:
         raise MeshError("the plane x = 0 does not cut the capsule")
     return loops[0][:, [2, 1]]

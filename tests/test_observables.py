@@ -5,7 +5,7 @@ import pytest
 from scipy.special import ellipe
 
 import capsulekit as ck
-from capsulekit.geometry.sections import plane_section
+from capsulekit.geometry.sections import mirror_plane, plane_section, surface_section
 from capsulekit.observables import (
     meridian_outline,
     mid_plane_profile,
@@ -94,6 +94,23 @@ def test_sections_of_a_sphere_are_circles():
         r = np.linalg.norm(np.delete(loops[0], axis, axis=1), axis=1)
         assert np.allclose(r, np.sqrt(1 - offset**2), rtol=5e-3)
     assert plane_section(mesh, axis=2, offset=2.0) == []
+
+
+def test_an_off_centre_section_is_the_smooth_surfaces_not_the_facets():
+    """A capsule off the mid-plane is cut between its rows of nodes: the faceted section shrinks linearly
+    in the offset (the chords' sag), the butterfly surface's follows the exact ellipse (sections.py)."""
+    mesh = ellipsoid(4, (0.8, 0.8, 1.2))
+    assert mirror_plane(mesh) and not mirror_plane(mesh, 0, 0.01)
+    assert np.array_equal(surface_section(mesh)[0], plane_section(mesh)[0])  # centred: unchanged
+    faceted, smooth = [], []
+    for d in (0.005, 0.01, 0.02, 0.05, 0.1, 0.2):
+        exact = 2.4 * np.sqrt(1.0 - (d / 0.8) ** 2)  # length along z of the ellipse cut at x = d
+        moved = mesh.with_points(mesh.points + [d, 0.0, 0.0])
+        faceted.append(np.ptp(plane_section(moved)[0][:, 2]) / exact - 1.0)
+        smooth.append(np.ptp(surface_section(moved)[0][:, 2]) / exact - 1.0)
+    assert np.abs(smooth).max() < 2e-4
+    assert np.abs(faceted).max() > 4 * np.abs(smooth).max()
+    assert abs(np.ptp(mid_plane_profile(moved)[:, 0]) / exact - 1.0) < 2e-4  # the profile a held capsule shows
 
 
 def test_widest_cross_section_of_an_ellipsoid():

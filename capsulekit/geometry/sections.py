@@ -32,6 +32,10 @@ def _edge_crossings(mesh: SurfaceMesh, axis: int, offset: float) -> tuple[Array,
     return points, np.flatnonzero(crossed), index[inverse.reshape(-1, 3)]
 
 
+SMOOTH_LEVELS = 2
+"""Butterfly subdivisions of the surface cut by :func:`surface_section` where the plane misses its nodes."""
+
+
 def plane_section(mesh: SurfaceMesh, axis: int = 0, offset: float = 0.0) -> list[Array]:
     """Closed polylines where the plane x[axis] = offset cuts a closed surface.
 
@@ -89,3 +93,44 @@ def plane_section(mesh: SurfaceMesh, axis: int = 0, offset: float = 0.0) -> list
             prev, cur = cur, nxt
         loops.append(points[loop])
     return sorted(loops, key=len, reverse=True)
+
+
+def mirror_plane(mesh: SurfaceMesh, axis: int = 0, offset: float = 0.0) -> bool:
+    """Whether ``mesh`` is its own mirror image in the plane x[axis] = offset, node for node (to 1e-9 of
+    its size): the mid-plane of a centred, symmetrically meshed capsule."""
+    from scipy.spatial import cKDTree
+
+    points = mesh.points
+    image = points.copy()
+    image[:, axis] = 2.0 * offset - image[:, axis]
+    distance, _ = cKDTree(points).query(image)
+    return bool(distance.max() <= 1e-9 * np.abs(points).max())
+
+
+def butterfly(mesh: SurfaceMesh, levels: int = SMOOTH_LEVELS) -> SurfaceMesh:
+    """``mesh`` subdivided ``levels`` times by the (modified) butterfly scheme (VTK's
+    ``vtkButterflySubdivisionFilter``): interpolating — the nodes stay where they are — and converging
+    to a smooth (C¹) surface, each level four times the triangles."""
+    import pyvista as pv
+
+    faces = np.hstack([np.full((mesh.n_triangles, 1), 3), mesh.triangles]).ravel()
+    fine = pv.PolyData(np.asarray(mesh.points, dtype=float), faces).subdivide(levels, subfilter="butterfly")
+    return SurfaceMesh(np.asarray(fine.points, dtype=float), np.asarray(fine.faces).reshape(-1, 4)[:, 1:])
+
+
+def surface_section(mesh: SurfaceMesh, axis: int = 0, offset: float = 0.0) -> list[Array]:
+    """The section of the smooth surface through ``mesh``'s nodes by the plane x[axis] = offset.
+
+    Where the plane is a mirror plane of the mesh (:func:`mirror_plane`: a centred capsule's mid-plane,
+    through a ring of its nodes) that is :func:`plane_section` of the mesh itself, as it always was.
+    Elsewhere the plane cuts the flat triangles between rows of nodes, whose chords lie inside the
+    surface by up to their sag: the section of a faceted capsule shrinks *linearly* in the plane's
+    distance from its mirror plane (at 2562 nodes, L of a confined capsule's section 0.05ℓ off it
+    0.2 % short), an artefact larger than the quadratic change of the smooth surface it stands for.
+    There the section is that of the :func:`butterfly` subdivision (:data:`SMOOTH_LEVELS`): on an
+    ellipsoid of 2562 nodes its length within 2e-4 of the exact section's at every offset, against
+    up to 9e-4 for the faceted one (``tests/test_observables.py``).
+    """
+    if mirror_plane(mesh, axis, offset):
+        return plane_section(mesh, axis, offset)
+    return plane_section(butterfly(mesh), axis, offset)

@@ -72,14 +72,14 @@ class SteadyCapsule:
     def section(self, offset: float) -> Array | None:
         """The closed section ``(k, 2)`` (z, y) over ℓ of the capsule by the plane x = ``offset`` (over ℓ),
         parallel to the mid-plane; None where the plane misses it. From the surface ``mesh`` when there is
-        one, else from the profile as the meridian of an axisymmetric shape (a tube's chart state):
+        one (its smooth surface's section, :func:`~capsulekit.geometry.sections.surface_section`), else from the profile as the meridian of an axisymmetric shape (a tube's chart state):
         y → sign(y) √(y² − x²)."""
         if offset == 0.0:
             return self.profile
         if self.mesh is not None:
-            from capsulekit.geometry.sections import plane_section
+            from capsulekit.geometry.sections import surface_section
 
-            loops = plane_section(self.mesh, axis=0, offset=offset)
+            loops = surface_section(self.mesh, axis=0, offset=offset)
             return max(loops, key=len)[:, [2, 1]] if loops else None
         if self.channel != "circular":
             raise SourceError("a section off the mid-plane needs the 3D shape (a simulation folder) or an "
