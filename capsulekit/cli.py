@@ -401,6 +401,9 @@ def chart_build(
     bending_modulus: str = typer.Option("0", help="Helfrich k_b/(G_s ℓ²); a list (0,0.01,0.05) builds one chart each."),
     prestress: str = typer.Option("0", help="Osmotic inflation α; a list (0,0.02,0.05) builds one chart each."),
     bending_reference: str = typer.Option("flat", help="Bending reference curvature: flat or sphere."),
+    depth_offset: str = typer.Option("0", help="Capsules held this far off the axis along the depth (x/ℓ, the "
+                                               "line of sight), seen in the mid-plane; a list builds one chart "
+                                               "each (seed them with the centred chart's shapes: --seed)."),
     max_time: float = typer.Option(40.0, help="Time limit of each case (ℓ/V)."),
     area_tolerance: float = typer.Option(1e-4, help="Steady-state area tolerance of each case (the paper's: 5e-4)."),
     workers: int = typer.Option(2, help="Local worker processes (ignored with --scheduler)."),
@@ -426,11 +429,12 @@ def chart_build(
         specs = [ChartSpec(law=law, law_parameters=_law_parameter_names(law, params), geometry=geometry,
                            size_ratios=_grid(size_ratios, "--size-ratios"), capillary_numbers=_grid(ca, "--ca"),
                            solver=solver, nodes=nodes, width_over_depth=aspect, bending_modulus=kb,
-                           prestress=alpha, bending_reference=bending_reference, max_time=max_time,
+                           prestress=alpha, bending_reference=bending_reference, depth_offset=x, max_time=max_time,
                            area_tolerance=area_tolerance)
                  for params in _law_parameter_lists(law_param)
                  for aspect in _grid(width_over_depth, "--width-over-depth")
-                 for kb in _grid(bending_modulus, "--bending-modulus") for alpha in _grid(prestress, "--prestress")]
+                 for kb in _grid(bending_modulus, "--bending-modulus") for alpha in _grid(prestress, "--prestress")
+                 for x in _grid(depth_offset, "--depth-offset")]
         for spec in specs:
             tip_check_mode(spec, check_tips)
         seeds = [None if seed is None else find_seed(seed, spec, seed_key) for spec in specs]

@@ -78,6 +78,51 @@ def test_the_interpolation_in_the_parameter_is_exact_on_quadratics_and_needs_eve
     assert not at.steady[2, 3] and np.isnan(at.observables["L"][2, 3])
 
 
+def _synthetic(a_values, ca_values, field, **physics):
+    from capsulekit.charts import OBSERVABLES, Chart
+
+    a, ca = np.meshgrid(a_values, ca_values, indexing="ij")
+    values = field(a, ca)
+    turn = np.linspace(0.0, 2 * np.pi, 8, endpoint=False)
+    profile = values[..., None, None] * np.stack([np.cos(turn), np.sin(turn)], axis=-1)  # circles of radius L
+    data = {"attrs": {"law": "nh", "geometry": "square", "solver": "3d", "nodes": 642, "law_parameters": "{}",
+                      "physics": "{}", **physics},
+            "size_ratio": a[:, 0], "capillary_number": ca[0], "steady": np.ones(a.shape, np.int8),
+            "outcome": np.full(a.shape, b"steady"), "profile": profile, "section": profile.copy(),
+            **{f"observables/{k}": values for k in OBSERVABLES}}
+    return Chart.from_group(data, f"c{sorted(physics.items())}{len(a_values)}")
+
+
+def test_a_member_on_part_of_the_grid_moves_the_full_chart_by_its_difference_in_the_square_of_an_offset():
+    """A depth-offset member built on a sub-grid (where a capsule fits off the axis): the chart between is
+    the centred chart's grid, its values the centred ones plus the member's difference (interpolated by
+    the member's own interpolant) times x²/x_m², steady only inside the member's domain."""
+    centred = _synthetic([0.8, 0.9, 1.0, 1.1], [0.02, 0.03, 0.04, 0.05, 0.06, 0.08],
+                         lambda a, ca: 1 + a**3 + 20 * ca**3)  # a field the coarse grid interpolates badly
+    change = lambda a, ca: 0.3 * a - 2.0 * ca + 0.1  # linear: the coarse interpolant is exact
+    member = _synthetic([0.8, 0.9, 1.0], [0.02, 0.04, 0.06], lambda a, ca: 1 + a**3 + 20 * ca**3 + change(a, ca),
+                        depth_offset=0.1)
+    members = family([member, centred], "depth_offset", centred)
+    assert [v for v, _ in members] == [0.0, 0.1]
+    between = chart_at(members, "depth_offset", 0.05)
+    assert np.allclose(between.size_ratios, centred.size_ratios)
+    a, ca = np.meshgrid(centred.size_ratios, centred.capillary_numbers, indexing="ij")
+    inside = (a <= 1.0) & (ca <= 0.06)
+    assert (between.steady == inside).all()
+    expected = 1 + a**3 + 20 * ca**3 + 0.25 * change(a, ca)  # (0.05 / 0.1)²
+    assert np.allclose(between.observables["L"][inside], expected[inside], rtol=0, atol=1e-12)
+    assert np.allclose(between.values("profile")[inside][:, 2, 1], expected[inside], atol=1e-12)
+    # at the member's own value the chart is on the full grid too (the member itself is not)
+    at_member = chart_at(members, "depth_offset", 0.1)
+    assert at_member.steady.shape == centred.steady.shape
+    assert np.allclose(at_member.observables["L"][inside], (expected + 0.75 * change(a, ca))[inside], atol=1e-12)
+    # a chart on a grid neither inside nor around the others' is no member
+    other = _synthetic([0.85, 0.95], [0.02, 0.04], lambda a, ca: a + ca, depth_offset=0.05)
+    assert [v for v, _ in family([member, centred, other], "depth_offset", centred)] == [0.0, 0.1]
+    with pytest.raises(OutsideChartError, match="outside"):
+        chart_at(members, "depth_offset", 0.12)
+
+
 def test_the_selection_defaults_to_the_papers_model_and_interpolates_when_asked(charts):
     assert chart_parameter(select_chart(charts, "nh", "circular"), "prestress") == 0.0
     assert chart_parameter(select_chart(charts, "nh", "circular", prestress=0.04), "prestress") == 0.04
@@ -298,3 +343,18 @@ def test_a_skalak_chart_seeded_by_the_neo_hookean_one_up_to_a_ca_continues_its_r
                                       "--size-ratios", "0.8", "--ca", "0.03", "--seed-up-to", "0.03",
                                       "--out", str(tmp_path / "y.h5")], env={"COLUMNS": "200"})
     assert result.exit_code == 2 and "--seed-up-to needs --seed" in result.output
+
+
+def test_a_depth_offset_chart_holds_its_capsules_off_the_axis_in_3d_only():
+    from capsulekit.charts import ChartSpec
+
+    spec = ChartSpec(law="nh", size_ratios=(0.9,), capillary_numbers=(0.05,), depth_offset=0.08)
+    sim = spec.simulation(0.9, 0.05)
+    assert sim.offset == (0.08, 0.0) and sim.hold_offset
+    assert spec.physics["depth_offset"] == 0.08
+    centred = ChartSpec(law="nh", size_ratios=(0.9,), capillary_numbers=(0.05,))
+    assert "depth_offset" not in centred.physics and not centred.simulation(0.9, 0.05).hold_offset  # keys unchanged
+    with pytest.raises(ParameterError, match="3D solver"):
+        ChartSpec(law="nh", geometry="circular", size_ratios=(0.9,), capillary_numbers=(0.05,), depth_offset=0.08)
+    with pytest.raises(ParameterError, match="depth_offset"):
+        ChartSpec(law="nh", size_ratios=(0.9,), capillary_numbers=(0.05,), depth_offset=-0.01)

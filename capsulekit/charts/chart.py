@@ -107,6 +107,7 @@ class Chart:
         extra = f", W/h {self.attrs['width_over_depth']:g}" if self.geometry == "rectangular" else ""
         kb = f", k_b {self.attrs['bending_modulus']:g}" if self.attrs.get("bending_modulus") else ""
         kb += f", prestress α {self.attrs['prestress']:g}" if self.attrs.get("prestress") else ""
+        kb += f", held {self.attrs['depth_offset']:g}ℓ off the axis in depth" if self.attrs.get("depth_offset") else ""
         return (f"{self.law}{f' ({params})' if params else ''} in a {self.geometry} channel{extra}{kb}, "
                 f"{self.attrs['solver']} solver, {self.attrs['nodes']} nodes: a/ℓ {self.size_ratios.min():g}–"
                 f"{self.size_ratios.max():g} ({len(self.size_ratios)}), Ca {self.capillary_numbers.min():g}–"
@@ -279,6 +280,45 @@ class Chart:
                 out[k, cols] = np.tensordot(weights, along[rows][:, cols], axes=(0, 0))
         return out
 
+    def on_grid(self, size_ratios: Array, capillary_numbers: Array) -> Chart:
+        """This chart's cases on the sub-grid ``size_ratios`` × ``capillary_numbers`` (points of its own
+        grid, matched to 1e-9): every grid field restricted, the rest as it is.
+
+        Raises
+        ------
+        OutsideChartError
+            A value that is not on this chart's grid.
+        """
+        def index(grid: Array, wanted: Array, what: str) -> np.ndarray:
+            found = [np.flatnonzero(np.abs(grid - w) <= 1e-9 * max(1.0, abs(w))) for w in np.asarray(wanted, float)]
+            missing = [float(w) for w, f in zip(wanted, found) if not f.size]
+            if missing:
+                raise OutsideChartError(f"{what} {missing} are not on the grid of chart {self.key}")
+            return np.array([f[0] for f in found], dtype=int)
+
+        rows = index(self.size_ratios, size_ratios, "a/ℓ")
+        cols = index(self.capillary_numbers, capillary_numbers, "Ca")
+        grid = self.steady.shape
+
+        def take(values):
+            return np.asarray(values)[np.ix_(rows, cols)] if np.shape(values)[:2] == grid else values
+
+        data = {name: take(values) for name, values in self.data.items()}
+        data.update(size_ratio=self.size_ratios[rows], capillary_number=self.capillary_numbers[cols])
+        return Chart(key=f"{self.key}[{len(rows)}×{len(cols)}]", attrs=dict(self.attrs),
+                     size_ratios=self.size_ratios[rows], capillary_numbers=self.capillary_numbers[cols],
+                     observables={k: take(v) for k, v in self.observables.items()}, steady=take(self.steady),
+                     outcome=take(self.outcome), data=data, source=self.source)
+
+    def masked(self, steady: np.ndarray) -> Chart:
+        """This chart with its steady cases outside ``steady`` (``(n_a, n_ca)`` bool) dropped: the same
+        interpolant as another chart's with that domain on this grid, for differences that cancel it."""
+        keep = self.steady & steady
+        return Chart(key=f"{self.key}[masked {int(keep.sum())}]", attrs=dict(self.attrs), size_ratios=self.size_ratios,
+                     capillary_numbers=self.capillary_numbers,
+                     observables={k: np.where(keep, v, np.nan) for k, v in self.observables.items()}, steady=keep,
+                     outcome=np.where(keep, self.outcome, "masked"), data=self.data, source=self.source)
+
     def query(self, size_ratio: float, capillary_number: float) -> dict[str, float]:
         """Every observable at (a/ℓ, Ca), with the keys of ``summary.json``."""
         self.check_inside(size_ratio, capillary_number)
@@ -313,7 +353,7 @@ def read_charts(path: str | Path) -> list[Chart]:
     return [Chart.from_group(read_group(path, key), key, path) for key in chart_keys(path)]
 
 
-UNSTORED_DEFAULTS = {"prestress": 0.0, "bending_reference": "flat"}
+UNSTORED_DEFAULTS = {"prestress": 0.0, "bending_reference": "flat", "depth_offset": 0.0}
 """Physics attributes a chart of the paper's model does not store (:attr:`ChartSpec.physics`), with
 their values there."""
 
@@ -321,7 +361,7 @@ their values there."""
 def find_chart(charts: list[Chart], *, law: str, geometry: str, **attrs) -> Chart:
     """The one chart of ``charts`` with this law, geometry and attributes (e.g. ``nodes=33``); the
     physics of :data:`UNSTORED_DEFAULTS` not named is the paper's (no prestress, a flat bending
-    reference), so that a family of prestressed charts beside the paper's does not make it ambiguous.
+    reference, a centred capsule), so that a family of prestressed charts beside the paper's does not make it ambiguous.
 
     Raises
     ------

@@ -2,11 +2,12 @@
 in between.
 
 ``capsulekit chart build`` given a list for a physics parameter — the prestress α, the bending modulus
-k_b/(G_s ℓ²), a law parameter (Evans–Skalak's K_s/G_s, Mooney–Rivlin's ψ, SK's C) or a rectangular
+k_b/(G_s ℓ²), a depth offset, a law parameter (Evans–Skalak's K_s/G_s, Mooney–Rivlin's ψ, SK's C) or a rectangular
 channel's W/h (``width_over_depth``, the square channel its member at 1) — builds one chart per value on
 the same (a/ℓ, Ca) grid. :func:`chart_at` turns such a family into the chart at any
 value inside it: each grid field (observables and steady profiles) is interpolated in the parameter by
-the Lagrange polynomial through the nearest members (up to three: quadratic; two: linear), and a grid
+the Lagrange polynomial through the nearest members (up to three: quadratic; two: linear; in the square
+of a depth offset, :data:`EVEN_PARAMETERS`), and a grid
 point is steady only where every member used is steady there. The result is an ordinary
 :class:`~capsulekit.charts.Chart`, so the chart reader, ``chart query`` and the inverse treat it like
 any other; at a member's value it is that member. Values outside the family's range raise
@@ -20,12 +21,17 @@ import math
 
 import numpy as np
 
-from capsulekit.charts.chart import Chart, OutsideChartError, lagrange_weights
+from capsulekit._typing import Array
+from capsulekit.charts.chart import PROFILE, Chart, OutsideChartError, lagrange_weights
 from capsulekit.errors import ParameterError
 from capsulekit.laws.registry import get_law
 
-PHYSICS_PARAMETERS = ("prestress", "bending_modulus")
+PHYSICS_PARAMETERS = ("prestress", "bending_modulus", "depth_offset")
 """The physics parameters of a chart besides the law's own (whose names are the law's fields)."""
+
+EVEN_PARAMETERS = ("depth_offset",)
+"""Parameters the observables are even functions of (a capsule x off the axis is the mirror image of one
+at −x): their families are interpolated in the parameter's square."""
 
 SECTION_PARAMETER = "width_over_depth"
 """The channel parameter a family may run over: W/h of the square (1) and rectangular charts."""
@@ -69,19 +75,58 @@ def _identity(chart: Chart, name: str) -> str:
     for key in PHYSICS_PARAMETERS:
         if not physics.get(key):
             physics.pop(key, None)
-    grid = (tuple(np.round(chart.size_ratios, 10)), tuple(np.round(chart.capillary_numbers, 10)))
-    return json.dumps([physics, law_parameters, grid], sort_keys=True, default=str)
+    return json.dumps([physics, law_parameters], sort_keys=True, default=str)
+
+
+def _within(inner: Chart, outer: Chart) -> bool:
+    """Whether ``inner``'s grid is a sub-grid of ``outer``'s (every a/ℓ and Ca of it on ``outer``'s, to 1e-9)."""
+    def on(values: Array, grid: Array) -> bool:
+        return bool(all(np.abs(grid - v).min() <= 1e-9 * max(1.0, abs(v)) for v in values))
+
+    return on(inner.size_ratios, outer.size_ratios) and on(inner.capillary_numbers, outer.capillary_numbers)
 
 
 def family(charts: list[Chart], name: str, like: Chart) -> list[tuple[float, Chart]]:
     """The charts of ``charts`` that differ from ``like`` in parameter ``name`` only (same law, channel,
-    resolution, other parameters and grid), as ``(value, chart)`` sorted by value, one per value."""
+    resolution and other parameters), as ``(value, chart)`` sorted by value, one per value (the one on the
+    largest grid). Their grids are ``like``'s, or sub-grids of it, or ``like``'s is a sub-grid of theirs: a
+    member may be built on part of another's grid (:func:`chart_at`)."""
     identity = _identity(like, name)
     members: dict[float, Chart] = {}
     for chart in charts:
-        if chart.law == like.law and _identity(chart, name) == identity:
-            members.setdefault(chart_parameter(chart, name), chart)
+        if (chart.law == like.law and _identity(chart, name) == identity
+                and (_within(chart, like) or _within(like, chart))):
+            value = chart_parameter(chart, name)
+            if value not in members or members[value].steady.size < chart.steady.size:
+                members[value] = chart
     return sorted(members.items())
+
+
+def on_grid_of(member: Chart, fine: Chart) -> tuple[dict[str, Array], Array, Array, Array]:
+    """``member``'s observables, profiles, sections and steady flags on the grid of ``fine``, a chart of its
+    family whose grid holds ``member``'s: on that grid itself, ``member``'s own fields; on a finer grid,
+    ``fine``'s fields plus ``member``'s difference from ``fine`` on ``member``'s grid (observables and
+    profiles) interpolated at ``fine``'s points (:meth:`~capsulekit.charts.Chart.tabulate`), steady within
+    ``member``'s domain. Differences, not ``member``'s own values, so that the two grids' interpolation
+    errors, larger than a small parameter's effect, cancel: the result at a point is ``fine``'s there
+    plus the difference the member measured. A section is kept only at ``member``'s own points."""
+    if _within(fine, member):
+        return member.observables, np.asarray(member.data["profile"], dtype=float), \
+            np.asarray(member.data["section"], dtype=float), member.steady
+    coarse = fine.on_grid(member.size_ratios, member.capillary_numbers)
+    a, ca = fine.size_ratios, fine.capillary_numbers
+
+    def moved(name: str) -> Array:
+        return member.tabulate(name, a, ca) - coarse.tabulate(name, a, ca)
+
+    observables = {k: fine.observables[k] + moved(k) for k in fine.observables}
+    profile = np.asarray(fine.data["profile"], dtype=float) + moved(PROFILE)
+    steady = fine.steady & np.isfinite(profile).all(axis=(2, 3))
+    section = np.full(np.shape(fine.data["section"]), np.nan)
+    rows = [int(np.abs(a - v).argmin()) for v in member.size_ratios]
+    cols = [int(np.abs(ca - v).argmin()) for v in member.capillary_numbers]
+    section[np.ix_(rows, cols)] = np.asarray(member.data["section"], dtype=float)
+    return observables, profile, section, steady
 
 
 def chart_at(members: list[tuple[float, Chart]], name: str, value: float) -> Chart:
@@ -95,24 +140,30 @@ def chart_at(members: list[tuple[float, Chart]], name: str, value: float) -> Cha
     if not members:
         raise OutsideChartError(f"no chart to interpolate in {name}")
     values = np.array([v for v, _ in members])
+    fine = max((c for _, c in members), key=lambda c: c.steady.size)
+    if not all(_within(c, fine) for _, c in members):
+        raise OutsideChartError(f"the {name} charts' grids are not one inside the other's: "
+                                f"{', '.join(c.key for _, c in members)}")
     for v, chart in members:
-        if math.isclose(v, value, rel_tol=1e-9, abs_tol=1e-12):
+        if math.isclose(v, value, rel_tol=1e-9, abs_tol=1e-12) and _within(fine, chart):  # a member on the whole grid
             return chart
-    if not values.min() < value < values.max():
+    if not values.min() <= value <= values.max():
         raise OutsideChartError(f"{name} {value:g} is outside the charts' range [{values.min():g}, {values.max():g}] "
                                 f"({len(members)} chart{'s' if len(members) > 1 else ''} of {members[0][1].law} in the "
                                 f"{members[0][1].geometry} channel); build one at it: chart build --{name.replace('_', '-')} {value:g}")
     nearest = np.sort(np.argsort(np.abs(values - value))[:FAMILY_POINTS])
     used = [members[k][1] for k in nearest]
-    weights = lagrange_weights(values[nearest], value)
+    even = name in EVEN_PARAMETERS
+    weights = lagrange_weights(values[nearest] ** 2 if even else values[nearest], value**2 if even else value)
     first = used[0]
-    steady = np.logical_and.reduce([c.steady for c in used])
+    fields = [on_grid_of(c, fine) for c in used]
+    steady = np.logical_and.reduce([f[3] for f in fields])
     observables = {}
     for key in first.observables:
-        blended = np.tensordot(weights, np.stack([c.observables[key] for c in used]), axes=(0, 0))
+        blended = np.tensordot(weights, np.stack([f[0][key] for f in fields]), axes=(0, 0))
         observables[key] = np.where(steady, blended, np.nan)
-    data = {field: np.tensordot(weights, np.stack([np.asarray(c.data[field], dtype=float) for c in used]), axes=(0, 0))
-            for field in ("profile", "section")}
+    data = {"profile": np.tensordot(weights, np.stack([f[1] for f in fields]), axes=(0, 0)),
+            "section": np.tensordot(weights, np.stack([f[2] for f in fields]), axes=(0, 0))}
     outcome = np.where(steady, "steady", "not-all-steady")
     attrs = dict(first.attrs)
     attrs.update(_blended_parameter(first, name, value))
@@ -123,7 +174,7 @@ def chart_at(members: list[tuple[float, Chart]], name: str, value: float) -> Cha
     if all(parsed):
         attrs["resolution_error"] = {k: max(float(p.get(k, 0.0)) for p in parsed) for k in parsed[0]}
     key = f"{first.key}@{name}={value:g}"
-    return Chart(key=key, attrs=attrs, size_ratios=first.size_ratios, capillary_numbers=first.capillary_numbers,
+    return Chart(key=key, attrs=attrs, size_ratios=fine.size_ratios, capillary_numbers=fine.capillary_numbers,
                  observables=observables, steady=steady, outcome=outcome, data=data, source=first.source)
 
 

@@ -69,6 +69,11 @@ class ChartSpec:
         Osmotic inflation α (:mod:`capsulekit.laws.prestress`), 0 for the paper's stress-free capsule.
     bending_reference
         ``flat`` or ``sphere`` (:attr:`capsulekit.Simulation.bending_reference`).
+    depth_offset
+        x/ℓ of a capsule held off the axis along the depth h, the microscope's line of sight
+        (``Simulation(offset=(x, 0), hold_offset=True)``: the shape of one passing there while it migrates;
+        3D only); its profile is the section x = 0, the channel's mid-plane the microscope is focused on.
+        0 for the paper's centred capsule.
     max_time
         Time limit [ℓ/V] of each case's run (its outcome ``max-time`` past it).
     area_tolerance
@@ -86,6 +91,7 @@ class ChartSpec:
     bending_modulus: float = 0.0
     prestress: float = 0.0
     bending_reference: str = "flat"
+    depth_offset: float = 0.0
     max_time: float = 40.0
     area_tolerance: float = CHART_AREA_TOLERANCE
 
@@ -111,8 +117,11 @@ class ChartSpec:
         if self.geometry != "rectangular" and self.width_over_depth != 1.0:
             raise ParameterError("width_over_depth is for the rectangular geometry")
         if not (self.width_over_depth > 0 and self.bending_modulus >= 0 and self.max_time > 0
-                and self.area_tolerance > 0):
-            raise ParameterError("width_over_depth, max_time and area_tolerance must be positive, bending_modulus ≥ 0")
+                and self.area_tolerance > 0 and self.depth_offset >= 0):
+            raise ParameterError("width_over_depth, max_time and area_tolerance must be positive, bending_modulus "
+                                 "and depth_offset ≥ 0")
+        if self.depth_offset and solver != "3d":
+            raise ParameterError("a capsule off the axis (depth_offset) needs the 3D solver")
         object.__setattr__(self, "law_parameters", {k: float(v) for k, v in sorted(self.law_parameters.items())})
         self.membrane_law()  # the law's own checks of its parameters
         for a in self.size_ratios:  # the run's own checks, before any case runs
@@ -130,6 +139,7 @@ class ChartSpec:
                 "bending_modulus": self.bending_modulus, "max_time": self.max_time,
                 "area_tolerance": self.area_tolerance,
                 **({"prestress": self.prestress} if self.prestress else {}),  # absent at 0: the keys stay
+                **({"depth_offset": self.depth_offset} if self.depth_offset else {}),
                 **({"bending_reference": self.bending_reference} if self.bending_reference != "flat" else {})}
 
     @property
@@ -157,7 +167,8 @@ class ChartSpec:
                          capillary_number=capillary_number, nodes=self.nodes,
                          solver=AxisymmetricSolver() if self.solver == "axisymmetric" else None,
                          bending_modulus=self.bending_modulus, prestress=self.prestress,
-                         bending_reference=self.bending_reference)
+                         bending_reference=self.bending_reference, offset=(self.depth_offset, 0.0),
+                         hold_offset=bool(self.depth_offset))
         criteria = sim.criteria if sim.criteria is not None else StopCriteria()
         return replace(sim, criteria=replace(criteria, max_time=self.max_time, area_tolerance=self.area_tolerance))
 

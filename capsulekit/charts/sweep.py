@@ -153,7 +153,8 @@ def seed_shapes(spec: ChartSpec, seed: Chart) -> dict[tuple[int, int], Array]:
 
     Grid points are matched by value (to 1e-9), so the seed's grid may be larger. The seed must be a
     chart of the same channel, solver and resolution (the shapes are node arrays of the same mesh);
-    its law and physics may differ — that is the point of it.
+    its law and physics may differ — that is the point of it. A seed's shapes are carried into
+    ``spec``'s section (:func:`stretched_to_section`) and moved to its depth offset.
 
     Raises
     ------
@@ -172,9 +173,12 @@ def seed_shapes(spec: ChartSpec, seed: Chart) -> dict[tuple[int, int], Array]:
         for j, ca in enumerate(spec.capillary_numbers):
             jj = np.flatnonzero(np.abs(seed.capillary_numbers - ca) < 1e-9)
             if ii.size and jj.size and seed.steady[ii[0], jj[0]]:
-                shape = np.asarray(seed.data["shape"][ii[0], jj[0]], dtype=float)
-                shapes[i, j] = stretched_to_section(shape, chart_parameter(seed, SECTION_PARAMETER), spec.width_over_depth) \
+                shape = np.array(seed.data["shape"][ii[0], jj[0]], dtype=float)
+                shape = stretched_to_section(shape, chart_parameter(seed, SECTION_PARAMETER), spec.width_over_depth) \
                     if spec.geometry in SECTIONS else shape
+                if spec.depth_offset or chart_parameter(seed, "depth_offset"):
+                    shape[:, 0] += spec.depth_offset - chart_parameter(seed, "depth_offset")
+                shapes[i, j] = shape
     if not shapes:
         raise ParameterError(f"the seed chart {seed.key} has no steady state on this chart's grid")
     return shapes
