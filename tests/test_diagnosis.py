@@ -12,7 +12,7 @@ import pytest
 from typer.testing import CliRunner
 
 import capsulekit as ck
-from capsulekit.charts import find_chart, shipped_charts
+from capsulekit.charts import OutsideChartError, find_chart, shipped_charts
 from capsulekit.cli import app
 from capsulekit.diagnosis import diagnose, hypotheses
 from capsulekit.diagnosis.hypotheses import Point, Setting, outline
@@ -336,3 +336,29 @@ def test_the_cli_measures_a_recording_first_and_says_one_capsule_cannot_be_diagn
     document = json.loads((out / "diagnosis.json").read_text())
     assert document["verdict"] == "not-identifiable" and "at least 3 capsules" in document["words"]
     assert any("walls" in n for n in document["notes"])  # the rendered tube's walls were in view
+
+
+def test_off_centre_reads_a_member_on_part_of_the_grid_as_a_difference_from_the_base_chart():
+    """``off-centre`` with a depth-offset member covering part of the square chart's grid (where a capsule
+    fits off the axis): its prediction is the base one plus the member's difference, linear in (x/ℓ)²,
+    and exactly the base one at 0 although the member's own interpolant is not (three rows, four Ca)."""
+    square = find_chart(shipped_charts(), law="nh", geometry="square", prestress=0.0)
+    off_centre = hypotheses()["off-centre"]
+    assert "--depth-offset 0.08" in off_centre.missing(Setting(square, ()))
+    part = square.on_grid([0.85, 0.9, 0.95], [0.04, 0.06, 0.08, 0.1])
+    data = dict(part.data, profile=1.01 * np.asarray(part.data["profile"]))  # 1 % larger 0.08ℓ off the axis
+    attrs = dict(part.attrs, depth_offset=0.08)
+    member = replace(part, key="member", attrs=attrs, data=dict(data, attrs=attrs),
+                     observables=dict(part.observables, vo_over_V=0.99 * part.observables["vo_over_V"]))
+    setting = Setting(square, (square, member))
+    assert off_centre.missing(setting) is None
+    point = Point(0.87, 0.05, ELL_UM)
+    base = setting.base(point)
+    own = stations(member.profile(point.size_ratio, point.capillary_number)) / 1.01
+    assert np.abs(own - base.profile).max() > 1e-4  # the two grids' interpolants differ by more than ...
+    assert np.abs(off_centre.predict(setting, point, 1e-12).profile - base.profile).max() < 1e-9  # ... cancelled
+    quarter = off_centre.predict(setting, point, 0.04**2)  # (0.04 / 0.08)²: a quarter of the member's change
+    assert np.abs(quarter.profile - 1.0025 * base.profile).max() < 3e-5  # measured 3.4e-6
+    assert quarter.vo_over_V == pytest.approx(0.9975 * base.vo_over_V, rel=1e-4)
+    with pytest.raises(OutsideChartError):
+        off_centre.predict(setting, Point(1.1, 0.05, ELL_UM), 0.0016)  # beyond the member's a/ℓ

@@ -26,7 +26,12 @@ taken at θ = ``step``. The built-ins (physics.md §7):
   (``alternative``, ``values``), with no prediction of their own: a strain-softening and a
   strain-hardening capsule of the same shape differ in Ca by up to several times, and from K_s/G_s 3 to
   10 the change of the steady states is far from linear (a linear score at Δ = 2 found Δ ≈ 4.6, p 0.05,
-  for a batch at 7).
+  for a batch at 7);
+- position — ``off-centre``: the capsules flow a depth x off the channel's axis along the line of sight
+  (the microscope focused on the mid-plane sees their section off their own centre), parameter
+  (x/ℓ)², the batch's mean square offset (the observables are even in x): the family of the base chart
+  and a chart of capsules held off the axis (``chart build --depth-offset``), a member that may cover
+  only the part of the grid where a capsule fits off the axis (:func:`~capsulekit.charts.family.on_grid_of`).
 
 A hypothesis that needs charts the user does not have says which (``missing``), and is reported as
 untested with the command that builds them. Plugins add hypotheses through the entry-point group
@@ -35,6 +40,7 @@ untested with the command that builds them. Plugins add hypotheses through the e
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -228,6 +234,39 @@ def _family_member(name: str) -> Callable[[Setting, Point, float], Prediction]:
     return predict
 
 
+def _off_centre(setting: Setting, point: Point, square: float) -> Prediction:
+    """The base prediction plus what the depth-offset family's chart at √``square`` changes of the base
+    chart's on the same domain (:meth:`~capsulekit.charts.Chart.masked`): an offset member covers part of
+    the base grid, and the two charts' interpolants at a point differ there by more than the offset's
+    effect (a quadratic in a/ℓ through three rows against the base's cubic through four), a difference
+    the subtraction cancels."""
+    chart = setting.member("depth_offset", depth_offset(square))
+    if chart is None:
+        raise OutsideChartError(f"no depth_offset chart reaches (x/ℓ)² {square:g}")
+    key = ("masked", chart.key)
+    if key not in setting._cache:
+        setting._cache[key] = setting.chart.masked(chart.steady)
+    moved, centred, base = setting.prediction(chart, point), setting.prediction(setting._cache[key], point), setting.base(point)
+    return Prediction(base.profile + moved.profile - centred.profile,
+                      base.vo_over_V + moved.vo_over_V - centred.vo_over_V)
+
+
+def depth_offset(square: float) -> float:
+    """The depth offset x/ℓ of ``off-centre``'s parameter (x/ℓ)² (the observables are even in x, so its
+    response is linear in the square); a negative square is given as −√|·|, outside every family."""
+    return math.copysign(math.sqrt(abs(square)), square)
+
+
+def _offset_missing(setting: Setting) -> str | None:
+    if setting.chart.geometry == "circular":
+        return "a channel with a depth (the tube's capsules are charted on its axis, axisymmetric)"
+    if len(family(list(setting.charts) + [setting.chart], "depth_offset", setting.chart)) > 1:
+        return None
+    return (f"a chart of capsules held off the axis in depth, seeded by this one's shapes, on the part of its grid "
+            f"where they fit between the walls: chart build --law {setting.chart.law} --geometry "
+            f"{setting.chart.geometry} --depth-offset 0.08 --seed CHARTS.h5 --size-ratios 0.85,0.9,0.95 --ca 0.04:0.1:0.02")
+
+
 def _family_missing(name: str, flag: str, example: str) -> Callable[[Setting], str | None]:
     def missing(setting: Setting) -> str | None:
         if len(family(list(setting.charts) + [setting.chart], name, setting.chart)) > 1:
@@ -314,6 +353,11 @@ def _law_missing(setting: Setting) -> str | None:
     return f"a {law} chart on the same channel and grid: chart build --law {law} ..."
 
 
+OFFSET_STEP = 0.0025
+"""``off-centre``'s step in (x/ℓ)²: a capsule 0.05ℓ off the axis (inside the family of a centred chart and
+one member at 0.08ℓ, the response linear in the square between them)."""
+
+
 BUILTIN_HYPOTHESES: dict[str, Hypothesis] = {h.name: h for h in (
     Hypothesis("edge-offset", "optics", "δ [µm]", 0.5, _edge_offset,
                "an image of a bead or a capsule of known size (the edge's offset from the membrane)",
@@ -341,5 +385,8 @@ BUILTIN_HYPOTHESES: dict[str, Hypothesis] = {h.name: h for h in (
     Hypothesis("bending", "membrane", "k_b/(G_s ℓ²)", 0.01, _family_member("bending_modulus"),
                "the rear's curvature at high magnification",
                _family_missing("bending_modulus", "--bending-modulus", "0.01"), refit.family_parameter("bending_modulus")),
+    Hypothesis("off-centre", "position", "(x/ℓ)²", OFFSET_STEP, _off_centre,
+               "the capsules' depth in the channel (a focus series, or a side view)", _offset_missing,
+               refit.family_parameter("depth_offset", depth_offset)),
 )}
 """The built-in hypotheses, by name (module docstring)."""

@@ -5,7 +5,8 @@ A refit changes either what the model is — the law and the chart parameters th
 instrument effect. A corrected contour's profile observables (L, L_p, a_app, P) are measured on it again. Each returns
 ``(capsules, law, physics)`` for :func:`~capsulekit.inverse.infer`:
 
-- ``prestress``, ``bending``: the chart of the family at the value (``physics``);
+- ``prestress``, ``bending``, ``off-centre``: the chart of the family at the value (``physics``; the
+  depth offset √ of ``off-centre``'s (x/ℓ)²);
 - ``area-dilatation``: Evans–Skalak at K_s/G_s = 3 + Δ (the ES chart family), in place of the base law;
 - ``law-family``: the other family's law (NH ↔ SK C = 1);
 - ``aspect-ratio``: the square channel declared taken for a rectangular one of the same width W (what
@@ -73,9 +74,10 @@ def pixel_size(capsules: list[Capsule], law: str, error: float) -> tuple[list[Ca
     return out, law, {}
 
 
-def family_parameter(name: str):
+def family_parameter(name: str, member_value=float):
+    """The refit of a family hypothesis: the family's chart at ``member_value(value)`` of ``name``."""
     def refit(capsules: list[Capsule], law: str, value: float) -> tuple[list[Capsule], str, dict]:
-        return capsules, law, {name: value}
+        return capsules, law, {name: member_value(value)}
 
     return refit
 
