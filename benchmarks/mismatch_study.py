@@ -25,6 +25,11 @@ false alarms over the null batches (any verdict but ``consistent``), the conceal
 its estimate, the corrected batch G_s against the truth. Every stage is cached under ``--work``
 (rerun the same command to resume); the batches are regenerated from the seeds, never stored.
 
+The ``off-centre`` batch (15 capsules) is simulated like ``null-square`` but each capsule held a depth x/ℓ
+off the axis (:data:`OFFSETS`, along the line of sight: ``ChartSpec.depth_offset``), inside
+:data:`OFFSET_DOMAIN` where it fits, and rendered by sections of its mesh about the channel's mid-plane
+(the microscope's focus), off its own centre; its hypothesis reads the shipped offset member.
+
 The membrane batches' hypotheses read the shipped tube families (NH prestress α 0, 0.02, 0.05;
 Evans–Skalak K_s/G_s 3 and 10), the rectangular one the shipped square and 57.5 × 52 NH charts;
 ``--chart`` adds others. A batch whose hypothesis has no chart is
@@ -33,7 +38,7 @@ diagnosed all the same (its hypothesis is "untested").
 How long: about 15 s a tube capsule to simulate (a 3D one: minutes) and 6 s to render and measure,
 20–45 s a batch to diagnose: some 45 minutes on the 2-core machine for the tube batches of the default
 SPEC (8 of 20; docs/mismatch.md has the runs), the rectangular batch about as long again with
-``--workers 2``, 3 minutes to re-diagnose the cached batches, and ``--calibrate 40`` another 20–25 minutes.
+``--workers 2``, the off-centre batch 40 minutes (214–340 s a held capsule), 3 minutes to re-diagnose the cached batches, and ``--calibrate 40`` another 20–25 minutes.
 
     python benchmarks/mismatch_study.py --work study --json mismatch.json [--workers 2] [--calibrate 40]
 
@@ -88,6 +93,14 @@ MU_PA_S = 0.05
 PAPER_ASPECT = 57.5 / 52
 """W/h of the paper's channel: the ``rectangular`` batch's, declared square of the same width."""
 
+OFFSETS = (0.04, 0.08)
+"""The range of the ``off-centre`` batch's depth offsets x/ℓ (uniform): capsules held there, off the axis
+along the line of sight; its truth is their mean square (x/ℓ)², the hypothesis's parameter."""
+
+OFFSET_DOMAIN = ((0.85, 0.95), (0.04, 0.1))
+"""(a/ℓ, Ca) ranges of the ``off-centre`` batch: where a capsule 0.08ℓ off the axis keeps a film of at
+least 0.05ℓ to the wall on the square chart's shapes (half the wall's panel size), the offset member's grid."""
+
 SPEC = [
     {"batch": "null-1", "seed": 11}, {"batch": "null-2", "seed": 12}, {"batch": "null-3", "seed": 13},
     {"batch": "null-4", "seed": 14},
@@ -99,6 +112,8 @@ SPEC = [
     {"batch": "rectangular", "seed": 61, "width_over_depth": PAPER_ASPECT, "answer": "aspect-ratio",
      "value": PAPER_ASPECT, "capsules": 15},
     {"batch": "null-square", "seed": 71, "geometry": "square", "capsules": 15},
+    {"batch": "off-centre", "seed": 81, "geometry": "square", "depth_offset": OFFSETS, "answer": "off-centre",
+     "capsules": 15},
 ]
 
 
@@ -108,10 +123,18 @@ def geometry(batch: dict) -> str:
 """The batches: a seed, the capsules' physics, the measurement's edge, and the answer (kept apart)."""
 
 
-def draw(chart, seed: int, count: int) -> list[tuple[float, float]]:
-    rng = np.random.default_rng(seed)
-    points = []
+def draw(chart, batch: dict, count: int) -> list[tuple[float, ...]]:
+    """The batch's capsules: (a/ℓ, Ca) inside ``chart``'s domain, Ca log-uniform from 0.01 to 0.9 Ca_max;
+    an ``off-centre`` batch's inside :data:`OFFSET_DOMAIN`, each with its depth offset x/ℓ third."""
+    rng = np.random.default_rng(batch["seed"])
+    points: list[tuple[float, ...]] = []
     while len(points) < count:
+        if "depth_offset" in batch:
+            (a_low, a_high), (ca_low, ca_high) = OFFSET_DOMAIN
+            a = float(rng.uniform(a_low, a_high))
+            ca = float(math.exp(rng.uniform(math.log(ca_low), math.log(ca_high))))
+            points.append((a, ca, float(rng.uniform(*batch["depth_offset"]))))
+            continue
         a = float(rng.uniform(0.88, 1.15))
         low, high = chart.ca_bounds(a)
         points.append((a, float(math.exp(rng.uniform(math.log(max(low, 0.01)), math.log(0.9 * high))))))
@@ -124,15 +147,17 @@ def square_chart():
     return find_chart(shipped_charts(), law="nh", geometry="square")
 
 
-def simulate(batch: dict, a: float, ca: float, cache: Path) -> dict | None:
-    """One capsule's steady profile and v_o/V (cached as JSON), and its nodes in 3D."""
+def simulate(batch: dict, a: float, ca: float, cache: Path, offset: float = 0.0) -> dict | None:
+    """One capsule's steady profile and v_o/V (cached as JSON), and its nodes in 3D; ``offset``: held that
+    far off the axis along the depth (x/ℓ)."""
     if cache.exists():
         return json.loads(cache.read_text()) or None
     if geometry(batch) != "circular":  # 3D, started from the square chart's shape carried into the section
         ratio = batch.get("width_over_depth", 1.0)
         spec = ChartSpec(law="nh", size_ratios=(a,), capillary_numbers=(ca,), geometry=geometry(batch),
-                         width_over_depth=ratio, area_tolerance=AREA_TOLERANCE_3D)
+                         width_over_depth=ratio, area_tolerance=AREA_TOLERANCE_3D, depth_offset=offset)
         start = stretched_to_section(square_chart().shape(a, ca), 1.0, ratio)
+        start[:, 0] += offset
         result = run_case(spec, (0, 0), start)
     else:
         spec = ChartSpec(law=batch.get("law", "nh"), size_ratios=(a,), capillary_numbers=(ca,), geometry="circular",
@@ -161,12 +186,13 @@ def measured_batch(batch: dict, points: list, work: Path, workers: int = 1) -> t
     runs = [folder / "runs" / f"{k:02d}.json" for k in range(len(points))]
     if workers > 1:  # the runs side by side first (each one thread); rendering and measuring follow in order
         with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
-            list(pool.map(simulate, [batch] * len(points), *zip(*points, strict=True), runs))
+            list(pool.map(simulate, [batch] * len(points), [p[0] for p in points], [p[1] for p in points], runs,
+                          [p[2] if len(p) > 2 else 0.0 for p in points]))
     truths = []
     rows, contours, summaries = [], {}, []
     options = MeasureOptions(edge=batch.get("edge", "membrane"))
-    for k, (a, ca) in enumerate(points):
-        state = simulate(batch, a, ca, runs[k])
+    for k, (a, ca, *offset) in enumerate(points):
+        state = simulate(batch, a, ca, runs[k], *offset)
         if state is None:
             continue
         capsule = steady_capsule(batch, state)
@@ -182,7 +208,7 @@ def measured_batch(batch: dict, points: list, work: Path, workers: int = 1) -> t
         rows.append(row)
         contours[row["capsule"]] = next(iter(m.contours.values()))
         summaries.append(m.summary)
-        truths.append({"capsule": row["capsule"], "size_ratio": a, "ca": ca})
+        truths.append({"capsule": row["capsule"], "size_ratio": a, "ca": ca, **({"depth_offset": offset[0]} if offset else {})})
     merged = replace(m, capsules=rows, frames=[], contours=contours, outlines={}, summary=summaries[0])
     write_tables(merged, folder / "measured")  # one channel, one microscope: the first summary's walls stand
     done.write_text(json.dumps({"points": points, "truths": truths}))  # the batch is measured: rerun diagnoses only
@@ -228,9 +254,12 @@ def main() -> None:
         if args.only and batch["batch"] not in args.only:
             continue
         chart = nh if geometry(batch) == "circular" else square
-        folder, truths = measured_batch(batch, draw(chart, batch["seed"], batch.get("capsules", args.capsules)), args.work,
+        folder, truths = measured_batch(batch, draw(chart, batch, batch.get("capsules", args.capsules)), args.work,
                                         args.workers)
-        answers[batch["batch"]] = {"answer": batch.get("answer"), "value": batch.get("value"), "truth": truths}
+        value = batch.get("value")
+        if "depth_offset" in batch:  # the truth of off-centre: the measured capsules' mean square offset
+            value = float(np.mean([t["depth_offset"] ** 2 for t in truths]))
+        answers[batch["batch"]] = {"answer": batch.get("answer"), "value": value, "truth": truths}
         table, known, _ = read_batch(folder)
         result = diagnose(table, "nh", charts=charts, measured=known)
         named = result.named

@@ -403,8 +403,8 @@ def decide(evidence: list[Evidence], scores: list[HypothesisScore], signatures: 
         if structured:
             return Verdict("unexplained", f"the contours depart from the base model at the {', '.join(structured)} "
                                           "and no hypothesis tested explains it"), before, before
-        return Verdict("consistent", "consistent with the base model: no hypothesis tested and no region of the "
-                                     "contour departs from it significantly"), before, before
+        return Verdict("consistent", "consistent with the base model: none of the hypotheses tested and no region "
+                                     "of the contour departs from it significantly"), before, before
     top = significant[0]
     # an alternative has no signature to subtract: its regions after are its refit's (analysis._after_refit)
     after = region_tests(evidence, signatures.get(top.name), top.value) if top.name in signatures else []
