@@ -11,7 +11,9 @@ of a depth offset, :data:`EVEN_PARAMETERS`), and a grid
 point is steady only where every member used is steady there. The result is an ordinary
 :class:`~capsulekit.charts.Chart`, so the chart reader, ``chart query`` and the inverse treat it like
 any other; at a member's value it is that member. Values outside the family's range raise
-:class:`~capsulekit.charts.OutsideChartError`: the family is not extrapolated.
+:class:`~capsulekit.charts.OutsideChartError`: the family is not extrapolated. A member built on part of
+the grid (``--size-ratios``/``--ca`` a subset of the others') enters as its difference from the finest
+member (:func:`on_grid_of`), and the chart between is steady only inside its domain.
 """
 
 from __future__ import annotations

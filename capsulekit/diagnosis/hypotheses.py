@@ -243,6 +243,9 @@ def _off_centre(setting: Setting, point: Point, square: float) -> Prediction:
     chart = setting.member("depth_offset", depth_offset(square))
     if chart is None:
         raise OutsideChartError(f"no depth_offset chart reaches (x/ℓ)² {square:g}")
+    if chart.steady.shape != setting.chart.steady.shape:
+        raise OutsideChartError(f"the depth-offset chart {chart.key} is on a grid larger than the base chart's "
+                                f"{setting.chart.key}: build the offset member on part of the base chart's grid")
     key = ("masked", chart.key)
     if key not in setting._cache:
         setting._cache[key] = setting.chart.masked(chart.steady)
