@@ -29,6 +29,7 @@ The ``off-centre`` batch (15 capsules) is simulated like ``null-square`` but eac
 off the axis (:data:`OFFSETS`, along the line of sight: ``ChartSpec.depth_offset``), inside
 :data:`OFFSET_DOMAIN` where it fits, and rendered by sections of its mesh about the channel's mid-plane
 (the microscope's focus), off its own centre; its hypothesis reads the shipped offset member.
+``null-offset-domain``: 15 centred capsules drawn the same way (offsets 0), the null of that domain.
 
 The membrane batches' hypotheses read the shipped tube families (NH prestress α 0, 0.02, 0.05;
 Evans–Skalak K_s/G_s 3 and 10), the rectangular one the shipped square and 57.5 × 52 NH charts;
@@ -114,6 +115,7 @@ SPEC = [
     {"batch": "null-square", "seed": 71, "geometry": "square", "capsules": 15},
     {"batch": "off-centre", "seed": 81, "geometry": "square", "depth_offset": OFFSETS, "answer": "off-centre",
      "capsules": 15},
+    {"batch": "null-offset-domain", "seed": 82, "geometry": "square", "depth_offset": (0.0, 0.0), "capsules": 15},
 ]
 
 
