@@ -537,13 +537,16 @@ def chart_query(
     prestress: float = typer.Option(None, help="The chart at this prestress α (interpolated between charts that "
                                                "bracket it)."),
     bending_modulus: float = typer.Option(None, help="The chart at this k_b/(G_s ℓ²) (likewise)."),
+    depth_offset: float = typer.Option(None, help="The chart of capsules held this far off the axis in depth (x/ℓ; "
+                                                  "likewise, in x²)."),
 ) -> None:
     """Print the observables interpolated at (a/ℓ, Ca) as JSON (summary.json's keys); the law may carry
     parameters (``--law sk:C=2``), and a family of charts is interpolated in them."""
     from capsulekit.charts import ChartFileError, OutsideChartError, find_chart, read_charts
     from capsulekit.charts.family import select_chart
 
-    physics = {k: v for k, v in {"prestress": prestress, "bending_modulus": bending_modulus}.items() if v is not None}
+    physics = {k: v for k, v in {"prestress": prestress, "bending_modulus": bending_modulus,
+                                 "depth_offset": depth_offset}.items() if v is not None}
     try:
         charts = read_charts(_chart_file(file))
         if physics or ":" in law:

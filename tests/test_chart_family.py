@@ -358,3 +358,20 @@ def test_a_depth_offset_chart_holds_its_capsules_off_the_axis_in_3d_only():
         ChartSpec(law="nh", geometry="circular", size_ratios=(0.9,), capillary_numbers=(0.05,), depth_offset=0.08)
     with pytest.raises(ParameterError, match="depth_offset"):
         ChartSpec(law="nh", size_ratios=(0.9,), capillary_numbers=(0.05,), depth_offset=-0.01)
+
+
+def test_the_query_verb_reads_the_shipped_depth_offset_family_inside_its_domain_only():
+    import json
+
+    def query(*extra):
+        return CliRunner().invoke(app, ["chart", "query", "--law", "nh", "--size-ratio", "0.9", "--ca", "0.06", *extra])
+
+    centred, member, between = (json.loads(query(*x).output) for x in
+                                ([], ["--depth-offset", "0.08"], ["--depth-offset", "0.04"]))
+    assert between["chart"].endswith("@depth_offset=0.04")
+    # at a grid point of the member: a quarter of its change in x² (0.04² / 0.08²)
+    assert between["Lp"] == pytest.approx(centred["Lp"] + 0.25 * (member["Lp"] - centred["Lp"]), abs=1e-9)
+    assert member["Lp"] > centred["Lp"] + 0.005  # the held capsule's parachute is deeper (docs/charts.md: +0.0094ℓ)
+    outside = CliRunner().invoke(app, ["chart", "query", "--law", "nh", "--size-ratio", "1.1", "--ca", "0.06",
+                                       "--depth-offset", "0.04"], env={"COLUMNS": "200"})
+    assert outside.exit_code == 2 and "[0.85, 0.95]" in outside.output

@@ -117,9 +117,11 @@ class ChartSpec:
         if self.geometry != "rectangular" and self.width_over_depth != 1.0:
             raise ParameterError("width_over_depth is for the rectangular geometry")
         if not (self.width_over_depth > 0 and self.bending_modulus >= 0 and self.max_time > 0
-                and self.area_tolerance > 0 and self.depth_offset >= 0):
-            raise ParameterError("width_over_depth, max_time and area_tolerance must be positive, bending_modulus "
-                                 "and depth_offset ≥ 0")
+                and self.area_tolerance > 0):
+            raise ParameterError("width_over_depth, max_time and area_tolerance must be positive, bending_modulus ≥ 0")
+        if not self.depth_offset >= 0:
+            raise ParameterError(f"depth_offset is a distance off the axis, ≥ 0 (got {self.depth_offset:g}; the "
+                                 "capsule at −x is the mirror image of the one at x)")
         if self.depth_offset and solver != "3d":
             raise ParameterError("a capsule off the axis (depth_offset) needs the 3D solver")
         object.__setattr__(self, "law_parameters", {k: float(v) for k, v in sorted(self.law_parameters.items())})
