@@ -208,15 +208,16 @@ def simulate(
             task = bar.add_task(f"{geometry} {law} a/ℓ={size_ratio:g} Ca={ca:g}", total=max_time)
 
             def show(t: float, mesh: object) -> None:
-                if stop.is_set():  # a signal whose KeyboardInterrupt was swallowed
+                stop.polled = True  # from the first accepted step on, the run ends at a step's end
+                if stop.is_set():
                     raise KeyboardInterrupt
                 bar.update(task, completed=t)
 
             try:
                 result = sim.run(progress=show,
                                  outputs=[sink for sink, _, _ in outputs], save_interval=save_interval)
-            except RunInterrupted as stop:
-                result = stop.result
+            except RunInterrupted as ended:
+                result = ended.result
             except KeyboardInterrupt:  # before the first time step (e.g. while the wall is factored)
                 result = None
         summary = ended_summary(sim, result)
@@ -249,19 +250,33 @@ def ended_summary(sim: Simulation, result: SimulationResult | AxisymmetricResult
                 "observables_error": str(err)}
 
 
-@contextmanager
-def _interrupts_end_the_run_cleanly(raise_at_once: bool = True) -> Iterator[threading.Event]:
-    """While inside: the first SIGINT (Ctrl-C) or SIGTERM raises KeyboardInterrupt, which a run turns
-    into its clean ending (summary, closed outputs, outcome ``interrupted``); a second one exits at once
-    with status 130, whatever is being written.
+class InterruptRequest:
+    """The first SIGINT or SIGTERM of a run or sweep: ``is_set()`` once it came. While ``polled`` is
+    False the signal raises KeyboardInterrupt where the program stands; once the caller polls the request
+    itself (a run at each accepted step, a sweep twice a second) it only sets the flag."""
 
-    Yields the event the first signal sets. Python drops an exception raised while a signal handler runs
-    inside a finaliser or weakref callback ("Exception ignored in ..."), so the callers also poll the
-    event where they wait (a sweep between cases, a run at each step) and raise KeyboardInterrupt
-    themselves: the signal is never lost. With ``raise_at_once`` False the handler only sets the event:
-    for a sweep, whose driver polls it twice a second, an exception raised at an arbitrary bytecode
-    could land inside ``concurrent.futures``' own lock handling and leave the pool unable to shut down."""
-    requested = threading.Event()
+    def __init__(self, polled: bool) -> None:
+        self.event = threading.Event()
+        self.polled = polled
+
+    def is_set(self) -> bool:
+        return self.event.is_set()
+
+
+@contextmanager
+def _interrupts_end_the_run_cleanly(polled: bool = False) -> Iterator[InterruptRequest]:
+    """While inside: the first SIGINT (Ctrl-C) or SIGTERM ends the run or sweep cleanly (summary, closed
+    outputs, outcome ``interrupted``); a second one exits at once with status 130, whatever is being
+    written.
+
+    Yields the :class:`InterruptRequest` the first signal sets. An exception raised by a signal handler
+    lands at an arbitrary bytecode, where library code may turn it into another error (numpy reports a
+    KeyboardInterrupt raised inside a structured-array comparison as a TypeError, a traceback) or drop it
+    (Python ignores one raised inside a finaliser or weakref callback), and in ``concurrent.futures``'
+    lock handling it can leave a pool unable to shut down. So the handler raises only until the caller
+    starts polling (``polled``): before a run's first step (while the wall is factored, say) there is
+    no other way to stop it; after it the run ends at the end of the current step."""
+    request = InterruptRequest(polled)
 
     def again(signum: int, frame: object) -> None:
         os.write(2, b"\ninterrupted again: exiting now, the outputs may be incomplete\n")
@@ -270,13 +285,14 @@ def _interrupts_end_the_run_cleanly(raise_at_once: bool = True) -> Iterator[thre
     def first(signum: int, frame: object) -> None:
         for sig in (signal.SIGINT, signal.SIGTERM):
             signal.signal(sig, again)
-        requested.set()
-        if raise_at_once:
+        request.event.set()
+        if not request.polled:
             raise KeyboardInterrupt
+        os.write(2, b"\ninterrupted: ending after the current step (interrupt again to exit now)\n")
 
     previous = {sig: signal.signal(sig, first) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        yield requested
+        yield request
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
@@ -487,10 +503,10 @@ def _build_one_chart(spec, out: Path, workers: int, scheduler: str | None, threa
                               f"{p.last.outcome} in {p.last.wall_time_s:.0f} s ({p.last.evaluations} evaluations); {words}")
 
         try:
-            with _interrupts_end_the_run_cleanly(raise_at_once=False) as stop, executor_for(workers, scheduler) as executor:
+            with _interrupts_end_the_run_cleanly(polled=True) as stop, executor_for(workers, scheduler) as executor:
                 results = build_chart(spec, out, executor=executor, threads=threads_per_worker,
                                       continuation=continuation, check_tips=check_tips, progress=show,
-                                      stop=stop, seed=seed, seed_up_to=seed_up_to)
+                                      stop=stop.event, seed=seed, seed_up_to=seed_up_to)
         except KeyboardInterrupt:
             console.print(f"[yellow]interrupted[/yellow]: the finished cases are in {out} (and {out}.parts/); "
                           "run the same command again to resume")

@@ -96,6 +96,24 @@ def test_an_interrupt_ends_the_run_cleanly(sig, tmp_path, env):
     assert 0 < summary["time"] < 40 and summary["steps"] >= 2
 
 
+def test_an_interrupt_raises_only_until_the_run_polls_for_it():
+    """Why the run above ends cleanly every time: a KeyboardInterrupt raised by the handler at an
+    arbitrary bytecode can be turned into another error by library code (numpy reports one raised inside
+    a structured-array comparison as a TypeError: a traceback, CI run of stop 28), so once the run polls
+    the request at each accepted step the handler only sets it."""
+    from capsulekit.cli import _interrupts_end_the_run_cleanly
+
+    before = signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)
+    with _interrupts_end_the_run_cleanly() as request, pytest.raises(KeyboardInterrupt):
+        signal.raise_signal(signal.SIGINT)  # not polled yet (the wall being factored): raised at once
+    assert request.is_set()
+    with _interrupts_end_the_run_cleanly() as request:
+        request.polled = True  # what the run's progress callback does at its first accepted step
+        signal.raise_signal(signal.SIGTERM)
+        assert request.is_set()  # set, nothing raised: the run stops at the end of its step
+    assert (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM)) == before  # restored
+
+
 def test_a_second_interrupt_exits_at_once(tmp_path, env):
     out = tmp_path / "run"
     proc = simulate(SLOW_SQUARE, out, env)
