@@ -117,3 +117,10 @@ def test_vuong_is_the_summed_chi2_difference_over_its_spread_and_charges_the_sca
     assert p == pytest.approx(norm.sf(z))
     z_worse, p_worse, _, _ = vuong(profiles_of(base), profiles_of(base + d))
     assert z_worse < 0 and p_worse > 0.99
+
+
+def test_an_alternative_whose_best_refit_is_the_base_model_is_tested_and_no_better():
+    """A scan whose best value is the base model's (W/h 1 read on the square chart itself) gives every
+    capsule the same χ²: tested, p 1, not "untested" for a zero spread."""
+    base = profiles_of(np.random.default_rng(4).uniform(5.0, 15.0, 20))
+    assert vuong(base, base, parameters=1) == (0.0, 1.0, 20, 0.0)

@@ -191,7 +191,8 @@ def vuong(base: PopulationFit, alternative: PopulationFit, parameters: int = 0) 
     z = (Σ d_i − 2 k) / (√N sd(d)) standard normal when both fit equally well, k the alternative's
     extra shared parameters (its AIC penalty). The capsules' own spread of d_i is the error, whatever the
     contours' overdispersion. Returns z, its one-sided p-value (the alternative better), N and Σ d_i
-    (the shared-G_s Δχ² of :func:`~capsulekit.inverse.population.compare_laws`)."""
+    (the shared-G_s Δχ² of :func:`~capsulekit.inverse.population.compare_laws`); z 0 and p 1 when the two
+    fit every capsule alike (the alternative's best refit is the base model: W/h 1, say)."""
     assert base.profiles is not None and alternative.profiles is not None
     common = set(base.profiles.capsules) & set(alternative.profiles.capsules)
     at = []
@@ -199,6 +200,8 @@ def vuong(base: PopulationFit, alternative: PopulationFit, parameters: int = 0) 
         k = int(np.argmin(profiles.fine.sum(axis=0)))
         at.append(dict(zip(profiles.capsules, profiles.fine[:, k], strict=True)))
     d = np.array([at[0][c] - at[1][c] for c in sorted(common)])
+    if len(d) >= MIN_CAPSULES and not np.any(d):  # the alternative is the base model (a scan's best at its value)
+        return 0.0, 1.0, len(d), 0.0
     if len(d) < MIN_CAPSULES or not d.std(ddof=1) > 0:
         return math.nan, 1.0, len(d), float(d.sum())
     z = float((d.sum() - 2 * parameters) / (math.sqrt(len(d)) * d.std(ddof=1)))
@@ -230,8 +233,12 @@ def score_alternative(score: HypothesisScore, base: PopulationFit, alternative: 
     p_drift = float(stats.chi2.sf(drift, 1)) if math.isfinite(drift) else 1.0
     score.p_value = min(1.0, 2 * min(p, p_drift)) if better else 1.0
     score.t = float(stats.norm.isf(score.p_value / 2)) if better else 0.0
-    score.note = (f"Vuong z = {z:.2f} over {capsules} capsules (Δχ² {improvement:.1f}); Λ drift Δχ² {drift:.1f} under "
-                  f"the base law, {drift_after:.1f} under the alternative" + (f"; {note}" if note else ""))
+    if improvement == 0.0 and z == 0.0:
+        score.note = f"its best refit is the base model itself: no improvement over {capsules} capsules"
+    else:
+        score.note = (f"Vuong z = {z:.2f} over {capsules} capsules (Δχ² {improvement:.1f}); Λ drift Δχ² {drift:.1f} "
+                      f"under the base law, {drift_after:.1f} under the alternative")
+    score.note += f"; {note}" if note else ""
 
 
 def _lambda_drift(population: PopulationFit) -> float:
