@@ -8,7 +8,8 @@ shipped tube NH chart's domain (Ca between 0.01 and 0.9 Ca_max(a/ℓ)), each
    33: no inverse crime) with the batch's physics (the law, prestress, K_s/G_s); the ``rectangular``
    batch (15 capsules inside the shipped square NH chart's domain) by the 3D solver in the paper's
    57.5 × 52 channel, each started from the square chart's interpolated shape stretched into that
-   section, on the charts' mesh (2562 nodes) to a tighter steady criterion (:data:`AREA_TOLERANCE_3D`),
+   section and carried onto a finer mesh (:data:`NODES_3D`, 4002 nodes against the charts' 2562: no
+   inverse crime) to a tighter steady criterion (:data:`AREA_TOLERANCE_3D`),
    and declared **square** of the width its walls show (:func:`declared`); ``null-square`` the same in
    the square channel, nothing concealed (the 3D chain's own false alarms);
 2. **rendered** as a recording of 40 frames with the default microscope (0.425 µm/px, 1 µm dark
@@ -66,7 +67,8 @@ from capsulekit.charts.cases import run_case
 from capsulekit.charts.sweep import stretched_to_section
 from capsulekit.diagnosis import diagnose
 from capsulekit.diagnosis.inputs import read_batch
-from capsulekit.geometry.shapes import icosphere, icosphere_level
+from capsulekit.geometry.shapes import sphere_of_nodes
+from capsulekit.geometry.transfer import carried_onto
 from capsulekit.inverse import load_charts
 from capsulekit.inverse.measurements import Measurements
 from capsulekit.recordings import (
@@ -84,9 +86,13 @@ NODES = 49
 """Meridian nodes of the simulated capsules (the shipped tube charts have 33)."""
 
 AREA_TOLERANCE_3D = 3e-5
-"""Steady criterion of the 3D capsules (the charts': 1e-4); their mesh is the charts' (2562 nodes: the
-next icosphere costs some 20 times a run here), so only the start, the criterion and the off-grid points
-keep them from being the charts' own states."""
+"""Steady criterion of the 3D capsules (the charts': 1e-4)."""
+
+NODES_3D = 4002
+"""Capsule nodes of the 3D capsules: the geodesic sphere of frequency 20, 1.25 times finer in edge length
+than the charts' 2562-node icosphere and a different mesh (the next icosphere, 10 242 nodes, costs some
+20 times a run here; this one about twice). Their start is the square chart's shape carried onto it
+(:func:`~capsulekit.geometry.transfer.carried_onto`); the wall is the charts' (0.1ℓ panels)."""
 
 ELL_UM = 20.0
 GS_N_M = 0.036
@@ -157,8 +163,10 @@ def simulate(batch: dict, a: float, ca: float, cache: Path, offset: float = 0.0)
     if geometry(batch) != "circular":  # 3D, started from the square chart's shape carried into the section
         ratio = batch.get("width_over_depth", 1.0)
         spec = ChartSpec(law="nh", size_ratios=(a,), capillary_numbers=(ca,), geometry=geometry(batch),
-                         width_over_depth=ratio, area_tolerance=AREA_TOLERANCE_3D, depth_offset=offset)
-        start = stretched_to_section(square_chart().shape(a, ca), 1.0, ratio)
+                         width_over_depth=ratio, area_tolerance=AREA_TOLERANCE_3D, depth_offset=offset, nodes=NODES_3D)
+        chart = square_chart()
+        shape = carried_onto(sphere_of_nodes(int(chart.attrs["nodes"]), a), chart.shape(a, ca), sphere_of_nodes(NODES_3D, a))
+        start = stretched_to_section(shape, 1.0, ratio)
         start[:, 0] += offset
         result = run_case(spec, (0, 0), start)
     else:
@@ -178,10 +186,11 @@ def measured_batch(batch: dict, points: list, work: Path, workers: int = 1) -> t
     """Simulate, render and measure every capsule of ``batch`` into ``work/<batch>/measured``."""
     folder = work / batch["batch"]
     stamp = folder / "spec.json"  # the cached runs and measurement are this batch's only
-    if stamp.exists() and json.loads(stamp.read_text()) != {"spec": batch, "nodes": NODES}:
+    nodes = NODES if geometry(batch) == "circular" else NODES_3D
+    if stamp.exists() and json.loads(stamp.read_text()) != {"spec": batch, "nodes": nodes}:
         raise SystemExit(f"{folder} holds a batch of another specification: remove it or choose another --work")
     folder.mkdir(parents=True, exist_ok=True)
-    stamp.write_text(json.dumps({"spec": batch, "nodes": NODES}))
+    stamp.write_text(json.dumps({"spec": batch, "nodes": nodes}))
     done = folder / "truths.json"
     if done.exists() and len(json.loads(done.read_text())["points"]) == len(points):
         return folder / "measured", json.loads(done.read_text())["truths"]
@@ -223,7 +232,7 @@ def steady_capsule(batch: dict, state: dict) -> SteadyCapsule:
     if "nodes" not in state:
         return SteadyCapsule(np.array(state["profile"]), state["vo_over_V"], "circular")
     nodes = np.array(state["nodes"])
-    mesh = icosphere(icosphere_level(len(nodes))).with_points(nodes)
+    mesh = sphere_of_nodes(len(nodes)).with_points(nodes)
     return SteadyCapsule(np.array(state["profile"]), state["vo_over_V"], geometry(batch), batch.get("width_over_depth", 1.0),
                          mesh=mesh)
 

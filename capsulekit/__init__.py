@@ -18,7 +18,7 @@ from capsulekit.geometry.channels import (
     UndisturbedFlow,
 )
 from capsulekit.geometry.mesh import SurfaceMesh
-from capsulekit.geometry.shapes import icosphere, icosphere_level
+from capsulekit.geometry.shapes import geodesic_sphere, icosphere, icosphere_level, sphere_of_nodes
 from capsulekit.laws import MembraneLaw, NeoHookean, Skalak
 from capsulekit.laws.registry import available_laws, get_law
 from capsulekit.simulation import Simulation, SimulationResult
@@ -51,7 +51,9 @@ __all__ = [
     "UndisturbedFlow",
     "__version__",
     "available_laws",
+    "geodesic_sphere",
     "get_law",
     "icosphere",
     "icosphere_level",
+    "sphere_of_nodes",
 ]

@@ -122,7 +122,7 @@ def simulate(
     law_param: list[str] = typer.Option([], help="Law parameter NAME=VALUE, repeatable (e.g. C=1)."),
     size_ratio: float = typer.Option(None, help="a/ℓ [default: 1.05; 1 for shear, where lengths are over a]."),
     ca: float = typer.Option(0.05, help="Capillary number Ca = μV/G_s (μγ̇a/G_s for shear)."),
-    nodes: int = typer.Option(None, help="Capsule nodes: 162, 642, 2562 (default) or 10242 for the 3d solver; "
+    nodes: int = typer.Option(None, help="Capsule nodes: 162, 642, 2562 (default), 4002 or 10242 (any 10 f² + 2) for the 3d solver; "
                                          "meridian nodes for the axisymmetric one (default 33)."),
     width: float = typer.Option(2.0, help="Rectangular channel width W (along y)."),
     depth: float = typer.Option(2.0, help="Rectangular channel depth h (along x)."),

@@ -35,7 +35,7 @@ from capsulekit.geometry.channels import (
     SquareChannel,
 )
 from capsulekit.geometry.mesh import SurfaceMesh
-from capsulekit.geometry.shapes import icosphere, icosphere_level
+from capsulekit.geometry.shapes import sphere_frequency, sphere_of_nodes
 from capsulekit.laws.base import MembraneLaw
 from capsulekit.laws.prestress import check_prestress
 from capsulekit.observables import ProfileObservables, profile_observables, taylor_deformation, tip_stretch
@@ -82,7 +82,8 @@ class Simulation:
         Ca = μV/G_s (μγ̇a/G_s for shear).
     nodes
         Capsule nodes: for the 3D solver 162, 642, 2562 (default) or 10242 (icosahedral
-        subdivision); for :class:`~capsulekit.axisym.AxisymmetricSolver` meridian nodes pole to pole
+        subdivision), or any geodesic sphere's 10 f² + 2 between them (4002: f 20,
+        :func:`~capsulekit.geometry.shapes.geodesic_sphere`); for :class:`~capsulekit.axisym.AxisymmetricSolver` meridian nodes pole to pole
         (default 33).
     solver
         Time integrator of the 3D boundary-element solver; None picks :class:`capsulekit.rkc.RKC2`
@@ -206,7 +207,7 @@ class Simulation:
         else:
             if self.nodes is None:
                 object.__setattr__(self, "nodes", DEFAULT_NODES)
-            icosphere_level(cast(int, self.nodes))
+            sphere_frequency(cast(int, self.nodes))
         if self.solver is None:
             object.__setattr__(self, "solver", RKC2())
         if self.criteria is None:
@@ -243,7 +244,7 @@ class Simulation:
         stress-free sphere unless the membrane is prestressed."""
         if self.axisymmetric:
             raise ParameterError("the axisymmetric solver has a meridian, not a surface mesh")
-        return icosphere(icosphere_level(cast(int, self.nodes)), radius=self.size_ratio)
+        return sphere_of_nodes(cast(int, self.nodes), radius=self.size_ratio)
 
     def initial_mesh(self) -> SurfaceMesh:
         """The shape the run starts from: the sphere at rest (:meth:`rest_mesh`) when it fits in the
@@ -278,7 +279,7 @@ class Simulation:
     def _checked_start(self, start: SurfaceMesh) -> SurfaceMesh:
         reference = self.reference_mesh()
         if start.n_points != reference.n_points or not np.array_equal(start.triangles, reference.triangles):
-            raise ParameterError(f"the start shape must have the {reference.n_points}-node icosphere's connectivity "
+            raise ParameterError(f"the start shape must have the {reference.n_points}-node sphere's connectivity "
                                  f"(got {start.n_points} nodes)")
         if self.bounded and np.any(_UNIT_FLOW[type(self.flow)](self.flow).wall_distance(start.points) <= 0):
             raise ParameterError("the start shape crosses the channel wall")

@@ -109,6 +109,8 @@ def test_simulation_validates_its_parameters():
         Simulation(law=law, flow=ck.SimpleShear(), size_ratio=0.5, capillary_number=0.1)
     with pytest.raises(ck.ParameterError, match="642"):
         Simulation(law=law, flow=ck.SquareChannel(), size_ratio=1.0, capillary_number=0.1, nodes=1000)
+    between = Simulation(law=law, flow=ck.SquareChannel(), size_ratio=1.0, capillary_number=0.1, nodes=4002)
+    assert between.rest_mesh().n_points == 4002  # a geodesic sphere between the icosphere's levels
     sim = Simulation(law=law, flow=ck.SquareChannel(), size_ratio=0.8, capillary_number=0.1, nodes=162)
     with pytest.raises(ck.ParameterError, match="connectivity"):
         sim.run(start=ck.icosphere(3, 0.8))

@@ -105,3 +105,60 @@ def test_write_round_trips_through_meshio(tmp_path):
     assert np.allclose(back.cell_data["tension"][0], tension)
     assert np.array_equal(back.cell_data["label"][0], mesh.labels)
     assert not list(tmp_path.glob(".*tmp*")), "the temporary file must be renamed away"
+
+
+def edge_ratio(mesh):
+    x = mesh.points[mesh.triangles]
+    e = np.linalg.norm(x[:, [1, 2, 0]] - x, axis=2)
+    return e.max() / e.min()
+
+
+@pytest.mark.parametrize("frequency", [1, 3, 5, 6, 12, 16, 20])
+def test_a_geodesic_sphere_is_a_closed_outward_mirror_symmetric_sphere_of_10f2_plus_2_nodes(frequency):
+    from capsulekit.geometry.sections import mirror_plane
+    from capsulekit.geometry.shapes import geodesic_sphere, sphere_frequency
+
+    mesh = geodesic_sphere(frequency, radius=1.5)
+    assert mesh.n_points == 10 * frequency**2 + 2 and sphere_frequency(mesh.n_points) == frequency
+    assert mesh.is_closed() and mesh.n_triangles == 2 * mesh.n_points - 4
+    assert np.allclose(np.linalg.norm(mesh.points, axis=1), 1.5, rtol=EXACT)
+    assert np.all(np.einsum("ij,ij->i", mesh.triangle_normals, mesh.triangle_centroids) > 0)
+    assert all(mirror_plane(mesh, axis) for axis in range(3))  # what the mirror-symmetric wall solve needs
+    level = (frequency & -frequency).bit_length() - 1
+    assert np.array_equal(mesh.points[: icosphere_nodes(level)], ck.icosphere(level, 1.5).points)  # its nodes first
+    if level >= 2:  # cut from the level-2 icosphere or finer: its quality (1.19 at level 4; the icosahedron cut by 5: 1.32)
+        assert edge_ratio(mesh) < 1.21
+
+
+def test_the_geodesic_sphere_of_a_power_of_two_is_the_icosphere_and_refines_at_second_order():
+    from capsulekit.geometry.shapes import geodesic_sphere, sphere_of_nodes
+
+    assert np.array_equal(geodesic_sphere(16).triangles, ck.icosphere(4).triangles)
+    assert np.array_equal(sphere_of_nodes(2562).points, ck.icosphere(4).points)
+    defects = [1 - geodesic_sphere(f).volume / (4 * np.pi / 3) for f in (5, 10, 20, 40)]
+    assert defects[-2] / defects[-1] == pytest.approx(4.0, rel=0.01)  # O(h²): the chords' volume defect
+    assert 1 - sphere_of_nodes(2562).volume / (4 * np.pi / 3) > defects[2]  # 4002 nodes: finer than the paper's
+    for bad in (4000, 0, 2562.0, 10 * 257**2 + 2):
+        with pytest.raises(ck.ParameterError, match="10 f² \\+ 2"):
+            sphere_of_nodes(bad)
+
+
+def test_a_shape_carried_onto_a_finer_sphere_keeps_its_material_points_and_its_volume():
+    """An ellipsoid x ↦ A x of the 2562-node sphere carried onto the 4002-node one: within the coarse
+    facets' chord error of the exact map, its volume scaled by the rest meshes' ratio, still symmetric."""
+    from capsulekit.geometry.sections import mirror_plane
+    from capsulekit.geometry.shapes import sphere_of_nodes
+    from capsulekit.geometry.transfer import carried_onto
+
+    coarse, fine = sphere_of_nodes(2562, 0.9), sphere_of_nodes(4002, 0.9)
+    stretch = np.array([0.8, 0.9, 1.3])
+    carried = carried_onto(coarse, coarse.points * stretch, fine)
+    chord = 0.9 * 1.3 * (np.linalg.norm(coarse.points[coarse.triangles[:, 1]] - coarse.points[coarse.triangles[:, 0]],
+                                        axis=1).max() / 0.9) ** 2 / 8
+    assert np.abs(carried - fine.points * stretch).max() < 1.5 * chord  # 8.1e-4 against a chord sag of 7.0e-4
+    assert fine.with_points(carried).volume == pytest.approx(
+        coarse.with_points(coarse.points * stretch).volume * fine.volume / coarse.volume, rel=1e-12)
+    assert all(mirror_plane(fine.with_points(carried), axis) for axis in range(3))
+    assert np.allclose(carried_onto(coarse, coarse.points * stretch, coarse), coarse.points * stretch, atol=1e-12)
+    with pytest.raises(ck.MeshError, match="2562"):
+        carried_onto(coarse, fine.points, fine)

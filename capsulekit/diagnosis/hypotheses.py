@@ -51,7 +51,7 @@ from capsulekit.charts.chart import SHAPE, Chart, OutsideChartError, area_centro
 from capsulekit.charts.family import chart_at, family, section_members, select_chart
 from capsulekit.diagnosis import refit
 from capsulekit.diagnosis.residuals import centred, curvature, normal_offsets, outward_normals, stations
-from capsulekit.geometry.shapes import icosphere, icosphere_level
+from capsulekit.geometry.shapes import sphere_of_nodes
 from capsulekit.inverse.measurements import Capsule
 from capsulekit.observables import meridian_outline, mid_plane_profile, projected_outline
 
@@ -196,7 +196,7 @@ def outline(setting: Setting, point: Point) -> Array:
             seen = meridian_outline(setting.base(point).profile)
         else:
             nodes = setting.chart.shape(point.size_ratio, point.capillary_number)
-            mesh = icosphere(icosphere_level(len(nodes))).with_points(nodes)
+            mesh = sphere_of_nodes(len(nodes)).with_points(nodes)
             seen = projected_outline(mesh)
             seen[:, 0] -= area_centroid_z(mid_plane_profile(mesh))
         setting._cache[key] = seen

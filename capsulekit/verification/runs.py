@@ -21,7 +21,7 @@ from capsulekit.errors import ParameterError
 from capsulekit.geometry.channel_mesh import MESH_DEFAULTS
 from capsulekit.geometry.channels import CircularChannel, SquareChannel
 from capsulekit.geometry.mesh import SurfaceMesh
-from capsulekit.geometry.shapes import icosphere, icosphere_level
+from capsulekit.geometry.shapes import sphere_of_nodes
 from capsulekit.laws.registry import get_law
 from capsulekit.observables import (
     tip_stretch,
@@ -92,7 +92,7 @@ class Case:
         """The capsule surface from stored node positions (a meridian's are revolved)."""
         if self.solver == "axisymmetric":
             return revolve(Meridian(MeridianBasis(uniform_theta(self.nodes)), points))
-        return icosphere(icosphere_level(self.nodes)).with_points(points)
+        return sphere_of_nodes(self.nodes).with_points(points)
 
 
 @dataclass(frozen=True)
@@ -133,7 +133,7 @@ class Outcome:
             front = 0 if current.nodes[0, 0] > current.nodes[-1, 0] else -1
             reference = Meridian(current.basis, sphere_nodes(current.basis.theta, a))
             return float(stretches(reference, current)[0][front])
-        return tip_stretch(self.mesh, icosphere(icosphere_level(self.case.nodes), a))
+        return tip_stretch(self.mesh, sphere_of_nodes(self.case.nodes, a))
 
     @property
     def meridian(self) -> Meridian:
