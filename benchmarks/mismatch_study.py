@@ -10,8 +10,11 @@ shipped tube NH chart's domain (Ca between 0.01 and 0.9 Ca_max(a/ℓ)), each
    57.5 × 52 channel, each started from the square chart's interpolated shape stretched into that
    section and carried onto a finer mesh (:data:`NODES_3D`, 4002 nodes against the charts' 2562: no
    inverse crime) to a tighter steady criterion (:data:`AREA_TOLERANCE_3D`),
-   and declared **square** of the width its walls show (:func:`declared`); ``null-square`` the same in
-   the square channel, nothing concealed (the 3D chain's own false alarms);
+   and declared **square** of the width its walls show (:func:`declared`; ``rectangular-mean-side``: the
+   same capsules declared square of side √(Wh), the paper's convention); ``null-square`` the same in
+   the square channel, nothing concealed (the 3D chain's own false alarms); ``rectangular-25`` and
+   ``null-square-25`` the same batches drawn to 25 capsules (their first 15 are the 15-capsule batches'
+   runs, ``runs_of``: the same seed draws the same points first);
 2. **rendered** as a recording of 40 frames with the default microscope (0.425 µm/px, 1 µm dark
    membrane band, Gaussian PSF of 1 px, camera noise of 3 grey levels, the tube's walls in view) and a
    flow rate unknown to the analysis, and **measured** by ``capsulekit measure``'s pipeline
@@ -37,10 +40,12 @@ Evans–Skalak K_s/G_s 3 and 10), the rectangular one the shipped square and 57.
 ``--chart`` adds others. A batch whose hypothesis has no chart is
 diagnosed all the same (its hypothesis is "untested").
 
-How long: about 15 s a tube capsule to simulate (a 3D one: minutes) and 6 s to render and measure,
-20–45 s a batch to diagnose: some 45 minutes on the 2-core machine for the tube batches of the default
-SPEC (8 of 20; docs/mismatch.md has the runs), the rectangular batch about as long again with
-``--workers 2``, the off-centre batch 40 minutes (214–340 s a held capsule), 3 minutes to re-diagnose the cached batches, and ``--calibrate 40`` another 20–25 minutes.
+How long: about 15 s a tube capsule to simulate (a 3D one at 4002 nodes: 27–217 s, about twice the
+2562-node run) and 6 s to render and measure, 20–45 s a batch to diagnose: some 45 minutes on the
+2-core machine for the tube batches of the default SPEC (8 of 20; docs/mismatch.md has the runs), 20
+minutes for each 25-capsule square batch with ``--workers 2`` (the 15-capsule ones are their first 15),
+the off-centre batch over an hour (214–340 s a held capsule at 2562 nodes), 3 minutes to re-diagnose
+the cached batches, and ``--calibrate 40`` another 20–25 minutes.
 
     python benchmarks/mismatch_study.py --work study --json mismatch.json [--workers 2] [--calibrate 40]
 
@@ -118,7 +123,12 @@ SPEC = [
     {"batch": "edge", "seed": 51, "edge": "outer", "answer": "edge-offset"},
     {"batch": "rectangular", "seed": 61, "width_over_depth": PAPER_ASPECT, "answer": "aspect-ratio",
      "value": PAPER_ASPECT, "capsules": 15},
+    {"batch": "rectangular-mean-side", "seed": 61, "width_over_depth": PAPER_ASPECT, "declared_side": "mean",
+     "runs_of": "rectangular", "answer": "aspect-ratio", "value": PAPER_ASPECT, "capsules": 15},
     {"batch": "null-square", "seed": 71, "geometry": "square", "capsules": 15},
+    {"batch": "rectangular-25", "seed": 61, "width_over_depth": PAPER_ASPECT, "runs_of": "rectangular",
+     "answer": "aspect-ratio", "value": PAPER_ASPECT, "capsules": 25},
+    {"batch": "null-square-25", "seed": 71, "geometry": "square", "runs_of": "null-square", "capsules": 25},
     {"batch": "off-centre", "seed": 81, "geometry": "square", "depth_offset": OFFSETS, "answer": "off-centre",
      "capsules": 15},
     {"batch": "null-offset-domain", "seed": 82, "geometry": "square", "depth_offset": (0.0, 0.0), "capsules": 15},
@@ -194,7 +204,7 @@ def measured_batch(batch: dict, points: list, work: Path, workers: int = 1) -> t
     done = folder / "truths.json"
     if done.exists() and len(json.loads(done.read_text())["points"]) == len(points):
         return folder / "measured", json.loads(done.read_text())["truths"]
-    runs = [folder / "runs" / f"{k:02d}.json" for k in range(len(points))]
+    runs = [work / batch.get("runs_of", batch["batch"]) / "runs" / f"{k:02d}.json" for k in range(len(points))]
     if workers > 1:  # the runs side by side first (each one thread); rendering and measuring follow in order
         with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
             list(pool.map(simulate, [batch] * len(points), [p[0] for p in points], [p[1] for p in points], runs,
@@ -211,7 +221,7 @@ def measured_batch(batch: dict, points: list, work: Path, workers: int = 1) -> t
         frames, truth = render(capsule, ell_um=ELL_UM, mean_velocity_mm_s=velocity, viscosity_Pa_s=MU_PA_S,
                                seed=1000 * batch["seed"] + k)
         m = measure_recording(Recording(frames=frames, source=Path(f"{batch['batch']}-{k}"), file_metadata={}),
-                              resolve_metadata({}, declared(truth)), options=options)
+                              resolve_metadata({}, declared(truth, batch.get("declared_side", "width"))), options=options)
         if not m.capsules:
             continue
         row = dict(m.capsules[0])
@@ -237,12 +247,16 @@ def steady_capsule(batch: dict, state: dict) -> SteadyCapsule:
                          mesh=mesh)
 
 
-def declared(truth: dict) -> dict:
+def declared(truth: dict, side: str = "width") -> dict:
     """The recording's metadata as the experimenter gives it: a rectangular channel is declared square, of
-    the width its walls show (the depth is taken to be the width)."""
+    the width its walls show (``side`` "width": the depth is taken to be the width), or of side √(Wh)
+    ("mean": the paper's ℓ = √(Wh)/2 with square charts, so ℓ is right and the walls are √(W/h) farther
+    apart than declared)."""
     meta = sidecar(truth)
     if meta["channel"] == "rectangular":
-        meta.update(channel="square", channel_depth_um=meta["channel_width_um"])
+        mean = math.sqrt(meta["channel_width_um"] * meta["channel_depth_um"])
+        width = meta["channel_width_um"] if side == "width" else mean
+        meta.update(channel="square", channel_width_um=width, channel_depth_um=width)
     return meta
 
 

@@ -143,7 +143,7 @@ def batch(chart, seed, *, edge_um=0.0, count=20, noise_um=0.3, focus=0.0):
     return Measurements(capsules)
 
 
-def test_the_aspect_ratio_refit_keeps_the_declared_width_and_every_recorded_length(tube):
+def test_the_aspect_ratio_refit_keeps_the_width_declared_or_seen_by_the_walls_and_every_recorded_length(tube):
     """``aspect-ratio`` at W/h = 1.21: the square channel declared 42 µm wide becomes 42 × 34.7 µm, ℓ shrinks
     by √1.21 = 1.1, and each length over ℓ grows by it, so that none changes in µm; v_o/V stays."""
     from capsulekit.diagnosis.refit import aspect_ratio
@@ -161,6 +161,13 @@ def test_the_aspect_ratio_refit_keeps_the_declared_width_and_every_recorded_leng
         assert moved.error[name] * moved.ell_um == pytest.approx(square.error[name] * square.ell_um)
     assert moved.observed["vo_over_V"] == 1.2 and moved.vo_m_s == square.vo_m_s
     np.testing.assert_allclose(moved.contour * moved.ell_um, contour * square.ell_um)
+    # the walls in the recording 5 % farther apart than declared (a square of side √(Wh) declared, as the
+    # paper did): they are the width, on the capsule's own scale; at W/h (1.05)² ℓ is the declared one
+    walled = replace(square, walls_um=42.0 * 1.05)
+    (seen,), _, _ = aspect_ratio([walled], "nh", 1.05**2)
+    assert seen.width_um == pytest.approx(44.1) and seen.depth_um == pytest.approx(40.0)
+    assert seen.ell_um == pytest.approx(21.0) and seen.observed["L"] == pytest.approx(2.2)
+    assert "the walls' separation" in seen.notes[-1]
     charts, nh, _ = tube
     assert "declared square" in hypotheses()["aspect-ratio"].missing(Setting(nh, tuple(charts)))
     squares = [c for c in shipped_charts() if c.geometry == "square"]
@@ -296,6 +303,16 @@ def write_batch(measurements, folder):
     (folder / "summary.json").write_text(json.dumps({"walls": {"found": True, "separation_um": 2 * ELL_UM,
                                                                "channel_width_um": 2 * ELL_UM},
                                                      "metadata": {"pixel_size_um": 0.425}}))
+
+
+def test_a_measured_folder_gives_each_capsule_the_walls_separation_and_the_pixel_size_they_measure(tube, tmp_path):
+    from capsulekit.diagnosis.inputs import read_batch
+
+    _, nh, _ = tube
+    write_batch(batch(nh, 1), tmp_path / "measured")
+    table, known, notes = read_batch(tmp_path / "measured")
+    assert {c.walls_um for c in table.capsules} == {2 * ELL_UM}  # aspect-ratio's width, on the capsules' scale
+    assert known["pixel-size"][0] == 0.0 and "walls in view" in notes[0]
 
 
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")

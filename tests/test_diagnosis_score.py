@@ -124,3 +124,31 @@ def test_an_alternative_whose_best_refit_is_the_base_model_is_tested_and_no_bett
     capsule the same χ²: tested, p 1, not "untested" for a zero spread."""
     base = profiles_of(np.random.default_rng(4).uniform(5.0, 15.0, 20))
     assert vuong(base, base, parameters=1) == (0.0, 1.0, 20, 0.0)
+
+
+def test_an_alternative_that_fits_better_is_vetoed_only_by_a_significant_drift_it_brings():
+    """The Λ drift under the alternative vetoes it only when larger than the base's and significant: a
+    rise from Δχ² 0.3 to 3.0 (inside χ²₁'s 95 %, 3.84) is noise and the better fit counts; to 10 it
+    vetoes (the SK chart fitting a null NH batch: Δχ² 41–90 of drift, docs/mismatch.md)."""
+    from scipy.stats import chi2
+
+    from capsulekit.diagnosis.ranking import score_alternative
+    from capsulekit.inverse.population import Trend
+
+    rng = np.random.default_rng(5)
+    base_chi2 = rng.uniform(5.0, 15.0, 20)
+    d = rng.normal(2.0, 1.0, 20)
+
+    def with_drift(population, statistic):
+        population.trends = [Trend("Λ", 0.0, -1.0, 1.0, (1.0, 1.2), False, "", statistic)]
+        return population
+
+    scores = {}
+    for after in (3.0, 10.0):
+        score = HypothesisScore("aspect-ratio", "experiment", "W/h", "untested")
+        score_alternative(score, with_drift(profiles_of(base_chi2), 0.3), with_drift(profiles_of(base_chi2 - d), after))
+        scores[after] = score
+    z = d.sum() / (np.sqrt(20) * d.std(ddof=1))
+    assert chi2.sf(3.0, 1) > 0.05 > chi2.sf(10.0, 1)
+    assert scores[3.0].status == "tested" and scores[3.0].p_value == pytest.approx(min(1.0, 2 * norm.sf(z)))
+    assert scores[10.0].status == "tested" and scores[10.0].p_value == 1.0 and scores[10.0].t == 0.0

@@ -13,10 +13,11 @@ taken at θ = ``step``. The built-ins (physics.md §7):
   sight) and the mid-plane section (f = 0), which differ at a parachute's dimple; ``pixel-size``: a
   calibration error ε scales every recorded length and v_o by 1 + ε;
 - experiment — ``viscosity``: a wrong μ scales G_s and nothing recorded (never identifiable from the
-  recording: measure μ); ``aspect-ratio``: the channel declared square is W × h, as wide as declared
-  but shallower (W/h > 1), an alternative scored by refitting the batch on the base law's rectangular
-  charts (``values``: W/h from 1 to the largest of those at hand, the charts between them interpolated
-  in W/h) — a capsule squeezed in depth spreads across the image
+  recording: measure μ); ``aspect-ratio``: the channel declared square is W × h, as wide as its walls
+  show in the recording (else as declared) but shallower (W/h > 1), an alternative scored by
+  refitting the batch on the base law's rectangular charts (``values``: W/h from 1 to the largest of
+  those at hand, the charts between them interpolated in W/h) — a capsule squeezed in depth spreads
+  across the image
   and its parachute is shallower, a change neither small nor linear in W/h over 1 to 1.1
   (docs/physics-effects.md: square charts put G_s 8–27 % high at W/h 1.106, the median by a/ℓ);
 - membrane — ``prestress`` (α), ``bending`` (k_b/(G_s ℓ²)): the base chart's family in that parameter

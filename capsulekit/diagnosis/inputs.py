@@ -15,6 +15,7 @@ Parameters measured apart are written ``NAME=VALUE±SD`` (or ``NAME=VALUE,SD``) 
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 from capsulekit.diagnosis.analysis import DiagnosisError, pixel_size_from_walls
@@ -66,8 +67,11 @@ def read_batch(path: str | Path, *, geometry: str | None = None, contours: str |
     known: dict[str, tuple[float, float]] = {}
     summary = path / "summary.json"
     if summary.exists():
-        walls = pixel_size_from_walls(json.loads(summary.read_text()))
+        measured = json.loads(summary.read_text())
+        walls = pixel_size_from_walls(measured)
         if walls is not None:
             known["pixel-size"] = walls
             notes.append(f"the channel walls in view give the pixel size's error ε = {walls[0]:.2g} ± {walls[1]:.2g}")
+            separation = float(measured["walls"]["separation_um"])
+            table = replace(table, capsules=[replace(c, walls_um=separation) for c in table.capsules])
     return table, known, notes

@@ -217,7 +217,10 @@ def score_alternative(score: HypothesisScore, base: PopulationFit, alternative: 
     drifting with Λ (the paper's symptom of a wrong law: the population's likelihood-ratio statistic of
     no drift, χ²₁ under the base model) — each strong where the other is weak (an SK batch analysed as
     NH drifts, Δχ² 16, and fits 17 better; an ES one fits 118 better and barely drifts). Counted only
-    when the alternative fits better (z > 0) and drifts no more; otherwise p = 1."""
+    when the alternative fits better (z > 0) and does not make G_s drift with Λ: its drift statistic
+    larger than the base's *and* significant (p < :data:`SIGNIFICANCE`) vetoes it — a rise between two
+    values inside the noise (Δχ² 0.3 → 3.0 for the paper's channel declared square of side √(Wh),
+    refitted with Vuong z 9.9) is no evidence against it; otherwise p = 1."""
     if base.profiles is None or alternative.profiles is None:
         score.note = "no likelihood populations to compare"
         return
@@ -226,7 +229,7 @@ def score_alternative(score: HypothesisScore, base: PopulationFit, alternative: 
     if capsules < MIN_CAPSULES or not math.isfinite(z):
         score.note = f"{capsules} capsules fitted under both"
         return
-    better = z > 0 and not drift_after > drift
+    better = z > 0 and not (drift_after > drift and stats.chi2.sf(drift_after, 1) < SIGNIFICANCE)
     score.status = "tested"
     score.capsules = capsules
     score.value, score.low, score.high, score.edge = value, low, high, edge

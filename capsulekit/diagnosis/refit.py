@@ -91,15 +91,21 @@ def area_dilatation(base_ratio: float):
 
 
 def aspect_ratio(capsules: list[Capsule], law: str, width_over_depth: float) -> tuple[list[Capsule], str, dict]:
+    """The refit of ``aspect-ratio``: each capsule in a W × h channel of W/h ``width_over_depth``, W the
+    separation of the walls in its recording where they are in view (:attr:`Capsule.walls_um`: the
+    width on the capsule's own scale, right whatever the pixel size and whatever side was declared —
+    the width, or √(Wh) as the paper did), else the declared width; ℓ = √(Wh)/2."""
     out = []
     for c in capsules:
-        width = c.width_um if math.isfinite(c.width_um) else 2.0 * c.ell_um
+        walls = math.isfinite(c.walls_um)
+        width = c.walls_um if walls else c.width_um if math.isfinite(c.width_um) else 2.0 * c.ell_um
         depth = width / width_over_depth
         ell = math.sqrt(width * depth) / 2.0
         scale = c.ell_um / ell
         observed = {k: v * (1.0 if k == "vo_over_V" else scale) for k, v in c.observed.items()}
         error = {k: v * (1.0 if k == "vo_over_V" else scale) for k, v in c.error.items()}
-        note = f"refitted as a rectangular channel {width:.4g} × {depth:.4g} µm (W/h {width_over_depth:.4g})"
+        note = (f"refitted as a rectangular channel {width:.4g} × {depth:.4g} µm (W/h {width_over_depth:.4g}"
+                + (", W the walls' separation in the image)" if walls else ")"))
         out.append(replace(c, channel="rectangular", ell_um=ell, width_um=width, depth_um=depth, observed=observed,
                            error=error, contour=None if c.contour is None else c.contour * scale,
                            notes=(*c.notes, note)))

@@ -91,6 +91,9 @@ class Capsule:
         The recorded contour over ℓ, ``(k, 2)`` (z, y), or None.
     notes
         What was assumed or derived (e.g. ℓ = √(W h)/2).
+    walls_um
+        The separation of the channel's side walls in the recording [µm, at its declared pixel size]: the
+        channel's width measured on the capsule's own scale (NaN when no walls were in view).
     """
 
     capsule: str
@@ -107,6 +110,7 @@ class Capsule:
     relative_error: dict[str, float]
     contour: Array | None = None
     notes: tuple[str, ...] = ()
+    walls_um: float = math.nan
 
     @property
     def has_flow_rate(self) -> bool:
