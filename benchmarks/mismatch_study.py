@@ -197,10 +197,11 @@ def measured_batch(batch: dict, points: list, work: Path, workers: int = 1) -> t
     folder = work / batch["batch"]
     stamp = folder / "spec.json"  # the cached runs and measurement are this batch's only
     nodes = NODES if geometry(batch) == "circular" else NODES_3D
-    if stamp.exists() and json.loads(stamp.read_text()) != {"spec": batch, "nodes": nodes}:
+    specification = json.dumps({"spec": batch, "nodes": nodes})
+    if stamp.exists() and json.loads(stamp.read_text()) != json.loads(specification):  # as JSON: tuples are lists
         raise SystemExit(f"{folder} holds a batch of another specification: remove it or choose another --work")
     folder.mkdir(parents=True, exist_ok=True)
-    stamp.write_text(json.dumps({"spec": batch, "nodes": nodes}))
+    stamp.write_text(specification)
     done = folder / "truths.json"
     if done.exists() and len(json.loads(done.read_text())["points"]) == len(points):
         return folder / "measured", json.loads(done.read_text())["truths"]
