@@ -288,7 +288,7 @@ def _interrupts_end_the_run_cleanly(polled: bool = False) -> Iterator[InterruptR
         request.event.set()
         if not request.polled:
             raise KeyboardInterrupt
-        os.write(2, b"\ninterrupted: ending after the current step (interrupt again to exit now)\n")
+        os.write(2, b"\ninterrupted: ending cleanly (interrupt again to exit now)\n")
 
     previous = {sig: signal.signal(sig, first) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:

@@ -162,3 +162,22 @@ def test_a_shape_carried_onto_a_finer_sphere_keeps_its_material_points_and_its_v
     assert np.allclose(carried_onto(coarse, coarse.points * stretch, coarse), coarse.points * stretch, atol=1e-12)
     with pytest.raises(ck.MeshError, match="2562"):
         carried_onto(coarse, fine.points, fine)
+
+
+def test_a_geodesic_charts_refined_shape_starts_a_run_on_the_finer_sphere():
+    """4n − 6 nodes after 1002 (f 10) is 4002 (f 20), but the subdivided 1002-node mesh is not the 4002-node
+    sphere (its cuts come after the halvings): the shape is carried onto the finer sphere instead, and on
+    an icosphere it is still the subdivision."""
+    from capsulekit.charts import ChartSpec
+
+    for nodes, carried in ((1002, True), (162, False)):
+        spec = ChartSpec(law="nh", size_ratios=(0.9,), capillary_numbers=(0.05,), geometry="square", nodes=nodes)
+        rest = spec.simulation(0.9, 0.05).reference_mesh()
+        shape = rest.points * np.array([0.9, 0.9, 1.2])
+        finer = spec.refined().simulation(0.9, 0.05)
+        start = finer.reference_mesh().with_points(spec.refined_shape(shape))
+        assert start.n_points == 4 * nodes - 6
+        finer._checked_start(start)  # the finer run's connectivity
+        subdivided = ck.SurfaceMesh(shape, rest.triangles).refined()
+        assert np.array_equal(start.points, subdivided.points) != carried
+        assert start.volume == pytest.approx(subdivided.volume, rel=2e-3)

@@ -25,6 +25,7 @@ from capsulekit.dynamics import StopCriteria
 from capsulekit.errors import ParameterError
 from capsulekit.geometry.channels import CircularChannel, RectangularChannel, SquareChannel
 from capsulekit.geometry.mesh import SurfaceMesh
+from capsulekit.geometry.transfer import carried_onto
 from capsulekit.laws.base import MembraneLaw
 from capsulekit.laws.registry import available_laws, get_law
 from capsulekit.simulation import Simulation
@@ -181,12 +182,19 @@ class ChartSpec:
 
     def refined_shape(self, shape: Array) -> Array:
         """A final shape of this chart carried to :meth:`refined`'s nodes: the meridian spline evaluated
-        at the finer nodes' parameters, or the surface subdivided."""
+        at the finer nodes' parameters, or the surface subdivided — or, for a geodesic sphere cut by an
+        odd k > 1 (4002 nodes), whose subdivision is not the finer sphere's mesh, carried onto that mesh
+        by material position (:func:`~capsulekit.geometry.transfer.carried_onto`)."""
         if self.solver == "axisymmetric":
             basis = MeridianBasis(uniform_theta(cast(int, self.nodes)))
             return Meridian(basis, np.asarray(shape)).evaluate(uniform_theta(cast(int, self.refined().nodes)))
-        reference = self.simulation(self.size_ratios[0], self.capillary_numbers[0]).reference_mesh()
-        return SurfaceMesh(np.asarray(shape), reference.triangles).refined().points
+        a, ca = self.size_ratios[0], self.capillary_numbers[0]
+        reference = self.simulation(a, ca).reference_mesh()
+        subdivided = SurfaceMesh(np.asarray(shape), reference.triangles).refined()
+        finer = self.refined().simulation(a, ca).reference_mesh()
+        if np.array_equal(subdivided.triangles, finer.triangles):
+            return subdivided.points
+        return carried_onto(reference, np.asarray(shape), finer)
 
     def grid(self) -> np.ndarray:
         """All grid points as ``(n_a, n_ca, 2)`` (a/ℓ, Ca)."""
