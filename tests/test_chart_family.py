@@ -147,6 +147,28 @@ def test_a_blended_chart_has_its_own_leave_one_out_error_so_the_inverse_can_hold
     assert errors["L"] > 0 and np.isfinite(errors["Lp"])
 
 
+def test_a_blended_chart_carries_the_largest_stored_error_of_the_members_that_measured_one(charts):
+    """A family whose base chart measured its resolution (the shipped ones: the paper's chart only) lends
+    it to the charts between members, so that the base model and a refit on the family weigh the same
+    discretisation (a blend without it fitted the contours at a smaller σ than the base)."""
+    import json
+    from dataclasses import replace
+
+    from capsulekit.charts.family import family
+
+    base = next(c for c in charts if chart_parameter(c, "prestress") == 0.0)
+    stored = {"L": 0.01, "vo_over_V": 0.002, "finer_nodes": 25}
+    measured = [replace(c, attrs={**c.attrs, "resolution_error": json.dumps(stored)}) if c is base else c for c in charts]
+    members = family(measured, "prestress", base)
+    between = chart_at(members, "prestress", 0.03)
+    assert between.attrs["resolution_error"] == stored and "steady_error" not in between.attrs
+    both = [replace(c, attrs={**c.attrs, "resolution_error": json.dumps({"L": 0.02, "Lp": 0.001})})
+            if chart_parameter(c, "prestress") == 0.04 else c for c in measured]
+    assert chart_at(family(both, "prestress", base), "prestress", 0.03).attrs["resolution_error"] == {
+        "L": 0.02, "Lp": 0.001, "vo_over_V": 0.002, "finer_nodes": 25}
+    assert "resolution_error" not in chart_at(family(charts, "prestress", base), "prestress", 0.03).attrs
+
+
 def test_find_chart_takes_the_papers_model_from_a_family(charts):
     from capsulekit.charts import find_chart
 

@@ -308,6 +308,44 @@ def test_leave_one_out_errors_vanish_on_cubics_and_fall_at_the_cubic_rate():
     assert np.all(rates > 3.5), rates  # fourth order for cubic interpolation (rate 4)
 
 
+def test_the_richardson_error_of_a_coarse_run_is_exact_on_a_power_law_and_needs_a_finer_run():
+    from capsulekit.charts.accuracy import extrapolated_error
+
+    exact, c = 2.5, 0.3
+    for order, h, ratio in ((2.0, 0.1, 1.25), (3.0, 0.1, 0.1 / 0.08), (2.0, 1.0, 2.0)):
+        coarse, fine = exact + c * h**order, exact + c * (h / ratio) ** order
+        assert extrapolated_error(coarse, fine, ratio, order) == pytest.approx(coarse - exact, rel=1e-12)
+    with pytest.raises(ValueError, match="ratio > 1"):
+        extrapolated_error(1.0, 1.0, 0.8, 2.0)
+
+
+def test_a_charts_steady_error_is_carried_always_and_its_resolution_error_when_asked():
+    """The inverse's σ per observable: interpolation ⊕ steady (always) ⊕ resolution (unless the capsules
+    share the chart's resolution); the perimeter borrows the length's."""
+    from capsulekit.inverse.table import model_errors
+
+    chart = synthetic_chart(lambda a, ca: 1 + a + ca, [0.8, 0.9, 1.0, 1.1], [0.02, 0.04, 0.06, 0.08])  # linear: no interpolation error
+    bare = model_errors(chart, ("L", "perimeter", "vo_over_V"))
+    assert max(bare.values()) < 1e-12
+    chart.attrs["steady_error"] = json.dumps({"L": 0.003, "vo_over_V": 0.0004, "area_tolerance": 3e-5})
+    chart.attrs["resolution_error"] = json.dumps({"L": 0.004, "vo_over_V": 0.006, "finer_nodes": 4002})
+    full, twin = model_errors(chart, ("L", "perimeter", "vo_over_V")), model_errors(chart, ("L", "vo_over_V"), resolution=False)
+    assert full["L"] == pytest.approx(0.005, rel=1e-9) and full["perimeter"] == pytest.approx(0.005, rel=1e-9)
+    assert full["vo_over_V"] == pytest.approx(np.hypot(0.0004, 0.006), rel=1e-9)
+    assert twin == pytest.approx({"L": 0.003, "vo_over_V": 0.0004}, rel=1e-9)
+
+
+def test_a_chart_spec_can_run_on_a_finer_wall_without_changing_the_keys_of_default_charts():
+    spec = ChartSpec(law="nh", size_ratios=(0.9,), capillary_numbers=(0.05,))
+    finer = ChartSpec(law="nh", size_ratios=(0.9,), capillary_numbers=(0.05,), wall_element_size=0.08)
+    assert "wall_element_size" not in spec.physics and finer.physics["wall_element_size"] == 0.08
+    assert finer.key != spec.key and spec.simulation(0.9, 0.05).wall_element_size is None
+    assert finer.simulation(0.9, 0.05).wall_element_size == 0.08
+    for bad in ({"wall_element_size": 0.0}, {"wall_element_size": 0.08, "geometry": "circular"}):
+        with pytest.raises(ck.ParameterError, match="wall_element_size"):
+            ChartSpec(law="nh", size_ratios=(0.9,), capillary_numbers=(0.05,), **bad)
+
+
 def test_a_strongly_stretched_tip_is_checked_one_resolution_finer(monkeypatch, tmp_path):
     """A steady state with tip stretch > 2 counts only if one resolution finer agrees within 10 %; an
     unresolved case ends its row (the larger Ca are skipped, not run)."""

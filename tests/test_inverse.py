@@ -218,6 +218,25 @@ def test_an_nh_population_is_flat_under_nh_falls_under_sk_and_prefers_nh(charts)
     assert result.comparison.delta_chi2 > 2 and "prefers nh over sk" in result.verdict()
 
 
+def test_laws_compared_in_one_call_are_fitted_under_one_noise_model(charts):
+    """The tube charts state different resolution errors (NH's L 0.035ℓ, SK's 0.015ℓ): fitted together,
+    each law weighs its residuals by the larger, as if told so alone, so that their χ² compare."""
+    rows = [row_from_chart(charts["nh"], f"c{k}", a, ca, rng=np.random.default_rng(k))
+            for k, (a, ca) in enumerate([(0.95, 0.04), (1.05, 0.03), (1.1, 0.05)])]
+    measurements = read_measurements(columns(rows))
+    own = {law: table_for(chart).model_error for law, chart in charts.items()}
+    assert own["nh"]["L"] > 1.5 * own["sk"]["L"]
+    common = {name: max(own["nh"][name], own["sk"][name]) for name in own["nh"]}
+    together = infer(measurements, ["nh", "sk"], charts=list(charts.values()), methods=("likelihood",))
+    for law in ("nh", "sk"):
+        told = infer(measurements, [law], charts=list(charts.values()), methods=("likelihood",), model_error=common)
+        alone = infer(measurements, [law], charts=list(charts.values()), methods=("likelihood",))
+        chi2 = [f.chi2 for f in together.fits_of(law, "likelihood")]
+        assert chi2 == pytest.approx([f.chi2 for f in told.fits_of(law, "likelihood")], rel=1e-12)
+        if law == "sk":  # its own, smaller error weighs the same residuals more
+            assert all(a > b for a, b in zip([f.chi2 for f in alone.fits_of(law, "likelihood")], chi2, strict=True))
+
+
 def test_a_law_without_a_chart_is_refused_with_the_command_that_builds_one(charts):
     table = read_measurements(columns([row_from_chart(charts["nh"], "x", 1.0, 0.03)]))
     with pytest.raises(MissingChartError, match="capsulekit chart build --law yeoh --geometry circular") as refused:

@@ -1,4 +1,5 @@
-"""How well a chart interpolates: leave-one-out errors of its observables.
+"""How well a chart interpolates — leave-one-out errors of its observables — and how far a resolution
+is from the continuum (Richardson).
 
 Each interior steady case is left out of its row and predicted from the others (the Ca direction),
 and each interior row is left out and predicted from the other rows at its steady Ca (the a/ℓ
@@ -6,10 +7,14 @@ direction), with the chart's own interpolation (:class:`~capsulekit.charts.chart
 point out doubles the local grid spacing, so for a cubic interpolant these errors overestimate the
 chart's own interpolation error by up to 2⁴ = 16: they are an upper bound, the one the charts issue
 asks for (0.5 % on L/ℓ and v_o/V, 0.005ℓ on L_p/ℓ).
+
+A chart's resolution error (its attribute ``resolution_error``, ``benchmarks/chart_accuracy.py``) is
+its difference from a finer run extrapolated to h → 0 (:func:`extrapolated_error`).
 """
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import replace
 
@@ -17,6 +22,23 @@ import numpy as np
 
 from capsulekit._typing import Array
 from capsulekit.charts.chart import Chart, row_spline
+
+
+def extrapolated_error(coarse: float | Array, fine: float | Array, ratio: float, order: float) -> float | Array:
+    """The discretisation error of ``coarse`` estimated from ``fine``, the same quantity ``ratio`` times finer
+    (h_coarse / h_fine > 1), both where the error goes as h^order (Richardson): since
+    coarse − exact = c h^p and fine − exact = c (h/ratio)^p, the error is (coarse − fine) / (1 − ratio^−p).
+    """
+    if not (ratio > 1.0 and order > 0.0):
+        raise ValueError(f"a finer run has ratio > 1 and the error a positive order (got {ratio!r}, {order!r})")
+    return (np.asarray(coarse) - np.asarray(fine)) / (1.0 - ratio ** -order)
+
+
+def stored_errors(chart: Chart, attribute: str) -> dict[str, float]:
+    """The chart's stored error ``attribute`` (``resolution_error`` or ``steady_error``: JSON, observable →
+    absolute error over ℓ or V, with the settings that measured it), empty where it stores none."""
+    value = chart.attrs.get(attribute)
+    return dict(json.loads(value) if isinstance(value, str) else (value or {}))
 
 
 def _without(chart: Chart, steady: np.ndarray) -> Chart:

@@ -24,6 +24,7 @@ import math
 import numpy as np
 
 from capsulekit._typing import Array
+from capsulekit.charts.accuracy import stored_errors
 from capsulekit.charts.chart import PROFILE, Chart, OutsideChartError, lagrange_weights
 from capsulekit.errors import ParameterError
 from capsulekit.laws.registry import get_law
@@ -171,10 +172,10 @@ def chart_at(members: list[tuple[float, Chart]], name: str, value: float) -> Cha
     attrs.update(_blended_parameter(first, name, value))
     attrs["blended_from"] = [c.key for c in used]
     attrs["blend_weights"] = [float(w) for w in weights]
-    errors = [c.attrs.get("resolution_error") for c in used]
-    parsed = [json.loads(e) if isinstance(e, str) else dict(e or {}) for e in errors]
-    if all(parsed):
-        attrs["resolution_error"] = {k: max(float(p.get(k, 0.0)) for p in parsed) for k in parsed[0]}
+    for attribute in ("resolution_error", "steady_error"):  # the largest of the members that measured it
+        parsed = [p for p in (stored_errors(c, attribute) for c in used) if p]
+        if parsed:
+            attrs[attribute] = {k: max(float(p.get(k, 0.0)) for p in parsed) for k in set().union(*parsed)}
     key = f"{first.key}@{name}={value:g}"
     return Chart(key=key, attrs=attrs, size_ratios=fine.size_ratios, capillary_numbers=fine.capillary_numbers,
                  observables=observables, steady=steady, outcome=outcome, data=data, source=first.source)

@@ -75,6 +75,9 @@ class ChartSpec:
         (``Simulation(offset=(x, 0), hold_offset=True)``: the shape of one passing there while it migrates;
         3D only); its profile is the section x = 0, the channel's mid-plane the microscope is focused on.
         0 for the paper's centred capsule.
+    wall_element_size
+        The 3D wall's element size [ℓ]; None: the default (0.1ℓ, docs/validation.md). A finer wall is a
+        reference for the charts' own error (``benchmarks/chart_accuracy.py``), not a chart of its own.
     max_time
         Time limit [ℓ/V] of each case's run (its outcome ``max-time`` past it).
     area_tolerance
@@ -93,6 +96,7 @@ class ChartSpec:
     prestress: float = 0.0
     bending_reference: str = "flat"
     depth_offset: float = 0.0
+    wall_element_size: float | None = None
     max_time: float = 40.0
     area_tolerance: float = CHART_AREA_TOLERANCE
 
@@ -125,6 +129,9 @@ class ChartSpec:
                                  "capsule at −x is the mirror image of the one at x)")
         if self.depth_offset and solver != "3d":
             raise ParameterError("a capsule off the axis (depth_offset) needs the 3D solver")
+        if self.wall_element_size is not None and not (solver == "3d" and self.wall_element_size > 0):
+            raise ParameterError(f"wall_element_size is the 3D wall's element size, > 0 (got {self.wall_element_size!r}"
+                                 f" with the {solver} solver)")
         object.__setattr__(self, "law_parameters", {k: float(v) for k, v in sorted(self.law_parameters.items())})
         self.membrane_law()  # the law's own checks of its parameters
         for a in self.size_ratios:  # the run's own checks, before any case runs
@@ -143,6 +150,7 @@ class ChartSpec:
                 "area_tolerance": self.area_tolerance,
                 **({"prestress": self.prestress} if self.prestress else {}),  # absent at 0: the keys stay
                 **({"depth_offset": self.depth_offset} if self.depth_offset else {}),
+                **({"wall_element_size": self.wall_element_size} if self.wall_element_size is not None else {}),
                 **({"bending_reference": self.bending_reference} if self.bending_reference != "flat" else {})}
 
     @property
@@ -171,7 +179,7 @@ class ChartSpec:
                          solver=AxisymmetricSolver() if self.solver == "axisymmetric" else None,
                          bending_modulus=self.bending_modulus, prestress=self.prestress,
                          bending_reference=self.bending_reference, offset=(self.depth_offset, 0.0),
-                         hold_offset=bool(self.depth_offset))
+                         hold_offset=bool(self.depth_offset), wall_element_size=self.wall_element_size)
         criteria = sim.criteria if sim.criteria is not None else StopCriteria()
         return replace(sim, criteria=replace(criteria, max_time=self.max_time, area_tolerance=self.area_tolerance))
 

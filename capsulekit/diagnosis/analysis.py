@@ -159,13 +159,14 @@ def diagnose(measurements: Measurements, law: str = "nh", *, charts: list[Chart]
     if unknown:
         raise DiagnosisError(f"measured parameters of unknown hypotheses {unknown}; known: {sorted(candidates)}")
     before = infer(measurements, [law], charts=charts, methods=("likelihood",), resolution=resolution,
-                   contour_error_um=contour_error_um)
+                   contour_error_um=contour_error_um)  # the base chart's own error: the noise of every refit
     if len(before.used) != 1:
         raise DiagnosisError(f"a batch is diagnosed in one channel; this one spans {len(before.used)} charts "
                              f"({', '.join(before.charts)}): split it by channel")
     chart = next(iter(before.used.values()))
     setting = Setting(chart, tuple(charts))
     table = table_for(chart, resolution=resolution)
+    noise = Noise(contour_error_um, resolution, dict(table.model_error))
     fits = {f.capsule: f for f in before.fits}
     notes: list[str] = []
     evidence = [e for c in measurements.capsules
@@ -183,15 +184,14 @@ def diagnose(measurements: Measurements, law: str = "nh", *, charts: list[Chart]
     for score in scores:
         h = candidates[score.name]
         if h.alternative and not score.note and h.refit is not None:
-            tried = _scanned(measurements, h, law, h.values(setting) if h.values else (1.0,), charts, contour_error_um,
-                             resolution, notes)
+            tried = _scanned(measurements, h, law, h.values(setting) if h.values else (1.0,), charts, noise, notes)
             if tried:
                 value, low, high, scan, edge = scan_alternative({v: _population(r) for v, r in tried.items()})
                 refits[h.name] = tried[value]
                 score_alternative(score, base, _population(tried[value]), value, low, high, scan,
                                   parameters=int(len(tried) > 1), edge=edge)
     scores = rank(scores)
-    compared = _compare_refits(measurements, scores, candidates, refits, law, charts, contour_error_um, resolution, notes)
+    compared = _compare_refits(measurements, scores, candidates, refits, law, charts, noise, notes)
     verdict, regions_before, regions_after = decide(evidence, scores, signatures, candidates, compared)
     diagnosis = Diagnosis(law, chart.describe(), verdict, scores, regions_before, regions_after, evidence, before,
                           notes=notes, signatures=signatures.get(verdict.hypothesis or "", {}))
@@ -204,17 +204,30 @@ def diagnose(measurements: Measurements, law: str = "nh", *, charts: list[Chart]
             notes.append(f"{h.name} has no refit")
         else:  # its value from refits: the linear estimate is biased where the response bends
             assert named is not None
-            diagnosis.after = _profiled(measurements, h, law, named, charts, contour_error_um, resolution, notes)
+            diagnosis.after = _profiled(measurements, h, law, named, charts, noise, notes)
             diagnosis.verdict, diagnosis.regions_before, diagnosis.regions_after = decide(
                 evidence, scores, signatures, candidates, compared)
         if diagnosis.after is not None:
             diagnosis.refit_law = diagnosis.after.laws[0]
-            _after_refit(diagnosis, charts, contour_error_um, resolution)
+            _after_refit(diagnosis, charts, noise)
     scores.sort(key=lambda s: s.name != diagnosis.verdict.hypothesis)  # the named one first (it may have won on its refit)
     return diagnosis
 
 
-def _after_refit(diagnosis: Diagnosis, charts: list[Chart], contour_error_um: float, resolution: bool) -> None:
+@dataclass(frozen=True)
+class Noise:
+    """What every fit of one diagnosis weighs its residuals by: the contours' edge error [µm], whether
+    the charts' resolution error is carried, and the base chart's own error per observable
+    (:func:`~capsulekit.inverse.table.model_errors`) — the same for the refits on other charts (the
+    other law, a family between its members, a rectangular section), so that their χ² compare with the
+    base model's: a chart that states a larger error would otherwise fit better by stating it."""
+
+    contour_error_um: float
+    resolution: bool
+    model_error: dict[str, float]
+
+
+def _after_refit(diagnosis: Diagnosis, charts: list[Chart], noise: Noise) -> None:
     """The refit's own evidence and region tests; structure left once the hypothesis is in makes the
     verdict ``unexplained``."""
     after = diagnosis.after
@@ -222,10 +235,10 @@ def _after_refit(diagnosis: Diagnosis, charts: list[Chart], contour_error_um: fl
     if len(after.used) != 1:
         return
     chart = next(iter(after.used.values()))
-    setting, table = Setting(chart, tuple(charts)), table_for(chart, resolution=resolution)
-    fits = {f.capsule: f for f in after.fits}
+    table = replace(table_for(chart, resolution=noise.resolution), model_error=noise.model_error)
+    setting, fits = Setting(chart, tuple(charts)), {f.capsule: f for f in after.fits}
     diagnosis.evidence_after = [e for c in after.measurements.capsules if c.capsule in fits and (
-        e := gather(c, fits[c.capsule], setting, table, contour_error_um=contour_error_um)) is not None]
+        e := gather(c, fits[c.capsule], setting, table, contour_error_um=noise.contour_error_um)) is not None]
     diagnosis.regions_after = region_tests(diagnosis.evidence_after)
     left = [t.region for t in diagnosis.regions_after if t.significant]
     if left and diagnosis.verdict.code == "missing-physics":
@@ -256,8 +269,8 @@ def _population(result: InverseResult) -> PopulationFit:
 
 
 def _compare_refits(measurements: Measurements, scores: list[HypothesisScore], candidates: dict[str, Hypothesis],
-                    refits: dict[str, InverseResult], law: str, charts: list[Chart], contour_error_um: float,
-                    resolution: bool, notes: list[str]) -> LawComparison | None:
+                    refits: dict[str, InverseResult], law: str, charts: list[Chart], noise: Noise,
+                    notes: list[str]) -> LawComparison | None:
     """The significant hypotheses' refits compared (shared-G_s χ² over the capsules all fitted) when an
     alternative is among them (:func:`~capsulekit.diagnosis.ranking.decide`); each refit made is kept in
     ``refits``. None otherwise."""
@@ -267,7 +280,7 @@ def _compare_refits(measurements: Measurements, scores: list[HypothesisScore], c
     for s in significant:
         h = candidates[s.name]
         if s.name not in refits and h.refit is not None:
-            result = _analysed(measurements, h, law, s.value, charts, contour_error_um, resolution, notes)
+            result = _analysed(measurements, h, law, s.value, charts, noise, notes)
             if result is not None:
                 refits[s.name] = result
     return compare_laws({s.name: _population(refits[s.name]) for s in significant if s.name in refits})
@@ -278,7 +291,7 @@ PROFILE_STEPS = (-2.0, -1.0, 0.0, 1.0, 2.0)
 
 
 def _profiled(measurements: Measurements, h: Hypothesis, law: str, score: HypothesisScore, charts: list[Chart],
-              contour_error_um: float, resolution: bool, notes: list[str]) -> InverseResult | None:
+              noise: Noise, notes: list[str]) -> InverseResult | None:
     """The refit of a named hypothesis at its profile-likelihood value: refits at
     :data:`PROFILE_STEPS` standard errors about the linear estimate (moved on by four where the least χ²
     is at an end, twice at most), a parabola through the shared-G_s χ² of the three about the least
@@ -289,17 +302,16 @@ def _profiled(measurements: Measurements, h: Hypothesis, law: str, score: Hypoth
     the population channel weighs in (δ 0.857 µm where the refits' χ² still falls at 1.0)."""
     centre, std = score.value, (score.high - score.low) / (2 * 1.96)
     if not (math.isfinite(centre) and math.isfinite(std) and std > 0):
-        return _analysed(measurements, h, law, centre, charts, contour_error_um, resolution, notes)
+        return _analysed(measurements, h, law, centre, charts, noise, notes)
     tried: dict[float, InverseResult] = {}
     for _ in range(3):
         for step in PROFILE_STEPS:
             v = float(centre + step * std)
-            if v not in tried and (r := _analysed(measurements, h, law, v, charts, contour_error_um, resolution, [])):
+            if v not in tried and (r := _analysed(measurements, h, law, v, charts, noise, [])):
                 tried[v] = r
         scanned = refit_chi2({v: _population(r) for v, r in tried.items()}) if len(tried) >= 3 else None
         if scanned is None:
-            return tried.get(score.value) or _analysed(measurements, h, law, score.value, charts, contour_error_um,
-                                                       resolution, notes)
+            return tried.get(score.value) or _analysed(measurements, h, law, score.value, charts, noise, notes)
         values, chi2, capsules = scanned
         best = int(np.argmin(chi2))
         if 0 < best < len(values) - 1:
@@ -315,7 +327,7 @@ def _profiled(measurements: Measurements, h: Hypothesis, law: str, score: Hypoth
     add_note(score, f"the linear estimate {score.value:.3g} [{score.low:.3g}, {score.high:.3g}] refined by "
                     f"{len(tried)} refits")
     score.value, score.low, score.high = vertex, vertex - half, vertex + half
-    return _analysed(measurements, h, law, vertex, charts, contour_error_um, resolution, notes)
+    return _analysed(measurements, h, law, vertex, charts, noise, notes)
 
 
 def _least(score: HypothesisScore, value: float, tried: dict[float, InverseResult], why: str) -> InverseResult:
@@ -327,15 +339,14 @@ def _least(score: HypothesisScore, value: float, tried: dict[float, InverseResul
 
 
 def _scanned(measurements: Measurements, hypothesis: Hypothesis, law: str, values: tuple[float, ...],
-             charts: list[Chart], contour_error_um: float, resolution: bool, notes: list[str]) -> dict[float, InverseResult]:
+             charts: list[Chart], noise: Noise, notes: list[str]) -> dict[float, InverseResult]:
     """An alternative's refits over ``values``, coarse to fine: every other value and the last, then the
     neighbours of the best fitting one (:func:`~capsulekit.diagnosis.ranking.scan_alternative`), so that
     its estimate has the scan's full resolution at some half the refits; the values far from it are
     sampled every other one (an interval wider than a step is resolved to two)."""
     def analyse(chosen) -> None:
         for v in chosen:
-            if v not in tried and (r := _analysed(measurements, hypothesis, law, v, charts, contour_error_um, resolution,
-                                                  notes)) is not None:
+            if v not in tried and (r := _analysed(measurements, hypothesis, law, v, charts, noise, notes)) is not None:
                 tried[v] = r
 
     tried: dict[float, InverseResult] = {}
@@ -348,14 +359,15 @@ def _scanned(measurements: Measurements, hypothesis: Hypothesis, law: str, value
 
 
 def _analysed(measurements: Measurements, hypothesis: Hypothesis, law: str, value: float, charts: list[Chart],
-              contour_error_um: float, resolution: bool, notes: list[str]) -> InverseResult | None:
+              noise: Noise, notes: list[str]) -> InverseResult | None:
     """The inverse on the batch refitted with ``hypothesis`` at ``value`` (None, with a note, where the
     charts do not reach it)."""
     assert hypothesis.refit is not None
     capsules, refit_law, physics = hypothesis.refit(list(measurements.capsules), law, value)
     try:
         return infer(replace(measurements, capsules=capsules), [refit_law], charts=charts, methods=("likelihood",),
-                     resolution=resolution, contour_error_um=contour_error_um, physics=physics)
+                     resolution=noise.resolution, contour_error_um=noise.contour_error_um, physics=physics,
+                     model_error=noise.model_error)
     except (MissingChartError, OutsideChartError) as err:
         notes.append(f"the refit with {hypothesis.name} at {value:.3g} needs another chart: {err}")
         return None

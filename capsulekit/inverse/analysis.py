@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 from capsulekit.charts import Chart, read_charts, shipped_charts, shipped_path
@@ -130,8 +130,13 @@ class InverseResult:
 
 def infer(measurements: Measurements, laws: list[str], *, charts: list[Chart] | None = None,
           methods: tuple[str, ...] = METHODS, resolution: bool = True, contour_error_um: float | None = None,
-          physics: dict[str, float] | None = None) -> InverseResult:
+          physics: dict[str, float] | None = None, model_error: dict[str, float] | None = None) -> InverseResult:
     """Fit every capsule of ``measurements`` under every law by every method, and the populations.
+
+    The laws are fitted under one noise model, so that their χ² compare: each observable's chart error
+    (:func:`~capsulekit.inverse.table.model_errors`) is the largest of the laws' charts in the channel
+    (a chart that states a larger error would otherwise fit better by stating it). One law alone is
+    fitted with its chart's own error.
 
     Parameters
     ----------
@@ -152,6 +157,9 @@ def infer(measurements: Measurements, laws: list[str], *, charts: list[Chart] | 
     physics
         Physics parameters the charts are held at (``prestress``, ``bending_modulus``; default the
         paper's 0), interpolated between charts that bracket them (:func:`choose_chart`).
+    model_error
+        The chart error per observable to fit every law with, in place of the charts' own (a diagnosis
+        refits other charts under its base model's noise); None: as above.
 
     Raises
     ------
@@ -167,12 +175,13 @@ def infer(measurements: Measurements, laws: list[str], *, charts: list[Chart] | 
     channels = sorted({(c.channel, _aspect(c)) for c in measurements.capsules})
     chosen = {(law, ch): choose_chart(charts, law, ch[0], ch[1], **(physics or {})) for law in laws for ch in channels}
     notes = sorted({n for c in measurements.capsules for n in c.notes if n.startswith("ℓ")})
+    weighed = _one_noise_model({key: table_for(chart, resolution=resolution) for key, chart in chosen.items()},
+                               model_error)
     fits: list[CapsuleFit] = []
     tables: dict[str, dict] = {law: {} for law in laws}
     for law in laws:
         for capsule in measurements.capsules:
-            chart = chosen[(law, (capsule.channel, _aspect(capsule)))]
-            table = table_for(chart, resolution=resolution)
+            table = weighed[(law, (capsule.channel, _aspect(capsule)))]
             tables[law][capsule.capsule] = table
             if "paper" in methods:
                 fits.append(_labelled(paper_fit(table, capsule), law))
@@ -191,6 +200,19 @@ def infer(measurements: Measurements, laws: list[str], *, charts: list[Chart] | 
     described = {f"{law} ({ch[0]})": chosen[(law, ch)].describe() for law in laws for ch in channels}
     used = {chart.key: chart for chart in chosen.values()}
     return InverseResult(measurements, list(laws), fits, populations, comparison, described, notes, used)
+
+
+def _one_noise_model(tables: dict[tuple, ChartTable], model_error: dict[str, float] | None) -> dict[tuple, ChartTable]:
+    """The tables by (law, channel), each with ``model_error`` or, with several laws, the largest of the
+    laws' errors in its channel (:func:`infer`); one table per key, so that a law's capsules share it."""
+    if model_error is None and len({law for law, _ in tables}) < 2:
+        return tables
+    out = {}
+    for (law, channel), table in tables.items():
+        common = model_error if model_error is not None else {
+            name: max(t.model_error[name] for (_, c), t in tables.items() if c == channel) for name in table.model_error}
+        out[(law, channel)] = replace(table, model_error={**table.model_error, **common})
+    return out
 
 
 def _labelled(fit: CapsuleFit, law: str) -> CapsuleFit:

@@ -5,20 +5,23 @@ evenly, Ca evenly in log Ca (the fits' resolution is a fraction of a percent of 
 that the paper's algorithm and the likelihood fits of a whole batch are array operations on it.
 
 The chart's own error, a standard deviation per observable that the likelihood adds to the
-measurement's, has two parts:
+measurement's, has three parts, added in quadrature:
 
 - *interpolation*: the RMS leave-one-out error of the chart (:mod:`capsulekit.charts.accuracy`)
   divided by :data:`LOO_TO_INTERPOLATION` — leaving a node out doubles the local spacing, and the
   cubic row splines' error falls with its fourth power at most (16×), the linear domain edges with the
   square (4×): 4 is the conservative end;
+- *steady*: the chart's stored ``steady_error`` (the largest difference over its sample cases between
+  the stored state and the same case settled to a tighter stop criterion, docs/charts.md), carried
+  always: a capsule at the chart's own resolution settled further differs by it;
 - *resolution*: the chart's stored ``resolution_error`` (the largest difference from one resolution
-  finer over its sample cases, docs/charts.md), taken as one standard deviation; left out with
+  finer over its sample cases — a 3D chart's extrapolated to the continuum from a finer capsule mesh
+  and a finer wall —, docs/charts.md), taken as one standard deviation; left out with
   ``resolution=False`` for capsules simulated at the chart's own resolution (identical twins).
 """
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -27,7 +30,7 @@ import numpy as np
 
 from capsulekit._typing import Array
 from capsulekit.charts import Chart
-from capsulekit.charts.accuracy import leave_one_out
+from capsulekit.charts.accuracy import leave_one_out, stored_errors
 
 FIELDS = ("L", "Lp", "a_app", "perimeter", "vo_over_V", "Lambda")
 """The observables tabulated (summary.json's names; lengths over ℓ, v_o over V)."""
@@ -139,13 +142,14 @@ class ChartTable:
 
 def model_errors(chart: Chart, names: tuple[str, ...], *, resolution: bool = True) -> dict[str, float]:
     """The chart's own standard deviation per observable (module docstring)."""
-    stored = json.loads(chart.attrs.get("resolution_error") or "{}") if isinstance(
-        chart.attrs.get("resolution_error"), str) else dict(chart.attrs.get("resolution_error") or {})
+    stored = stored_errors(chart, "resolution_error") if resolution else {}
+    steady = stored_errors(chart, "steady_error")
     out = {}
     errors = leave_one_out(chart, names)
     for k, name in enumerate(names):
         finite = np.concatenate([e[..., k][np.isfinite(e[..., k])] for e in errors.values()])
         interpolation = float(np.sqrt(np.mean(finite**2))) / LOO_TO_INTERPOLATION if finite.size else 0.0
-        res = float(stored.get(RESOLUTION_STAND_IN.get(name, name), stored.get(name, 0.0))) if resolution else 0.0
-        out[name] = math.hypot(interpolation, res if math.isfinite(res) else 0.0)
+        parts = [float(p.get(RESOLUTION_STAND_IN.get(name, name), p.get(name, 0.0))) for p in (stored, steady)]
+        out[name] = math.hypot(interpolation, *(v for v in parts if math.isfinite(v)))
     return out
+
