@@ -59,8 +59,7 @@ import argparse
 import functools
 import json
 import math
-import multiprocessing
-from concurrent.futures import ProcessPoolExecutor
+import signal
 from dataclasses import replace
 from pathlib import Path
 
@@ -69,7 +68,7 @@ from scipy.stats import beta
 
 from capsulekit.charts import ChartSpec, find_chart, shipped_charts
 from capsulekit.charts.cases import run_case
-from capsulekit.charts.sweep import stretched_to_section
+from capsulekit.charts.sweep import executor_for, stretched_to_section
 from capsulekit.diagnosis import diagnose
 from capsulekit.diagnosis.inputs import read_batch
 from capsulekit.geometry.shapes import sphere_of_nodes
@@ -207,7 +206,7 @@ def measured_batch(batch: dict, points: list, work: Path, workers: int = 1) -> t
         return folder / "measured", json.loads(done.read_text())["truths"]
     runs = [work / batch.get("runs_of", batch["batch"]) / "runs" / f"{k:02d}.json" for k in range(len(points))]
     if workers > 1:  # the runs side by side first (each one thread); rendering and measuring follow in order
-        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+        with executor_for(workers) as pool:  # an interrupt or SIGTERM terminates the workers too
             list(pool.map(simulate, [batch] * len(points), [p[0] for p in points], [p[1] for p in points], runs,
                           [p[2] if len(p) > 2 else 0.0 for p in points]))
     truths = []
@@ -261,6 +260,10 @@ def declared(truth: dict, side: str = "width") -> dict:
     return meta
 
 
+def _interrupted(signum, frame) -> None:
+    raise KeyboardInterrupt
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--work", type=Path, default=Path("mismatch-study"))
@@ -272,6 +275,7 @@ def main() -> None:
     parser.add_argument("--calibrate", type=int, default=0, metavar="K",
                         help="then diagnose K batches resampled from the null batches' capsules (false alarms)")
     args = parser.parse_args()
+    signal.signal(signal.SIGTERM, _interrupted)  # ends like Ctrl-C: the finished runs are cached, no orphan runs on
     nh = find_chart(shipped_charts(), law="nh", geometry="circular")
     square = find_chart(shipped_charts(), law="nh", geometry="square")
     charts = load_charts(args.chart)
@@ -357,4 +361,7 @@ def score(answers: dict, verdicts: dict) -> dict:
 
 
 if __name__ == "__main__":
-    main()
+    try:
+        main()
+    except KeyboardInterrupt:
+        raise SystemExit("interrupted: the finished runs are cached under --work; the same command resumes") from None
