@@ -500,6 +500,24 @@ def test_the_shipped_square_nh_chart_covers_the_paper_domain_inside_ca_max_and_a
     assert square.interpolate("vo_over_V", 1.0, 0.05) == pytest.approx(1.245, rel=1e-3)
 
 
+def test_the_shipped_square_charts_carry_their_measured_error_and_the_inverse_holds_it():
+    """docs/charts.md, "The square charts' error against the continuum": each stores its steady error and
+    its resolution error (4002 nodes and a 0.08ℓ wall, extrapolated); the wall's is a slower capsule,
+    at least 0.3 % of v_o/V at every sample, so the stored v_o/V error is above that; the inverse's σ
+    per observable grows by it, and only the steady part stays for capsules at the chart's resolution."""
+    from capsulekit.charts import find_chart, shipped_charts
+    from capsulekit.charts.accuracy import stored_errors
+    from capsulekit.inverse.table import model_errors
+
+    for law in ("nh", "sk"):
+        chart = find_chart(shipped_charts(), law=law, geometry="square")
+        resolution, steady = stored_errors(chart, "resolution_error"), stored_errors(chart, "steady_error")
+        assert resolution["finer_nodes"] == 4002 and resolution["finer_wall"] == 0.08 and steady["area_tolerance"] == 3e-5
+        assert resolution["vo_over_V"] > 0.003 and all(resolution[n] > steady[n] > 0 for n in ("L", "a_app", "vo_over_V"))
+        full, twin = model_errors(chart, ("L", "vo_over_V")), model_errors(chart, ("L", "vo_over_V"), resolution=False)
+        assert full["vo_over_V"] >= resolution["vo_over_V"] and steady["vo_over_V"] <= twin["vo_over_V"] < full["vo_over_V"]
+
+
 def test_the_shipped_square_sk_chart_lands_on_runs_from_rest_and_hardens_where_nh_softens():
     """The 2562-node square SK chart (docs/charts.md), seeded by the NH chart up to Ca 0.05 and continued
     along its rows beyond: at the three points run from rest with the chart's criteria
