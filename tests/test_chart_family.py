@@ -158,7 +158,8 @@ def test_a_blended_chart_carries_the_largest_stored_error_of_the_members_that_me
 
     base = next(c for c in charts if chart_parameter(c, "prestress") == 0.0)
     stored = {"L": 0.01, "vo_over_V": 0.002, "finer_nodes": 25}
-    measured = [replace(c, attrs={**c.attrs, "resolution_error": json.dumps(stored)}) if c is base else c for c in charts]
+    lent = {**stored, "borrowed_from": "another chart"}  # a shipped member's note of where its error came from
+    measured = [replace(c, attrs={**c.attrs, "resolution_error": json.dumps(lent)}) if c is base else c for c in charts]
     members = family(measured, "prestress", base)
     between = chart_at(members, "prestress", 0.03)
     assert between.attrs["resolution_error"] == stored and "steady_error" not in between.attrs

@@ -175,7 +175,8 @@ def chart_at(members: list[tuple[float, Chart]], name: str, value: float) -> Cha
     for attribute in ("resolution_error", "steady_error"):  # the largest of the members that measured it
         parsed = [p for p in (stored_errors(c, attribute) for c in used) if p]
         if parsed:
-            attrs[attribute] = {k: max(float(p.get(k, 0.0)) for p in parsed) for k in set().union(*parsed)}
+            numeric = set().union(*({k for k, v in p.items() if isinstance(v, (int, float))} for p in parsed))
+            attrs[attribute] = {k: max(float(p.get(k, 0.0)) for p in parsed) for k in numeric}
     key = f"{first.key}@{name}={value:g}"
     return Chart(key=key, attrs=attrs, size_ratios=fine.size_ratios, capillary_numbers=fine.capillary_numbers,
                  observables=observables, steady=steady, outcome=outcome, data=data, source=first.source)
