@@ -49,8 +49,10 @@ the cached batches, and ``--calibrate 40`` another 20–25 minutes.
 
     python benchmarks/mismatch_study.py --work study --json mismatch.json [--workers 2] [--calibrate 40]
 
-``--calibrate K`` then diagnoses K batches resampled from the null batches' capsules (:func:`calibrate`):
-the false-alarm rate of the whole chain (simulation finer than the charts, rendering, measurement).
+``--calibrate K`` then diagnoses K batches resampled from the null batches' capsules (:func:`calibrate`),
+in each channel apart — the tube's 80 null capsules in batches of ``--capsules``, the square channel's
+40 (``null-square-25`` and ``null-offset-domain``) in batches of 15: the false-alarm rate of the whole
+chain (simulation finer than the charts, rendering, measurement).
 """
 
 from __future__ import annotations
@@ -303,13 +305,21 @@ def main() -> None:
         print(batch["batch"], verdicts[batch["batch"]], flush=True)
     (args.work / "answers.json").write_text(json.dumps(answers, indent=1))
     report = score(answers, verdicts)
-    if args.calibrate:
-        nulls = [args.work / b["batch"] / "measured" for b in SPEC
-                 if not b.get("answer") and b["batch"] in answers and geometry(b) == "circular"]  # one channel
-        report["calibration"] = calibrate(nulls, charts, args.calibrate, args.capsules)
+    if args.calibrate:  # per channel, each capsule once (a batch whose runs another batch extends is left out)
+        report["calibration"] = {}
+        extended = {b.get("runs_of") for b in SPEC if b["batch"] in answers}
+        for channel, size in (("circular", args.capsules), ("square", SQUARE_CALIBRATION_SIZE)):
+            nulls = [args.work / b["batch"] / "measured" for b in SPEC if not b.get("answer") and b["batch"] in answers
+                     and geometry(b) == channel and b["batch"] not in extended]
+            if nulls:
+                report["calibration"][channel] = calibrate(nulls, charts, args.calibrate, size)
     print(json.dumps(report, indent=1))
     if args.json:
         args.json.write_text(json.dumps({"verdicts": verdicts, "score": report}, indent=1))
+
+
+SQUARE_CALIBRATION_SIZE = 15
+"""Capsules in a resampled square-channel null batch (the 3D effect batches' size)."""
 
 
 def calibrate(folders: list[Path], charts: list, count: int, size: int, seed: int = 7) -> dict:

@@ -213,14 +213,18 @@ def test_an_edge_offset_is_found_and_told_apart_from_a_pixel_size_error_only_whe
 @pytest.mark.filterwarnings("ignore::RuntimeWarning")
 def test_a_concealed_prestress_is_named_with_its_value_and_the_refit_corrects_gs(tube):
     """Capsules of the shipped α = 0.02 tube chart analysed with the stress-free base model (the walls
-    pinning the pixel size): G_s is 24 % high before, within 5 % after."""
+    pinning the pixel size): G_s is 24 % high before, within 5 % after. The capsules are the chart's own
+    profiles, so its resolution error is left out (``resolution=False``, the inverse's setting for
+    identical twins): carried, its 0.035ℓ on L (its largest sample, next to Ca_max) doubles the contour
+    σ of every refit and the interval with it (0.0174 [−0.014, 0.049])."""
     charts, _, _ = tube
     inflated = find_chart(charts, law="nh", geometry="circular", prestress=0.02)
-    result = diagnose(batch(inflated, 3), "nh", charts=charts, measured={"pixel-size": (0.0, 0.003)})
+    result = diagnose(batch(inflated, 3), "nh", charts=charts, measured={"pixel-size": (0.0, 0.003)}, resolution=False)
     assert result.verdict.code == "missing-physics" and result.verdict.hypothesis == "prestress", result.verdict.words
     # the profile likelihood's interval over the refits, in units of the batch's overdispersion (measured
-    # 0.0212 [0.0088, 0.0336]; the linear estimate was 0.0183 [0.0096, 0.027])
-    assert result.named.low < 0.02 < result.named.high and result.named.high - result.named.low < 0.03
+    # 0.0187 [−0.0008, 0.0381] with every refit under the base chart's error; 0.0212 [0.0088, 0.0336]
+    # when each refit had its blend's smaller own error; the linear estimate 0.0183 [0.0096, 0.027])
+    assert result.named.low < 0.02 < result.named.high and result.named.high - result.named.low < 0.04
     assert "refined by" in result.named.note
     assert result.population("before").Gs_N_m > 1.15 * GS_N_M
     assert result.population("after").Gs_N_m == pytest.approx(GS_N_M, rel=0.05)
