@@ -122,8 +122,12 @@ def test_vuong_is_the_summed_chi2_difference_over_its_spread_and_charges_the_sca
 def test_an_alternative_whose_best_refit_is_the_base_model_is_tested_and_no_better():
     """A scan whose best value is the base model's (W/h 1 read on the square chart itself) gives every
     capsule the same χ²: tested, p 1, not "untested" for a zero spread."""
-    base = profiles_of(np.random.default_rng(4).uniform(5.0, 15.0, 20))
+    chi2 = np.random.default_rng(4).uniform(5.0, 15.0, 20)
+    base = profiles_of(chi2)
     assert vuong(base, base, parameters=1) == (0.0, 1.0, 20, 0.0)
+    rounded = profiles_of(chi2 * (1 + 1e-13 * np.random.default_rng(5).normal(size=20)))  # the same fit through a blend
+    assert vuong(base, rounded, parameters=1) == (0.0, 1.0, 20, 0.0)
+    assert vuong(base, profiles_of(chi2 - 1e-6), parameters=0)[0] > 0  # a real, if tiny, improvement is not rounding
 
 
 def test_an_alternative_that_fits_better_is_vetoed_only_by_a_significant_drift_it_brings():

@@ -185,6 +185,11 @@ def add_note(score: HypothesisScore, text: str) -> None:
         score.note = f"{score.note}; {text}" if score.note else text
 
 
+SAME_FIT = 1e-9
+"""Capsules' χ² differences below this fraction of their χ² are rounding: the alternative refitted at its
+base model's value (W/h 1 read through a blend whose other weights are 0) is the base model."""
+
+
 def vuong(base: PopulationFit, alternative: PopulationFit, parameters: int = 0) -> tuple[float, float, int, float]:
     """Vuong's (1989) test of two non-nested models on a batch: each capsule's χ² at its model's shared
     G_s, d_i the base's minus the alternative's (positive where the alternative fits better), and
@@ -192,7 +197,8 @@ def vuong(base: PopulationFit, alternative: PopulationFit, parameters: int = 0) 
     extra shared parameters (its AIC penalty). The capsules' own spread of d_i is the error, whatever the
     contours' overdispersion. Returns z, its one-sided p-value (the alternative better), N and Σ d_i
     (the shared-G_s Δχ² of :func:`~capsulekit.inverse.population.compare_laws`); z 0 and p 1 when the two
-    fit every capsule alike (the alternative's best refit is the base model: W/h 1, say)."""
+    fit every capsule alike to :data:`SAME_FIT` (the alternative's best refit is the base model: W/h 1,
+    say; rounding alone gave z −9279 on the off-centre batch)."""
     assert base.profiles is not None and alternative.profiles is not None
     common = set(base.profiles.capsules) & set(alternative.profiles.capsules)
     at = []
@@ -200,7 +206,8 @@ def vuong(base: PopulationFit, alternative: PopulationFit, parameters: int = 0) 
         k = int(np.argmin(profiles.fine.sum(axis=0)))
         at.append(dict(zip(profiles.capsules, profiles.fine[:, k], strict=True)))
     d = np.array([at[0][c] - at[1][c] for c in sorted(common)])
-    if len(d) >= MIN_CAPSULES and not np.any(d):  # the alternative is the base model (a scan's best at its value)
+    scale = max(1.0, float(np.mean(np.abs(list(at[0].values())))))
+    if len(d) >= MIN_CAPSULES and np.all(np.abs(d) <= SAME_FIT * scale):  # the alternative is the base model
         return 0.0, 1.0, len(d), 0.0
     if len(d) < MIN_CAPSULES or not d.std(ddof=1) > 0:
         return math.nan, 1.0, len(d), float(d.sum())
