@@ -166,7 +166,7 @@ def diagnose(measurements: Measurements, law: str = "nh", *, charts: list[Chart]
     chart = next(iter(before.used.values()))
     setting = Setting(chart, tuple(charts))
     table = table_for(chart, resolution=resolution)
-    noise = Noise(contour_error_um, resolution, dict(table.model_error))
+    noise = Noise(contour_error_um, dict(table.model_error))
     fits = {f.capsule: f for f in before.fits}
     notes: list[str] = []
     evidence = [e for c in measurements.capsules
@@ -216,14 +216,13 @@ def diagnose(measurements: Measurements, law: str = "nh", *, charts: list[Chart]
 
 @dataclass(frozen=True)
 class Noise:
-    """What every fit of one diagnosis weighs its residuals by: the contours' edge error [µm], whether
-    the charts' resolution error is carried, and the base chart's own error per observable
-    (:func:`~capsulekit.inverse.table.model_errors`) — the same for the refits on other charts (the
+    """What every fit of one diagnosis weighs its residuals by: the contours' edge error [µm] and the base
+    chart's own error per observable (:func:`~capsulekit.inverse.table.model_errors`, with or without its
+    resolution error as the diagnosis was asked) — the same for the refits on other charts (the
     other law, a family between its members, a rectangular section), so that their χ² compare with the
     base model's: a chart that states a larger error would otherwise fit better by stating it."""
 
     contour_error_um: float
-    resolution: bool
     model_error: dict[str, float]
 
 
@@ -235,7 +234,7 @@ def _after_refit(diagnosis: Diagnosis, charts: list[Chart], noise: Noise) -> Non
     if len(after.used) != 1:
         return
     chart = next(iter(after.used.values()))
-    table = replace(table_for(chart, resolution=noise.resolution), model_error=noise.model_error)
+    table = replace(table_for(chart), model_error=noise.model_error)
     setting, fits = Setting(chart, tuple(charts)), {f.capsule: f for f in after.fits}
     diagnosis.evidence_after = [e for c in after.measurements.capsules if c.capsule in fits and (
         e := gather(c, fits[c.capsule], setting, table, contour_error_um=noise.contour_error_um)) is not None]
@@ -366,8 +365,7 @@ def _analysed(measurements: Measurements, hypothesis: Hypothesis, law: str, valu
     capsules, refit_law, physics = hypothesis.refit(list(measurements.capsules), law, value)
     try:
         return infer(replace(measurements, capsules=capsules), [refit_law], charts=charts, methods=("likelihood",),
-                     resolution=noise.resolution, contour_error_um=noise.contour_error_um, physics=physics,
-                     model_error=noise.model_error)
+                     contour_error_um=noise.contour_error_um, physics=physics, model_error=noise.model_error)
     except (MissingChartError, OutsideChartError) as err:
         notes.append(f"the refit with {hypothesis.name} at {value:.3g} needs another chart: {err}")
         return None

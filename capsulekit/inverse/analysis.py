@@ -159,7 +159,8 @@ def infer(measurements: Measurements, laws: list[str], *, charts: list[Chart] | 
         paper's 0), interpolated between charts that bracket them (:func:`choose_chart`).
     model_error
         The chart error per observable to fit every law with, in place of the charts' own (a diagnosis
-        refits other charts under its base model's noise); None: as above.
+        refits other charts under its base model's noise; ``resolution`` then has no effect); None: as
+        above.
 
     Raises
     ------
@@ -210,7 +211,8 @@ def _one_noise_model(tables: dict[tuple, ChartTable], model_error: dict[str, flo
     out = {}
     for (law, channel), table in tables.items():
         common = model_error if model_error is not None else {
-            name: max(t.model_error[name] for (_, c), t in tables.items() if c == channel) for name in table.model_error}
+            name: max(t.model_error.get(name, 0.0) for (_, c), t in tables.items() if c == channel)
+            for name in table.model_error}
         out[(law, channel)] = replace(table, model_error={**table.model_error, **common})
     return out
 
