@@ -69,13 +69,20 @@ stops some cases before they settle to it)."""
 
 
 def spec_of(chart: Chart) -> ChartSpec:
+    """The chart's :class:`ChartSpec`, every physics attribute included; refused unless its key is the
+    chart's (a member's prestress or depth offset dropped would run another chart's physics)."""
     a = chart.attrs
     law_parameters = {k: v for k, v in a["law_parameters"].items() if k != "shear_modulus"}
-    return ChartSpec(law=a["law"], law_parameters=law_parameters, geometry=a["geometry"],
+    spec = ChartSpec(law=a["law"], law_parameters=law_parameters, geometry=a["geometry"],
                      size_ratios=tuple(chart.size_ratios), capillary_numbers=tuple(chart.capillary_numbers),
                      solver=a["solver"], nodes=int(a["nodes"]), width_over_depth=float(a["width_over_depth"]),
                      bending_modulus=float(a["bending_modulus"]), max_time=float(a["max_time"]),
-                     area_tolerance=float(a["area_tolerance"]))
+                     area_tolerance=float(a["area_tolerance"]), prestress=float(a.get("prestress", 0.0)),
+                     depth_offset=float(a.get("depth_offset", 0.0)),
+                     bending_reference=str(a.get("bending_reference", "flat")))
+    if spec.key != chart.key:
+        raise SystemExit(f"{chart.key}: its attributes rebuild the chart {spec.key}; not measured")
+    return spec
 
 
 def spread_sample(chart: Chart, count: int) -> list[tuple[int, int]]:
