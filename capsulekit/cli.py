@@ -530,8 +530,9 @@ def _chart_file(file: Path | None) -> Path:
 
 @chart_app.command("show")
 def chart_show(file: Path = typer.Argument(None, help="Chart file (default: the charts shipped with capsulekit).")) -> None:
-    """List the charts of a file."""
+    """List the charts of a file, each with the error it stores (what the inverse adds to a measurement's)."""
     from capsulekit.charts import ChartFileError, read_charts
+    from capsulekit.charts.accuracy import describe_errors
 
     try:
         charts = read_charts(_chart_file(file))
@@ -540,6 +541,7 @@ def chart_show(file: Path = typer.Argument(None, help="Chart file (default: the 
         raise typer.Exit(USAGE_EXIT_CODE) from None
     for c in charts:
         console.print(f"[bold]{c.key}[/bold]: {c.describe()}", highlight=False)
+        console.print(f"  own error: {describe_errors(c)}", highlight=False)
 
 
 @chart_app.command("query")

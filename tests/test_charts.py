@@ -262,6 +262,11 @@ def test_chart_cli_shows_queries_and_plots(tiny_chart, tmp_path):
     runner = CliRunner()
     result = runner.invoke(app, ["chart", "show", str(tiny_chart)], env={"COLUMNS": "200"})
     assert result.exit_code == 0 and "6/6 steady" in result.output
+    assert "own error: none stored: the inverse carries its interpolation error alone" in result.output
+    shipped = " ".join(runner.invoke(app, ["chart", "show"], env={"COLUMNS": "200"}).output.split())
+    assert ("own error: resolution L 0.013, L_p 0.044, a_app 0.0017, v_o/V 0.025 (against 4002 nodes and a 0.08ℓ "
+            "wall, extrapolated); stop criterion L 0.00048") in shipped  # the square NH chart's, docs/charts.md
+    assert "(borrowed from nh-square-3d-n2562-bf845d31)" in shipped
     result = runner.invoke(app, ["chart", "query", str(tiny_chart), "--law", "nh", "--geometry", "circular",
                                  "--size-ratio", "0.9", "--ca", "0.06"])
     assert result.exit_code == 0, result.output

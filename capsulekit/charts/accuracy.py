@@ -41,6 +41,29 @@ def stored_errors(chart: Chart, attribute: str) -> dict[str, float]:
     return dict(json.loads(value) if isinstance(value, str) else (value or {}))
 
 
+ERROR_NAMES = {"L": "L", "Lp": "L_p", "a_app": "a_app", "vo_over_V": "v_o/V"}
+"""The stored observables' errors and how :func:`describe_errors` names them."""
+
+
+def describe_errors(chart: Chart) -> str:
+    """The chart's stored errors in words (``capsulekit chart show``): each one standard deviation the
+    inverse adds to a measurement's, lengths over ℓ, v_o over V."""
+    parts, said = [], ""
+    for attribute, label in (("resolution_error", "resolution"), ("steady_error", "stop criterion")):
+        stored = stored_errors(chart, attribute)
+        if not stored:
+            continue
+        values = ", ".join(f"{shown} {stored[k]:.2g}" for k, shown in ERROR_NAMES.items() if k in stored)
+        how = (f"borrowed from {stored['borrowed_from']}" if "borrowed_from" in stored else
+               f"against {int(stored['finer_nodes'])} nodes" + (f" and a {stored['finer_wall']:g}ℓ wall, extrapolated"
+                                                               if "finer_wall" in stored else "")
+               if "finer_nodes" in stored else f"settled to area tolerance {stored['area_tolerance']:g}"
+               if "area_tolerance" in stored else "")
+        parts.append(f"{label} {values}" + (f" ({how})" if how and how != said else ""))
+        said = how
+    return "; ".join(parts) if parts else "none stored: the inverse carries its interpolation error alone"
+
+
 def _without(chart: Chart, steady: np.ndarray) -> Chart:
     """``chart`` with only the ``steady`` cases (a chart read from a file or one blended in a family)."""
     return replace(chart, steady=steady, data={**chart.data, "steady": steady.astype(np.int8)})
