@@ -44,8 +44,9 @@ How long: about 15 s a tube capsule to simulate (a 3D one at 4002 nodes: 27–21
 2562-node run) and 6 s to render and measure, 20–45 s a batch to diagnose: some 45 minutes on the
 2-core machine for the tube batches of the default SPEC (8 of 20; docs/mismatch.md has the runs), 20
 minutes for each 25-capsule square batch with ``--workers 2`` (the 15-capsule ones are their first 15),
-the off-centre batch over an hour (214–340 s a held capsule at 2562 nodes), 3 minutes to re-diagnose
-the cached batches, and ``--calibrate 40`` another 20–25 minutes.
+the off-centre batch some 2.5 hours (406–1556 s a held capsule at 4002 nodes, beside other runs), 5
+minutes to re-diagnose the cached batches on the idle machine (12 beside other runs), and
+``--calibrate 40`` another 45 minutes (both channels, beside other runs).
 
     python benchmarks/mismatch_study.py --work study --json mismatch.json [--workers 2] [--calibrate 40]
 
