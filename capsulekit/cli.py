@@ -422,6 +422,8 @@ def chart_build(
                                                "each (seed them with the centred chart's shapes: --seed)."),
     max_time: float = typer.Option(40.0, help="Time limit of each case (ℓ/V)."),
     area_tolerance: float = typer.Option(1e-4, help="Steady-state area tolerance of each case (the paper's: 5e-4)."),
+    steady: str = typer.Option("time", help="3D steady states by time steps (time) or by Newton–Krylov after the "
+                                            "transient (newton; docs/charts.md)."),
     workers: int = typer.Option(2, help="Local worker processes (ignored with --scheduler)."),
     threads_per_worker: int = typer.Option(1, help="BLAS and numba threads per case."),
     scheduler: str = typer.Option(None, help="Run on the dask.distributed cluster at this address (tcp://HOST:PORT)."),
@@ -446,7 +448,7 @@ def chart_build(
                            size_ratios=_grid(size_ratios, "--size-ratios"), capillary_numbers=_grid(ca, "--ca"),
                            solver=solver, nodes=nodes, width_over_depth=aspect, bending_modulus=kb,
                            prestress=alpha, bending_reference=bending_reference, depth_offset=x, max_time=max_time,
-                           area_tolerance=area_tolerance)
+                           area_tolerance=area_tolerance, steady=steady)
                  for params in _law_parameter_lists(law_param)
                  for aspect in _grid(width_over_depth, "--width-over-depth")
                  for kb in _grid(bending_modulus, "--bending-modulus") for alpha in _grid(prestress, "--prestress")

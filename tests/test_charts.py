@@ -560,3 +560,20 @@ def test_the_shipped_square_sk_chart_lands_on_runs_from_rest_and_hardens_where_n
     speed = sk.observables["vo_over_V"]
     late, early = np.abs(speed[:, -1] / speed[:, high[0]] - 1), np.abs(speed[:, high[0]] / speed[:, 0] - 1)
     assert late.max() < 0.02 and np.all(late < early)  # Ca 0.2 → 0.5: ≤ 1.6 %; 0.005 → 0.2: 2–13 %
+
+
+def test_the_steady_method_is_provenance_not_physics():
+    """``steady='newton'`` runs each 3D case with the Newton–Krylov solver and leaves the chart's key
+    alone (both methods find the same steady states: docs/charts.md); it refuses the axisymmetric solver."""
+    from capsulekit.newton import NewtonKrylov
+    from capsulekit.rkc import RKC2
+
+    spec = ChartSpec(law="nh", size_ratios=(0.9,), capillary_numbers=(0.05,))
+    newton = ChartSpec(law="nh", size_ratios=(0.9,), capillary_numbers=(0.05,), steady="newton")
+    assert newton.key == spec.key and "steady" not in newton.physics
+    assert isinstance(newton.simulation(0.9, 0.05).solver, NewtonKrylov)
+    assert isinstance(spec.simulation(0.9, 0.05).solver, RKC2)
+    with pytest.raises(ck.ParameterError, match="Newton–Krylov steady solve is for the 3D solver"):
+        ChartSpec(**dict(TINY, steady="newton"))
+    with pytest.raises(ck.ParameterError, match="unknown steady method"):
+        ChartSpec(law="nh", size_ratios=(0.9,), capillary_numbers=(0.05,), steady="implicit")

@@ -28,10 +28,13 @@ from capsulekit.geometry.mesh import SurfaceMesh
 from capsulekit.geometry.transfer import carried_onto
 from capsulekit.laws.base import MembraneLaw
 from capsulekit.laws.registry import available_laws, get_law
+from capsulekit.newton import NewtonKrylov
 from capsulekit.simulation import Simulation
 
 GEOMETRIES = ("square", "rectangular", "circular")
 SOLVERS = ("3d", "axisymmetric")
+STEADY_METHODS = ("time", "newton")
+"""How a 3D case reaches its steady state (:attr:`ChartSpec.steady`)."""
 CHART_AREA_TOLERANCE = 1e-4
 """Steady-state area tolerance of a chart's runs (over the initial area, per unit time; the paper's
 criterion, and ``capsulekit simulate``'s, is 5e-4). Measured on the tube chart at 33 meridian nodes,
@@ -78,6 +81,11 @@ class ChartSpec:
     wall_element_size
         The 3D wall's element size [ℓ]; None: the default (0.1ℓ, docs/validation.md). A finer wall is a
         reference for the charts' own error (``benchmarks/chart_accuracy.py``), not a chart of its own.
+    steady
+        How each 3D case reaches its steady state: ``time`` (RKC2 time steps to the stop criteria) or
+        ``newton`` (:class:`~capsulekit.newton.NewtonKrylov`: time steps through the transient, then the
+        stationary equation solved directly). Not part of :attr:`physics`: both find the same steady
+        states (docs/charts.md), and the sweep's provenance records which was used.
     max_time
         Time limit [ℓ/V] of each case's run (its outcome ``max-time`` past it).
     area_tolerance
@@ -97,6 +105,7 @@ class ChartSpec:
     bending_reference: str = "flat"
     depth_offset: float = 0.0
     wall_element_size: float | None = None
+    steady: str = "time"
     max_time: float = 40.0
     area_tolerance: float = CHART_AREA_TOLERANCE
 
@@ -129,6 +138,10 @@ class ChartSpec:
                                  "capsule at −x is the mirror image of the one at x)")
         if self.depth_offset and solver != "3d":
             raise ParameterError("a capsule off the axis (depth_offset) needs the 3D solver")
+        if self.steady not in STEADY_METHODS:
+            raise ParameterError(f"unknown steady method {self.steady!r}; choose from {list(STEADY_METHODS)}")
+        if self.steady == "newton" and solver != "3d":
+            raise ParameterError("the Newton–Krylov steady solve is for the 3D solver (steady='time' in a tube)")
         if self.wall_element_size is not None and not (solver == "3d" and self.wall_element_size > 0):
             raise ParameterError(f"wall_element_size is the 3D wall's element size, > 0 (got {self.wall_element_size!r}"
                                  f" with the {solver} solver)")
@@ -176,7 +189,8 @@ class ChartSpec:
         """The run of one grid point (the same as ``capsulekit simulate`` with these settings)."""
         sim = Simulation(law=self.membrane_law(), flow=self.flow(), size_ratio=size_ratio,
                          capillary_number=capillary_number, nodes=self.nodes,
-                         solver=AxisymmetricSolver() if self.solver == "axisymmetric" else None,
+                         solver=(AxisymmetricSolver() if self.solver == "axisymmetric"
+                                 else NewtonKrylov() if self.steady == "newton" else None),
                          bending_modulus=self.bending_modulus, prestress=self.prestress,
                          bending_reference=self.bending_reference, offset=(self.depth_offset, 0.0),
                          hold_offset=bool(self.depth_offset), wall_element_size=self.wall_element_size)

@@ -304,7 +304,8 @@ def build_chart(spec: ChartSpec, path: str | Path, *, executor: Executor | None 
     results.update(read_journal(journal, spec))
     started = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
     provenance = {"criteria": asdict(cast(StopCriteria, spec.simulation(spec.size_ratios[0], spec.capillary_numbers[0]).criteria)),
-                  "continuation": continuation, "check_tips": check_tips, "sweep_started": started}
+                  "continuation": continuation, "check_tips": check_tips, "sweep_started": started,
+                  "steady": spec.steady}
     if seed is not None:
         provenance["seed"] = seed.key
         if seed_up_to is not None:
