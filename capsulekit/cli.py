@@ -423,7 +423,8 @@ def chart_build(
     max_time: float = typer.Option(40.0, help="Time limit of each case (ℓ/V)."),
     area_tolerance: float = typer.Option(1e-4, help="Steady-state area tolerance of each case (the paper's: 5e-4)."),
     steady: str = typer.Option("time", help="3D steady states by time steps (time) or by Newton–Krylov after the "
-                                            "transient (newton; docs/charts.md)."),
+                                            "transient (newton: experimental, slower on the paper's chart where "
+                                            "the membrane is compressed; docs/benchmarks.md)."),
     workers: int = typer.Option(2, help="Local worker processes (ignored with --scheduler)."),
     threads_per_worker: int = typer.Option(1, help="BLAS and numba threads per case."),
     scheduler: str = typer.Option(None, help="Run on the dask.distributed cluster at this address (tcp://HOST:PORT)."),

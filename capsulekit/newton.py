@@ -60,6 +60,13 @@ basin (NH a/ℓ 1.0, Ca 0.01: L −0.026ℓ, L_p +0.031ℓ against the chart).
 neighbour keeps it on the stable branch, and the time steps decide where there is no steady state
 (they take over when Newton fails). The steady state's time is where the transient handed over (0 for
 a continued case that started below ``switch_speed``): Newton iterations are not time.
+
+**Measured: not the default** (docs/benchmarks.md, "Steady states by Newton–Krylov"). Where the membrane
+is in tension and the start is settled it takes 2–3× fewer evaluations than RKC2 (NH square a/ℓ 1.0,
+Ca 0.05 continued: 103 against 338). In the paper's chart the bending-free membrane is in compression
+over much of the grid (small Ca, a/ℓ ≥ 1), its element-scale wrinkles have no smooth equilibrium, and
+Newton gave up on each of the first 14 cases of a chart build (+12 % evaluations): charts are built by
+time steps (``ChartSpec.steady = "time"``), and this solver is there to be improved upon.
 """
 
 from __future__ import annotations

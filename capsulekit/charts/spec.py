@@ -84,8 +84,10 @@ class ChartSpec:
     steady
         How each 3D case reaches its steady state: ``time`` (RKC2 time steps to the stop criteria) or
         ``newton`` (:class:`~capsulekit.newton.NewtonKrylov`: time steps through the transient, then the
-        stationary equation solved directly). Not part of :attr:`physics`: both find the same steady
-        states (docs/charts.md), and the sweep's provenance records which was used.
+        stationary equation solved directly; experimental: it falls back to the time steps wherever the
+        membrane is compressed, most of the paper's chart, docs/benchmarks.md). Not part of
+        :attr:`physics`: where Newton converges it lands within the time steps' own stop-criterion error
+        of their steady state, and the sweep's provenance records which was used.
     max_time
         Time limit [ℓ/V] of each case's run (its outcome ``max-time`` past it).
     area_tolerance
