@@ -238,7 +238,6 @@ class SteadyEquation:
     reduction: Reduction
     volume: float
     axial_position: float
-    with_wall: bool = True
     evaluations: list[int] = field(default_factory=lambda: [0])
 
     def shape(self, xi: Array) -> Array:
@@ -304,7 +303,7 @@ class SteadyEquation:
         stiffness = self.load_stiffness(x)
         capsule = single_layer_matrix(mesh, x[reps], viscosity=flow.viscosity)[free]  # (r, 3n)
         P = -np.asarray((stiffness.T @ capsule.T).T)
-        if self.with_wall and flow.wall is not None:
+        if flow.wall is not None:
             P += self.wall_answer(mesh, stiffness)
         velocity = flow.undisturbed.undisturbed_velocity
         base = velocity(x[reps])
@@ -360,8 +359,9 @@ class NewtonKrylov:
         Newton steps before giving up.
     patience, contraction
         After ``patience`` full Newton steps (neither shortened to ``max_displacement`` nor cut by
-        the line search), give up when one lowers ‖G‖₂ by less than the factor ``contraction``: Newton converges linearly where J is nearly singular (near Ca_max, where
-        the steady branch folds) and the time steps are then as fast.
+        the line search), give up when one lowers ‖G‖₂ by less than the factor ``contraction``: Newton
+        converges linearly where J is nearly singular (near Ca_max, where the steady branch folds) and
+        the time steps are then as fast.
     gmres_tolerance
         GMRES's relative residual per Newton step.
     max_krylov
@@ -393,14 +393,14 @@ class NewtonKrylov:
             return self.fallback.run(velocity, mesh, criteria, progress=progress)
         start = time.perf_counter()
         history = History()
-        x, t, steps, evals, verdict = self._transient(velocity, mesh, criteria, history, progress)
+        x, u, t, steps, evals, verdict = self._transient(velocity, mesh, criteria, history, progress)
         if verdict is not None:  # the time steps ended the run: steady, no steady state, a failure
             return finish_run(x, verdict, t, steps, evals, history, start)
         current = mesh.with_points(x)
         equation = SteadyEquation(velocity, reduction_of(velocity), current.volume, float(current.centroid[2]))
         best = [equation.reduction.restrict(x)]
         try:
-            xi, newton, speed = self._solve(equation, current, history, progress, t, best)
+            xi, newton, speed = self._solve(equation, current, u, history, progress, t, best)
         except KeyboardInterrupt as err:
             return finish_run(equation.shape(best[0]), failure_verdict(err), t, steps,
                               evals + equation.evaluations[0], history, start)
@@ -421,13 +421,15 @@ class NewtonKrylov:
 
     def _transient(self, velocity, mesh: SurfaceMesh, criteria: StopCriteria, history: History, progress):
         """Time steps (``fallback``'s integrator) until the largest node speed is below ``switch_speed``:
-        (x, t, steps, evaluations, None), or the run's own end (x, t, steps, evaluations, verdict)."""
-        u = velocity(mesh.points)
-        history.append(0.0, mesh, u, 0.0)
-        if float(np.linalg.norm(u, axis=1).max()) < self.switch_speed:
-            return mesh.points.copy(), 0.0, 0, 1, None
+        (x, u, t, steps, evaluations, None), or the run's own end (x, u, t, steps, evaluations, verdict);
+        u is the velocity at x, G there (its restoring terms vanish at the state they are taken from)."""
+        last = [velocity(mesh.points)]
+        history.append(0.0, mesh, last[0], 0.0)
+        if float(np.linalg.norm(last[0], axis=1).max()) < self.switch_speed:
+            return mesh.points.copy(), last[0], 0.0, 0, 1, None
 
         def accept(x: Array, u: Array, t: float, dt: float) -> Verdict | None:
+            last[0] = u
             verdict = accept_step(history, mesh, x, u, t, dt, criteria, progress)
             if verdict is None and history.max_speed[-1] < self.switch_speed:
                 return Verdict(False, "switch", SWITCH)
@@ -436,14 +438,13 @@ class NewtonKrylov:
         x, verdict, t, steps, evals = self.fallback.integrate(
             velocity, mesh.points.copy(), h=float(mesh.edge_lengths.mean()), max_time=criteria.max_time,
             accept=accept)
-        return x, t, steps, evals + 1, None if verdict.outcome == SWITCH else verdict
+        return x, last[0], t, steps, evals + 1, None if verdict.outcome == SWITCH else verdict
 
-    def _solve(self, equation: SteadyEquation, mesh: SurfaceMesh, history: History, progress,
+    def _solve(self, equation: SteadyEquation, mesh: SurfaceMesh, f_full: Array, history: History, progress,
                t: float, best: list) -> tuple[Array, int, float]:
         """(ξ, Newton steps, largest speed) at convergence; raises ConvergenceError otherwise, with the
         last accepted iterate in ``best[0]`` (what an interrupted run returns)."""
         xi = equation.reduction.restrict(mesh.points)
-        f_full = equation.full(xi)
         f = equation.reduction.restrict(f_full)
         lu, fresh, norms, full_steps = None, False, [float(np.linalg.norm(f))], 0
         for step in range(self.max_newton + 1):

@@ -120,6 +120,23 @@ def test_with_the_wall_the_preconditioner_is_the_jacobian_but_for_the_shape_deri
     assert np.linalg.norm(P @ v - jv) < 0.06 * np.linalg.norm(jv)
 
 
+def test_without_the_mirrors_every_node_is_an_unknown_and_the_preconditioner_holds(square):
+    """An unmirrored run (``mirror_wall=False``: the full wall, an asymmetric start's path) solves in
+    every node component, the preconditioner built on the full matrices."""
+    sim, _, mesh = square
+    flow = replace(sim, mirror_wall=False).capsule_flow(start=mesh)
+    reduction = reduction_of(flow)
+    assert not flow.mirrored and reduction.symmetry.size == mesh.points.size
+    equation = SteadyEquation(flow, reduction, mesh.volume, 0.0)
+    xi = reduction.restrict(mesh.points)
+    np.testing.assert_array_equal(xi, mesh.points.ravel())
+    P = equation.preconditioner(xi)
+    v = np.random.default_rng(0).standard_normal(xi.size)
+    h = 1e-7 * np.linalg.norm(xi) / np.linalg.norm(v)
+    jv = (equation(xi + h * v) - equation(xi)) / h
+    assert np.linalg.norm(P @ v - jv) < 0.06 * np.linalg.norm(jv)
+
+
 def test_newton_finds_the_time_stepped_steady_state_in_fewer_evaluations(square):
     """From the stretched sphere: time steps until the speed is below 0.2 V, then Newton (measured: 205
     evaluations, 6 Newton steps from t = 0.87, against 488 for RKC2 to speed 1e-4; nodes within 8e-6ℓ)."""

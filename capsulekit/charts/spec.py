@@ -87,7 +87,8 @@ class ChartSpec:
         stationary equation solved directly; experimental: it falls back to the time steps wherever the
         membrane is compressed, most of the paper's chart, docs/benchmarks.md). Not part of
         :attr:`physics`: where Newton converges it lands within the time steps' own stop-criterion error
-        of their steady state, and the sweep's provenance records which was used.
+        of their steady state (measured at NH square a/ℓ 1.0, Ca 0.05, and in ``tests/test_newton.py``),
+        and the sweep's provenance records which was used.
     max_time
         Time limit [ℓ/V] of each case's run (its outcome ``max-time`` past it).
     area_tolerance
@@ -143,7 +144,7 @@ class ChartSpec:
         if self.steady not in STEADY_METHODS:
             raise ParameterError(f"unknown steady method {self.steady!r}; choose from {list(STEADY_METHODS)}")
         if self.steady == "newton" and solver != "3d":
-            raise ParameterError("the Newton–Krylov steady solve is for the 3D solver (steady='time' in a tube)")
+            raise ParameterError("the Newton–Krylov steady solve is for the 3D solver; the axisymmetric one takes steady 'time'")
         if self.wall_element_size is not None and not (solver == "3d" and self.wall_element_size > 0):
             raise ParameterError(f"wall_element_size is the 3D wall's element size, > 0 (got {self.wall_element_size!r}"
                                  f" with the {solver} solver)")
