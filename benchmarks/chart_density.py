@@ -10,7 +10,10 @@ What it measures
     - the leave-one-out errors of both (:func:`~capsulekit.charts.accuracy.error_table`), the charts
       issue's measure: for the dense chart, leaving a row out leaves the coarse chart's spacing;
     - how well the error the inverse carries for the coarse chart (:func:`stated`: its one number per
-      observable, and the one that varies over the chart, ``ChartTable.excess``) states those errors;
+      observable, and the one that varies over the chart, ``ChartTable.excess``) states those errors,
+      also split between the cases in a cell that holds the parachute's onset
+      (:func:`~capsulekit.charts.accuracy.onset_cells`, where that error is the leave-one-out over 2) and
+      the rest;
     - with ``--twins DIR`` (the cached runs of ``benchmarks/inverse_square.py --shipped``), both charts
       at those runs off both grids, and the coarse chart's stated error there;
     - with ``--settle A,CA;A,CA``, the dense chart's case at each of those grid points run on to a tighter
@@ -44,7 +47,7 @@ import numpy as np
 from chart_accuracy import spec_of  # the sibling script's: a chart's own ChartSpec
 
 from capsulekit.charts import Chart, read_charts, run_case
-from capsulekit.charts.accuracy import TABLE_NAMES, error_table, inside_domain, off_grid_errors
+from capsulekit.charts.accuracy import TABLE_NAMES, error_table, inside_domain, off_grid_errors, onset_cells
 from capsulekit.inverse.analysis import table_for
 
 SETTLED_TOLERANCE = 3e-5
@@ -97,14 +100,18 @@ def stated(chart: Chart, runs: list[dict]) -> dict[str, dict]:
     out: dict[str, dict] = {}
     if not inside:  # a chart against itself (``--settle`` alone): no runs off its grid
         return out
+    onset = np.array([bool(onset_cells(chart, r["a"], r["ca"])[0, 0]) for r in inside])
     for name in TABLE_NAMES:
         error = np.array([chart.interpolate(name, r["a"], r["ca"]) - r["observables"][name] for r in inside])
         local = np.array([float(table.error_at(name, np.array(r["a"]), np.array(r["ca"]))) for r in inside])
         out[name] = {"runs": len(inside), "rms_error": float(np.sqrt(np.mean(error**2)))}
-        for label, sd in (("one", np.full(len(inside), table.model_error[name])), ("local", local)):
-            z2 = (error / sd) ** 2
-            out[name][label] = {"within_1sd": float(np.mean(z2 <= 1)), "mean_z2": float(np.mean(z2)),
-                                "max_z2": float(np.max(z2)), "rms_sd": float(np.sqrt(np.mean(sd**2)))}
+        for label, sd, keep in (("one", np.full(len(inside), table.model_error[name]), slice(None)),
+                                ("local", local, slice(None)), ("local, across the onset", local, onset),
+                                ("local, elsewhere", local, ~onset)):
+            z2 = (error[keep] / sd[keep]) ** 2
+            out[name][label] = {"runs": int(z2.size)} if not z2.size else {
+                "runs": int(z2.size), "within_1sd": float(np.mean(z2 <= 1)), "mean_z2": float(np.mean(z2)),
+                "max_z2": float(np.max(z2)), "rms_sd": float(np.sqrt(np.mean(sd[keep] ** 2)))}
     return out
 
 
@@ -114,7 +121,7 @@ def settled_chart(chart: Chart, files: list[Path]) -> Chart:
     observables = {n: np.array(chart.observables[n], dtype=float) for n in TABLE_NAMES}
     for entry in (e for f in files for e in json.loads(f.read_text())["settled"]):
         if entry["continued"]["outcome"] == "steady":
-            i, j = _node(chart, entry["a"], entry["ca"])
+            i, j = grid_node(chart, entry["a"], entry["ca"])
             for n in TABLE_NAMES:
                 observables[n][i, j] = entry["continued"][n]
     return replace(chart, observables={**chart.observables, **observables})
@@ -150,7 +157,7 @@ def settle(chart: Chart, points: list[tuple[float, float]], from_rest: bool = Tr
     spec = replace(spec_of(chart), area_tolerance=tolerance)
     jobs = []
     for a, ca in points:
-        i, j = _node(chart, a, ca)
+        i, j = grid_node(chart, a, ca)
         jobs += [(spec, (i, j), np.asarray(chart.data["shape"][i, j]))] + ([(spec, (i, j), None)] if from_rest else [])
     with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
         runs = list(pool.map(_run, jobs))
@@ -166,7 +173,7 @@ def settle(chart: Chart, points: list[tuple[float, float]], from_rest: bool = Tr
     return out
 
 
-def _node(chart: Chart, size_ratio: float, capillary_number: float) -> tuple[int, int]:
+def grid_node(chart: Chart, size_ratio: float, capillary_number: float) -> tuple[int, int]:
     """The grid indices of the chart's node at (a/ℓ, Ca)."""
     return (int(np.flatnonzero(np.isclose(chart.size_ratios, size_ratio, atol=1e-9))[0]),
             int(np.flatnonzero(np.isclose(chart.capillary_numbers, capillary_number, atol=1e-9))[0]))
@@ -177,7 +184,8 @@ def _run(job):
     return run_case(spec, index, shape)
 
 
-def _chart(path: Path, key: str) -> Chart:
+def chart_in(path: Path, key: str) -> Chart:
+    """Chart ``key`` of the file ``path`` (exits naming both if it is not there)."""
     found = [c for c in read_charts(path) if c.key == key]
     if not found:
         raise SystemExit(f"no chart {key} in {path}")
@@ -202,7 +210,7 @@ def main() -> None:
     if args.copy:
         copy_chart(args.coarse, args.dense, args.key)
         return
-    coarse, dense = _chart(args.coarse, args.key), _chart(args.dense, args.key)
+    coarse, dense = chart_in(args.coarse, args.key), chart_in(args.dense, args.key)
     if args.settled:
         report = {"stored": onset_leave_one_out(coarse), "settled": onset_leave_one_out(settled_chart(coarse, args.settled))}
         print(json.dumps(report, indent=1))

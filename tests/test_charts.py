@@ -349,6 +349,21 @@ def test_node_errors_take_the_larger_direction_and_fill_the_edges_from_the_neare
     assert np.isnan(node_errors({"ca": np.full((2, 3, 1), nan), "a": np.full((2, 3, 1), nan)})).all()
 
 
+def test_onset_cells_are_those_with_a_convex_rear_and_a_parachute_among_their_four_nodes():
+    from capsulekit.charts.accuracy import onset_cells
+
+    steady = np.ones((3, 4), bool)
+    steady[2, 3] = False  # no steady state: counts as neither (the chart holds NaN there)
+    lp = np.array([[0.0, 0.05, 0.08, 0.1], [0.0, 0.0, 0.06, 0.09], [0.0, 0.0, 0.05, 0.0]])
+    a, ca = [0.9, 1.0, 1.1], [0.01, 0.02, 0.03, 0.04]
+    chart = synthetic_chart(lambda a, ca: lp, a, ca, steady)
+    at_a, at_ca = [0.95, 1.05], [0.015, 0.025, 0.035]  # the six cells' centres
+    expected = np.array([[True, True, False], [False, True, False]])  # cell (1, 2): its convex node unsteady
+    assert (onset_cells(chart, at_a, at_ca) == expected).all()
+    assert onset_cells(chart, [1.0], [0.02]).item()  # on a node: the cell above and right of it
+    assert not onset_cells(synthetic_chart(lambda a, ca: 0.1 + 0 * a, a, ca), at_a, at_ca).any()
+
+
 def test_off_grid_errors_are_the_interpolant_against_runs_and_fall_at_the_cubic_rate():
     from capsulekit.charts.accuracy import off_grid_errors
 

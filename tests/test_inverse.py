@@ -29,6 +29,7 @@ from capsulekit.inverse import (
 )
 from capsulekit.inverse.analysis import table_for
 from capsulekit.inverse.paper import parachute_consistent
+from capsulekit.inverse.table import ChartTable
 
 ELL_UM = 30.0
 MU = 1.0
@@ -257,6 +258,30 @@ def test_the_charts_state_a_larger_error_where_they_interpolate_worse():
     table = table_for(find_chart(shipped_charts(), law="nh", geometry="square"), resolution=False)
     error = np.hypot(table.model_error["L"], table.excess["L"])
     assert np.max(np.where(table.inside, error, 0)) > 3 * table.model_error["L"]
+
+
+def test_in_the_cells_of_the_parachutes_onset_the_chart_states_its_leave_one_out_over_two(monkeypatch):
+    """ChartTable's varying error takes the leave-one-out over LOO_AT_ONSET (2) in the chart's cells
+    that hold the parachute's onset (charts.accuracy.onset_cells: a convex rear and a parachute among
+    their four nodes) and over LOO_TO_INTERPOLATION (4) elsewhere: twice as large there where it is
+    above the chart-wide number, the same elsewhere."""
+    from test_charts import synthetic_chart
+
+    import capsulekit.inverse.table as table_module
+    from capsulekit.charts.accuracy import onset_cells
+
+    a, ca = np.linspace(0.8, 1.2, 9), np.linspace(0.01, 0.15, 15)
+    chart = synthetic_chart(lambda a, ca: np.maximum(0.0, ca - 0.06 * a), a, ca)  # L_p 0 below Ca 0.06 a/ℓ
+    onset = ChartTable.from_chart(chart, resolution=False)
+    cells = onset_cells(chart, onset.size_ratios, onset.capillary_numbers)
+    monkeypatch.setattr(table_module, "onset_cells", lambda c, a, ca: np.zeros((len(a), len(ca)), bool))
+    plain = ChartTable.from_chart(chart, resolution=False)
+    error = {t: np.hypot(t.model_error["Lp"], t.excess["Lp"]) for t in (onset, plain)}
+    above = cells & (plain.excess["Lp"] > 0) & onset.inside
+    elsewhere = ~cells & onset.inside
+    assert above.sum() > 1000 and elsewhere.sum() > 1000
+    assert error[onset][above] == pytest.approx(2 * error[plain][above], rel=1e-12)
+    assert error[onset][elsewhere] == pytest.approx(error[plain][elsewhere], rel=1e-12)
 
 
 def test_a_capsule_at_the_domains_edge_is_fitted_on_the_truth_with_its_g_s(charts, tables, tmp_path):

@@ -131,6 +131,35 @@ def node_errors(errors: dict[str, Array]) -> Array:
     return out
 
 
+def around_nodes(nodes: Array, size_ratios: Array, capillary_numbers: Array, a: Array, ca: Array) -> Array:
+    """The largest of ``nodes`` ``(n_a, n_ca, k)`` (NaN ignored) over the four chart nodes of the grid
+    ``size_ratios`` × ``capillary_numbers`` around each point of the grid ``a`` × ``ca``:
+    ``(len(a), len(ca), k)``."""
+    def corners(grid: Array, at: Array) -> tuple[np.ndarray, np.ndarray]:
+        low = np.clip(np.searchsorted(grid, at, side="right") - 1, 0, len(grid) - 1)
+        return low, np.minimum(low + 1, len(grid) - 1)
+
+    (i0, i1), (j0, j1) = corners(size_ratios, np.atleast_1d(a)), corners(capillary_numbers, np.atleast_1d(ca))
+    return np.fmax(np.fmax(nodes[i0][:, j0], nodes[i1][:, j0]), np.fmax(nodes[i0][:, j1], nodes[i1][:, j1]))
+
+
+def onset_cells(chart: Chart, a: Array, ca: Array) -> np.ndarray:
+    """The points of the grid ``a`` × ``ca`` in a cell of the chart that holds the parachute's onset:
+    among its four nodes' steady states, a convex rear (L_p = 0) and a parachute (L_p > 0),
+    ``(len(a), len(ca))`` bool; all False for a chart without L_p.
+
+    The observables have a kink there — as the rear caves in, L falls by some 2 % within ΔCa 0.0015 and
+    then rises again with Ca (square NH, a/ℓ 1.0: docs/charts.md, "Two steady states at the onset") —
+    that the chart's cubics round off over the whole cell.
+    """
+    if "Lp" not in chart.observables:
+        return np.zeros((np.size(a), np.size(ca)), dtype=bool)
+    parachute = np.where(chart.steady, chart.observables["Lp"] > 0, np.nan).astype(float)
+    kinds = around_nodes(np.stack([parachute, 1.0 - parachute], axis=-1), chart.size_ratios,
+                         chart.capillary_numbers, a, ca)
+    return np.asarray((kinds[..., 0] == 1.0) & (kinds[..., 1] == 1.0))
+
+
 TABLE_NAMES = ("L", "Lp", "a_app", "vo_over_V")
 """The observables of :func:`error_table` and :func:`off_grid_errors`."""
 

@@ -10,10 +10,14 @@ measurement's, has three parts, added in quadrature:
 - *interpolation*: the leave-one-out error of the chart (:mod:`capsulekit.charts.accuracy`) divided
   by :data:`LOO_TO_INTERPOLATION` — leaving a node out doubles the local spacing, and the cubic row
   splines' error falls with its fourth power at most (16×), the linear domain edges with the square
-  (4×): 4 is the conservative end. It varies over the chart (large where the parachute forms and next
-  to Ca_max, small inside): at each point of the fine grid it is the largest of the four chart nodes
-  around it (:func:`~capsulekit.charts.accuracy.node_errors`), and never less than the chart-wide
-  RMS, so that where the chart is smooth the error is the one number per observable it carried before
+  (4×): 4 is the conservative end. In a cell of the chart that holds the parachute's onset (a convex
+  rear and a parachute among its four nodes), where the observables have a kink, it is 2
+  (:data:`LOO_AT_ONSET`): there a kink's interpolation error falls with the spacing's first power,
+  and over 4 the square NH chart's error at the cases of a denser chart off its grid reached 2.4
+  (L) and 3.1 (L_p) standard deviations, 3.6 in L at a/ℓ 1.0, Ca 0.0115–0.0135 (docs/inverse.md).
+  It varies over the chart (large where the parachute forms and next to Ca_max, small inside): at
+  each point of the fine grid it is the largest of the four chart nodes around it
+  (:func:`~capsulekit.charts.accuracy.node_errors`), and never less than the chart-wide RMS, so that where the chart is smooth the error is the one number per observable it carried before
   2026-12-25 (``model_error``), and above it by ``excess``. A fit weighs each capsule by the largest of
   it over the region the capsule is fitted in (:func:`~capsulekit.inverse.likelihood.local_chart_error`);
 - *steady*: the chart's stored ``steady_error`` (the largest difference over its sample cases between
@@ -35,7 +39,7 @@ import numpy as np
 
 from capsulekit._typing import Array
 from capsulekit.charts import Chart
-from capsulekit.charts.accuracy import leave_one_out, node_errors, stored_errors
+from capsulekit.charts.accuracy import around_nodes, leave_one_out, node_errors, onset_cells, stored_errors
 
 FIELDS = ("L", "Lp", "a_app", "perimeter", "vo_over_V", "Lambda")
 """The observables tabulated (summary.json's names; lengths over ℓ, v_o over V)."""
@@ -48,6 +52,10 @@ CAPILLARY_POINTS = 401
 
 LOO_TO_INTERPOLATION = 4.0
 """Leave-one-out error over the chart's own interpolation error (module docstring)."""
+
+LOO_AT_ONSET = 2.0
+"""The same in the chart's cells that hold the parachute's onset
+(:func:`~capsulekit.charts.accuracy.onset_cells`; module docstring)."""
 
 RESOLUTION_STAND_IN = {"perimeter": "L"}
 """Observables without a stored resolution error borrow another's (the perimeter that of the length)."""
@@ -93,8 +101,8 @@ class ChartTable:
         stacked = chart.tabulate(names, a, ca)
         values = {n: stacked[..., k] for k, n in enumerate(names)}
         errors = leave_one_out(chart, names)
-        nodes = node_errors(errors) / LOO_TO_INTERPOLATION
-        widest = _around(nodes, chart.size_ratios, chart.capillary_numbers, a, ca)
+        widest = around_nodes(node_errors(errors), chart.size_ratios, chart.capillary_numbers, a, ca)
+        widest /= np.where(onset_cells(chart, a, ca), LOO_AT_ONSET, LOO_TO_INTERPOLATION)[..., None]
         wide = _chart_wide(errors, names)
         excess = {n: np.sqrt(np.maximum(np.nan_to_num(widest[..., k]) ** 2 - wide[n] ** 2, 0.0))
                   for k, n in enumerate(names)}
@@ -200,15 +208,3 @@ def _chart_wide(errors: dict[str, Array], names: tuple[str, ...]) -> dict[str, f
         finite = np.concatenate([e[..., k][np.isfinite(e[..., k])] for e in errors.values()])
         out[name] = float(np.sqrt(np.mean(finite**2))) / LOO_TO_INTERPOLATION if finite.size else 0.0
     return out
-
-
-def _around(nodes: Array, size_ratios: Array, capillary_numbers: Array, a: Array, ca: Array) -> Array:
-    """The largest of ``nodes`` ``(n_a, n_ca, k)`` over the four chart nodes around each fine grid point
-    ``(a, ca)``: ``(len(a), len(ca), k)``."""
-    def corners(grid: Array, at: Array) -> tuple[np.ndarray, np.ndarray]:
-        low = np.clip(np.searchsorted(grid, at, side="right") - 1, 0, len(grid) - 1)
-        return low, np.minimum(low + 1, len(grid) - 1)
-
-    (i0, i1), (j0, j1) = corners(size_ratios, a), corners(capillary_numbers, ca)
-    return np.fmax(np.fmax(nodes[i0][:, j0], nodes[i1][:, j0]), np.fmax(nodes[i0][:, j1], nodes[i1][:, j1]))
-
