@@ -154,7 +154,8 @@ def onset_cells(chart: Chart, a: Array, ca: Array) -> np.ndarray:
     """
     if "Lp" not in chart.observables:
         return np.zeros((np.size(a), np.size(ca)), dtype=bool)
-    parachute = np.where(chart.steady, chart.observables["Lp"] > 0, np.nan).astype(float)
+    depth = chart.observables["Lp"]
+    parachute = np.where(chart.steady & np.isfinite(depth), depth > 0, np.nan).astype(float)
     kinds = around_nodes(np.stack([parachute, 1.0 - parachute], axis=-1), chart.size_ratios,
                          chart.capillary_numbers, a, ca)
     return np.asarray((kinds[..., 0] == 1.0) & (kinds[..., 1] == 1.0))

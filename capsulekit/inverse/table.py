@@ -17,9 +17,10 @@ measurement's, has three parts, added in quadrature:
   (L) and 3.1 (L_p) standard deviations, 3.6 in L at a/ℓ 1.0, Ca 0.0115–0.0135 (docs/inverse.md).
   It varies over the chart (large where the parachute forms and next to Ca_max, small inside): at
   each point of the fine grid it is the largest of the four chart nodes around it
-  (:func:`~capsulekit.charts.accuracy.node_errors`), and never less than the chart-wide RMS, so that where the chart is smooth the error is the one number per observable it carried before
-  2026-12-25 (``model_error``), and above it by ``excess``. A fit weighs each capsule by the largest of
-  it over the region the capsule is fitted in (:func:`~capsulekit.inverse.likelihood.local_chart_error`);
+  (:func:`~capsulekit.charts.accuracy.node_errors`), and never less than the chart-wide RMS, so that
+  where the chart is smooth the error is the one number per observable it carried before 2026-12-25
+  (``model_error``), and above it by ``excess``. A fit weighs each capsule by the largest of it over
+  the region the capsule is fitted in (:func:`~capsulekit.inverse.likelihood.local_chart_error`);
 - *steady*: the chart's stored ``steady_error`` (the largest difference over its sample cases between
   the stored state and the same case settled to a tighter stop criterion, docs/charts.md), carried
   always: a capsule at the chart's own resolution settled further differs by it;
