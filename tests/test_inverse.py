@@ -284,6 +284,25 @@ def test_in_the_cells_of_the_parachutes_onset_the_chart_states_its_leave_one_out
     assert error[onset][elsewhere] == pytest.approx(error[plain][elsewhere], rel=1e-12)
 
 
+def test_a_fit_where_the_parachute_forms_says_so(charts, tables):
+    """A capsule whose 68 % region reaches a chart cell of the parachute's onset is told so in its
+    message (the tube chart: without the 3D charts' L_p clause); one in the chart's interior is not."""
+    from capsulekit.inverse.likelihood import ONSET_NOTE, ONSET_NOTE_3D
+
+    table = tables["nh"]
+    i, j = np.argwhere(table.onset & table.inside)[len(np.argwhere(table.onset & table.inside)) // 2]
+    for (a, ca), at_onset in (((table.size_ratios[i], table.capillary_numbers[j]), True), ((1.0, 0.08), False)):
+        capsule = read_measurements(columns([row_from_chart(charts["nh"], "x", a, ca)])).capsules[0]
+        fit = likelihood_fit(table, capsule)
+        assert fit.status == "fitted" and (ONSET_NOTE in fit.message) == at_onset, (a, ca, fit.message)
+        assert ONSET_NOTE_3D not in fit.message
+        assert table.at_onset(np.array([fit.size_ratio]), np.array([fit.ca])) == at_onset
+    square = find_chart(shipped_charts(), law="nh", geometry="square")
+    row = {**row_from_chart(square, "y", 1.0, 0.0125, flow_rate=False), "channel": "square"}  # an onset cell
+    fit = likelihood_fit(table_for(square, resolution=False), read_measurements(columns([row])).capsules[0])
+    assert fit.status == "fitted" and f"{ONSET_NOTE}, {ONSET_NOTE_3D}" in fit.message
+
+
 def test_a_capsule_at_the_domains_edge_is_fitted_on_the_truth_with_its_g_s(charts, tables, tmp_path):
     """Noise-free capsules at the NH tube chart's Ca_max, where its error is largest: the fit lands on
     the truth with the truth in its interval (letting the error vary over the χ² surface with the

@@ -66,6 +66,14 @@ CONTOUR_ERROR_UM = 0.5
 OUTSIDE_P_VALUE = 1e-3
 """A best fit on the domain's edge with a goodness-of-fit p-value below this is "outside chart"."""
 
+ONSET_NOTE = "fitted where the parachute forms, where the chart's error is larger"
+"""Added to the message of a fit whose 68 % region reaches a chart cell of the parachute's onset
+(:meth:`~capsulekit.inverse.table.ChartTable.at_onset`); for a 3D chart with :data:`ONSET_NOTE_3D`."""
+
+ONSET_NOTE_3D = "and a bending-free membrane's L_p is not unique to 0.02ℓ there (docs/charts.md)"
+"""The 3D charts' addition: two stationary rears 0.02ℓ apart in L_p at the square NH and SK charts'
+onset (a/ℓ 1.0, Ca 0.0115–0.0125); the axisymmetric tube's starts met at one state."""
+
 PROFILE_SCALARS = ("L", "Lp", "a_app", "perimeter")
 """The observables measured on the contour (replaced by it in a contour fit)."""
 
@@ -194,6 +202,8 @@ def likelihood_fit(table: ChartTable, capsule: Capsule, *, contour_error_um: flo
                        f"{fit.dof} degrees of freedom: nearest chart point a/ℓ {a:.4g}, Ca {ca:.3g}")
     else:
         fit.message = f"χ²/dof {fit.chi2_per_dof:.3g} (p = {p:.2g})" if fit.dof > 0 else "exactly determined"
+    if table.at_onset(a_pts, ca_pts):
+        fit.message += f"; {ONSET_NOTE}" + (f", {ONSET_NOTE_3D}" if table.chart.attrs.get("solver") == "3d" else "")
     return fit
 
 

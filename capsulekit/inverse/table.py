@@ -81,6 +81,9 @@ class ChartTable:
         Where the chart's local interpolation error is above its chart-wide one, the difference in
         quadrature, ``(n, m)`` per observable (module docstring): the standard deviation at a point
         is √(model_error² + excess²) (:meth:`error_at`). Empty: one number everywhere.
+    onset
+        The fine grid's points in a chart cell that holds the parachute's onset
+        (:func:`~capsulekit.charts.accuracy.onset_cells`), ``(n, m)`` bool; None: not known.
     """
 
     chart: Chart
@@ -90,6 +93,7 @@ class ChartTable:
     model_error: dict[str, float]
     inside: np.ndarray = field(repr=False)
     excess: dict[str, Array] = field(default_factory=dict, repr=False)
+    onset: np.ndarray | None = field(default=None, repr=False)
 
     @classmethod
     def from_chart(cls, chart: Chart, *, resolution: bool = True, size_ratio_points: int = SIZE_RATIO_POINTS,
@@ -103,12 +107,13 @@ class ChartTable:
         values = {n: stacked[..., k] for k, n in enumerate(names)}
         errors = leave_one_out(chart, names)
         widest = around_nodes(node_errors(errors), chart.size_ratios, chart.capillary_numbers, a, ca)
-        widest /= np.where(onset_cells(chart, a, ca), LOO_AT_ONSET, LOO_TO_INTERPOLATION)[..., None]
+        onset = onset_cells(chart, a, ca)
+        widest /= np.where(onset, LOO_AT_ONSET, LOO_TO_INTERPOLATION)[..., None]
         wide = _chart_wide(errors, names)
         excess = {n: np.sqrt(np.maximum(np.nan_to_num(widest[..., k]) ** 2 - wide[n] ** 2, 0.0))
                   for k, n in enumerate(names)}
         return cls(chart, a, ca, values, model_errors(chart, names, resolution=resolution, errors=errors),
-                   np.asarray(np.isfinite(stacked).all(axis=-1)), excess)
+                   np.asarray(np.isfinite(stacked).all(axis=-1)), excess, onset)
 
     @cached_property
     def ca_widths(self) -> Array:
@@ -170,6 +175,12 @@ class ChartTable:
         if name not in self.excess:
             return np.broadcast_to(self.model_error[name], np.broadcast(size_ratio, capillary_number).shape)
         return np.sqrt(self.model_error[name] ** 2 + self._bilinear(self.excess[name] ** 2, size_ratio, capillary_number))
+
+    def at_onset(self, size_ratio: Array, capillary_number: Array) -> bool:
+        """Whether any of the points (a/ℓ, Ca) reads a fine node in a chart cell of the parachute's onset."""
+        if self.onset is None:
+            return False
+        return bool(np.any(self._bilinear(self.onset.astype(float), size_ratio, capillary_number) > 0))
 
     def _bilinear(self, v: Array, size_ratio: Array, capillary_number: Array) -> Array:
         a, lca = self.size_ratios, np.log(self.capillary_numbers)
