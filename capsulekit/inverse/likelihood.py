@@ -66,7 +66,7 @@ CONTOUR_ERROR_UM = 0.5
 OUTSIDE_P_VALUE = 1e-3
 """A best fit on the domain's edge with a goodness-of-fit p-value below this is "outside chart"."""
 
-ONSET_NOTE = "fitted where the parachute forms, where the chart's error is larger"
+ONSET_NOTE = "fitted where the parachute forms, which the chart interpolates least well"
 """Added to the message of a fit whose 68 % region reaches a chart cell of the parachute's onset
 (:meth:`~capsulekit.inverse.table.ChartTable.at_onset`); for a 3D chart with :data:`ONSET_NOTE_3D`."""
 
