@@ -349,6 +349,33 @@ def test_node_errors_take_the_larger_direction_and_fill_the_edges_from_the_neare
     assert np.isnan(node_errors({"ca": np.full((2, 3, 1), nan), "a": np.full((2, 3, 1), nan)})).all()
 
 
+def test_the_parachute_depth_is_interpolated_clipped_at_zero_and_so_never_further_from_the_truth():
+    """The cubics ring below L_p = 0 next to the onset; the chart clips L_p there (it is a depth), and
+    only L_p: every other observable keeps its interpolant."""
+    a, ca = [0.8, 0.9, 1.0, 1.1, 1.2], [0.01, 0.02, 0.03, 0.05, 0.08, 0.1]
+
+    def truth(a, ca):
+        return np.maximum(0.0, ca - 0.03 * a)
+
+    chart = synthetic_chart(truth, a, ca)  # every observable is the same ramp
+    fine_a, fine_ca = np.linspace(0.8, 1.2, 41), np.linspace(0.01, 0.1, 91)
+    depth, plain = chart.tabulate("Lp", fine_a, fine_ca), chart.tabulate("L", fine_a, fine_ca)
+    assert plain.min() < -1e-4  # the ringing is there
+    assert (depth == np.maximum(plain, 0.0)).all()
+    both = chart.tabulate(("L", "Lp"), fine_a, fine_ca)
+    assert np.allclose(both[..., 0], plain, rtol=0, atol=1e-14) and np.allclose(both[..., 1], depth, rtol=0, atol=1e-14)
+    assert both[..., 1].min() >= 0.0
+    exact = truth(*np.meshgrid(fine_a, fine_ca, indexing="ij"))
+    assert (np.abs(depth - exact) <= np.abs(plain - exact)).all()
+    assert chart.interpolate("Lp", 0.85, 0.02) >= 0.0
+    from capsulekit.charts import shipped_charts
+
+    for shipped in shipped_charts():
+        if "Lp" in shipped.observables:
+            values = shipped.tabulate("Lp", fine_a, np.geomspace(0.005, 0.15, 50))
+            assert np.nanmin(values) >= 0.0, shipped.key
+
+
 def test_onset_cells_are_those_with_a_convex_rear_and_a_parachute_among_their_four_nodes():
     from capsulekit.charts.accuracy import onset_cells
 

@@ -40,6 +40,10 @@ SHAPE = "shape"
 """The field name of the steady meshes' nodes (:meth:`Chart.values`)."""
 
 
+NONNEGATIVE = "Lp"
+"""The observable the interpolant clips at 0 (:meth:`Chart.tabulate`): the parachute's depth."""
+
+
 class OutsideChartError(CapsulekitError, ValueError):
     """A point outside the domain where the chart has steady states."""
 
@@ -236,7 +240,10 @@ class Chart:
     def tabulate(self, name: str | tuple[str, ...], size_ratios: Array | list[float], capillary_numbers: Array | list[float]) -> Array:
         """Field ``name`` (an observable, several, or ``profile``: :meth:`values`) on the grid ``size_ratios`` ×
         ``capillary_numbers``, shape ``(n, m, *tail)``, NaN outside the
-        domain: the same interpolant as :meth:`interpolate` (module docstring), evaluated at once."""
+        domain: the same interpolant as :meth:`interpolate` (module docstring), evaluated at once.
+        L_p, a depth that is 0 for a convex rear, is clipped at 0: the cubics ring below it next to the
+        parachute's onset (down to −0.015ℓ on the shipped square charts, over 13–44 % of a chart's
+        domain), and the truth is never there, so the clip only brings the value closer to it."""
         a_new = np.atleast_1d(np.asarray(size_ratios, dtype=float))
         ca = np.atleast_1d(np.asarray(capillary_numbers, dtype=float))
         splines = self._row_splines(name)
@@ -278,6 +285,10 @@ class Chart:
                 rows = pick + [int(i) for i in others[patterns[:, p]]]
                 weights = lagrange_weights(a[rows], float(at))
                 out[k, cols] = np.tensordot(weights, along[rows][:, cols], axes=(0, 0))
+        names = (name,) if isinstance(name, str) else name
+        if NONNEGATIVE in names:
+            depth = out if isinstance(name, str) else out[..., names.index(NONNEGATIVE)]
+            np.maximum(depth, 0.0, out=depth)  # NaN stays NaN
         return out
 
     def on_grid(self, size_ratios: Array, capillary_numbers: Array) -> Chart:
