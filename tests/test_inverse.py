@@ -329,10 +329,12 @@ def test_a_capsule_at_the_domains_edge_is_fitted_on_the_truth_with_its_g_s(chart
 # --- populations, laws, charts -----------------------------------------------------------------------
 
 def test_an_nh_population_is_flat_under_nh_falls_under_sk_and_prefers_nh(charts):
+    """Two noisy draws at each of ten points: one draw each left ΔAIC between 1.5 and 12.5 over seeds 3–7
+    (the threshold of "prefers" is 2), two give 6.2–21.8."""
     rng = np.random.default_rng(3)
     points = [(0.9, 0.07), (0.93, 0.03), (0.96, 0.06), (1.0, 0.045), (1.02, 0.025), (1.05, 0.05),
               (1.08, 0.035), (1.1, 0.042), (1.13, 0.03), (1.16, 0.022)]
-    rows = [row_from_chart(charts["nh"], f"c{k}", a, ca, rng=rng) for k, (a, ca) in enumerate(points)]
+    rows = [row_from_chart(charts["nh"], f"c{k}", a, ca, rng=rng) for k, (a, ca) in enumerate(points + points)]
     result = infer(read_measurements(columns(rows)), ["nh", "sk"], charts=list(charts.values()),
                    methods=("likelihood",), resolution=False)
     nh, sk = result.population("nh", "likelihood"), result.population("sk", "likelihood")
