@@ -368,6 +368,14 @@ def test_the_parachute_depth_is_interpolated_clipped_at_zero_and_so_never_furthe
     exact = truth(*np.meshgrid(fine_a, fine_ca, indexing="ij"))
     assert (np.abs(depth - exact) <= np.abs(plain - exact)).all()
     assert chart.interpolate("Lp", 0.85, 0.02) >= 0.0
+    from capsulekit.charts.accuracy import leave_one_out
+
+    stored = chart.observables["Lp"]  # the leave-one-out predicts with the same clipped interpolant
+    for direction, error in leave_one_out(chart, "Lp").items():
+        unclipped = leave_one_out(chart, "L")[direction] + stored
+        finite = np.isfinite(unclipped)
+        assert (unclipped[finite] < 0).any() or direction == "a", direction
+        assert np.allclose((error + stored)[finite], np.maximum(unclipped[finite], 0.0), rtol=0, atol=1e-15)
     from capsulekit.charts import shipped_charts
 
     for shipped in shipped_charts():

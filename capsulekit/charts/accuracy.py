@@ -22,7 +22,7 @@ from dataclasses import replace
 import numpy as np
 
 from capsulekit._typing import Array
-from capsulekit.charts.chart import Chart, OutsideChartError, row_spline
+from capsulekit.charts.chart import Chart, OutsideChartError, clipped, row_spline
 
 
 def extrapolated_error(coarse: float | Array, fine: float | Array, ratio: float, order: float) -> float | Array:
@@ -91,7 +91,7 @@ def leave_one_out(chart: Chart, name: str | tuple[str, ...]) -> dict[str, Array]
         for j in cols[1:-1]:  # leave case j out of row i: the row's spline through the others
             keep = cols[cols != j]
             x, y = chart.capillary_numbers[keep], values[i, keep]
-            along_ca[i, j] = row_spline(x, y)(chart.capillary_numbers[j]) - values[i, j]
+            along_ca[i, j] = clipped(name, row_spline(x, y)(chart.capillary_numbers[j])) - values[i, j]
     for i in range(1, len(chart.size_ratios) - 1):  # leave row i out: the other rows at its Ca
         steady = chart.steady.copy()
         steady[i] = False

@@ -285,11 +285,7 @@ class Chart:
                 rows = pick + [int(i) for i in others[patterns[:, p]]]
                 weights = lagrange_weights(a[rows], float(at))
                 out[k, cols] = np.tensordot(weights, along[rows][:, cols], axes=(0, 0))
-        names = (name,) if isinstance(name, str) else name
-        if NONNEGATIVE in names:
-            depth = out if isinstance(name, str) else out[..., names.index(NONNEGATIVE)]
-            np.maximum(depth, 0.0, out=depth)  # NaN stays NaN
-        return out
+        return clipped(name, out)
 
     def on_grid(self, size_ratios: Array, capillary_numbers: Array) -> Chart:
         """This chart's cases on the sub-grid ``size_ratios`` × ``capillary_numbers`` (points of its own
@@ -335,6 +331,16 @@ class Chart:
         self.check_inside(size_ratio, capillary_number)
         return {name: self.interpolate(name, size_ratio, capillary_number) for name in OBSERVABLES
                 if not np.isnan(self.observables[name][self.steady]).all()}
+
+
+def clipped(name: str | tuple[str, ...], values: Array) -> Array:
+    """``values`` of field ``name`` (several stacked on the last axis) as the chart reads them, in place:
+    :data:`NONNEGATIVE` clipped at 0, NaN kept (:meth:`Chart.tabulate`)."""
+    names = (name,) if isinstance(name, str) else name
+    if NONNEGATIVE in names:
+        depth = values if isinstance(name, str) else values[..., names.index(NONNEGATIVE)]
+        np.maximum(depth, 0.0, out=depth)
+    return values
 
 
 def row_spline(capillary_numbers: Array, values: Array) -> CubicSpline:
